@@ -1,0 +1,60 @@
+cmake_minimum_required(VERSION 3.20)
+project(quadcell VERSION 0.1.0 LANGUAGES C CXX)
+
+# Options. Backends beyond the CPU reference come in their own folders and are
+# switched on here when their drivers are found.
+option(QUADCELL_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(QUADCELL_BUILD_BENCH "Build the Google Benchmark suite" ON)
+option(QUADCELL_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+option(QUADCELL_FUZZ "Build libFuzzer targets (needs clang)" OFF)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+# One result on every backend needs the per-triangle float maths to round the
+# same way everywhere: no FMA contraction, no fast-math (see DESIGN.md, "One
+# result, every backend"). No -march=native for the same reason.
+add_compile_options(-Wall -Wextra -Wshadow -ffp-contract=off -fno-fast-math)
+
+if(QUADCELL_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(Threads REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(BZip2 REQUIRED)
+find_package(TinyGLTF REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+find_package(nlohmann_json REQUIRED)
+
+# --- the library: core (backend-neutral), cpu (reference backend), io ---------
+file(GLOB QC_CORE_SOURCES CONFIGURE_DEPENDS host/core/*.cpp)
+file(GLOB QC_CPU_SOURCES CONFIGURE_DEPENDS host/cpu/*.cpp)
+file(GLOB QC_IO_SOURCES CONFIGURE_DEPENDS host/io/*.cpp)
+add_library(quadcell_lib STATIC ${QC_CORE_SOURCES} ${QC_CPU_SOURCES} ${QC_IO_SOURCES})
+target_include_directories(quadcell_lib PUBLIC host/include PRIVATE host)
+target_link_libraries(quadcell_lib PUBLIC Threads::Threads PRIVATE ZLIB::ZLIB BZip2::BZip2 tinygltf::tinygltf nlohmann_json::nlohmann_json)
+target_compile_definitions(quadcell_lib PRIVATE QUADCELL_VERSION="${PROJECT_VERSION}")
+
+# --- the tool -----------------------------------------------------------------
+file(GLOB QC_APP_SOURCES CONFIGURE_DEPENDS host/app/*.cpp)
+add_executable(quadcell ${QC_APP_SOURCES})
+target_include_directories(quadcell PRIVATE host)
+target_link_libraries(quadcell PRIVATE quadcell_lib nlohmann_json::nlohmann_json CLI11::CLI11)
+
+if(QUADCELL_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(QUADCELL_BUILD_BENCH AND NOT QUADCELL_SANITIZE)
+  add_subdirectory(bench)
+endif()
+if(QUADCELL_FUZZ)
+  add_subdirectory(fuzz)
+endif()

@@ -1,0 +1,212 @@
+// quadcell: mesh simplification by vertex clustering with quadric error metrics.
+//
+// The public API. Everything a caller needs is in this header; nothing here
+// includes a GPU header, and no exception crosses it: every entry point
+// returns a Status.
+//
+// Data flow (host/core/pipeline.cpp writes this order once):
+//   read mesh -> bounds -> bin_vertices -> accumulate_quadrics
+//     -> solve_representatives -> remap_filter_triangles -> dedupe_compact
+//     -> write mesh
+//
+// Units: positions are in model units (whatever the file holds). Relative
+// quantities (target_error, reported errors) are fractions of the diagonal of
+// the input's axis-aligned bounding box.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace qc {
+
+// ---------------------------------------------------------------- status
+
+enum class StatusCode : int {
+  kOk = 0,
+  kInvalidArgument,  // bad option or option combination
+  kIoError,          // file cannot be opened, read, written or renamed
+  kParseError,       // file content is malformed (truncated, bad count, NaN, ...)
+  kUnsupported,      // format or feature not supported
+  kUnreachable,      // a target cannot be met (the message says what can)
+  kBackendError,     // a compute backend failed (driver, device, kernel build)
+  kOutOfMemory,
+};
+
+struct Status {
+  StatusCode code = StatusCode::kOk;
+  std::string message;  // one line, names the file and the problem where there is one
+
+  bool ok() const { return code == StatusCode::kOk; }
+  static Status success() { return {}; }
+  static Status error(StatusCode c, std::string m) { return {c, std::move(m)}; }
+};
+
+// ---------------------------------------------------------------- meshes
+
+// A triangle mesh as flat arrays. Optional attributes are either empty or hold
+// exactly one entry per vertex.
+struct Mesh {
+  std::vector<float> positions;   // x y z per vertex
+  std::vector<uint32_t> indices;  // 3 per triangle, each < vertex_count()
+  std::vector<float> normals;     // optional: x y z per vertex
+  std::vector<float> uvs;         // optional: u v per vertex
+  std::vector<float> colors;      // optional: r g b a per vertex, each in [0, 1]
+
+  size_t vertex_count() const { return positions.size() / 3; }
+  size_t triangle_count() const { return indices.size() / 3; }
+  bool has_normals() const { return !normals.empty(); }
+  bool has_uvs() const { return !uvs.empty(); }
+  bool has_colors() const { return !colors.empty(); }
+};
+
+// A non-owning view of a mesh, so callers with their own buffers need not copy.
+// Optional pointers may be null.
+struct MeshView {
+  const float* positions = nullptr;  // 3 * vertex_count floats
+  size_t vertex_count = 0;
+  const uint32_t* indices = nullptr;  // 3 * triangle_count indices
+  size_t triangle_count = 0;
+  const float* normals = nullptr;  // 3 * vertex_count, or null
+  const float* uvs = nullptr;      // 2 * vertex_count, or null
+  const float* colors = nullptr;   // 4 * vertex_count, or null
+
+  MeshView() = default;
+  MeshView(const Mesh& m)  // NOLINT(google-explicit-constructor): a view of a Mesh is always safe
+      : positions(m.positions.data()),
+        vertex_count(m.vertex_count()),
+        indices(m.indices.data()),
+        triangle_count(m.triangle_count()),
+        normals(m.has_normals() ? m.normals.data() : nullptr),
+        uvs(m.has_uvs() ? m.uvs.data() : nullptr),
+        colors(m.has_colors() ? m.colors.data() : nullptr) {}
+};
+
+// ---------------------------------------------------------------- options
+
+enum class Representative {
+  kQuadric,  // minimiser of the cell's summed quadric: a robust (pseudo-inverse)
+             // solve about the cell's mean, clamped to the cell (Lindstrom 2000)
+  kMean,     // mean position of the cell's input vertices
+  kVertex,   // the cell's input vertex of least quadric error (meshoptimizer sloppy)
+};
+
+enum class Weight {
+  kArea,      // plane quadric weighted by triangle area (Garland & Heckbert)
+  kSqrtArea,  // weighted by sqrt(area): error scales linearly, better silhouettes
+};
+
+enum class Backend {
+  kCpu,     // the reference path: plain C++ loops, single threaded
+  kOpenCL,  // OpenCL C kernels in kernels/
+  kVulkan,  // GLSL compute shaders in shaders/
+};
+
+// How the grid size is chosen. Exactly one of grid / target_triangles /
+// ratio / target_error is used; the first that is set wins in that order.
+struct SimplifyOptions {
+  // Cells along the longest bounding-box axis; cells are cubes. 1 .. 2^21.
+  uint32_t grid = 0;
+  // Output triangle count to aim for (after duplicate removal). The grid is
+  // searched so the result is within target_tolerance of it where a grid can
+  // reach it; otherwise simplify() returns kUnreachable naming the closest.
+  uint64_t target_triangles = 0;
+  // Fraction of the input triangle count to aim for, in (0, 1].
+  double ratio = 0.0;
+  // Largest tolerated cell error: sqrt(weighted mean squared plane distance of
+  // a cell's triangles to its representative), relative to the bbox diagonal.
+  // The coarsest grid meeting it is chosen. > 0.
+  double target_error = 0.0;
+  // Accepted relative deviation from target_triangles.
+  double target_tolerance = 0.05;
+
+  Representative representative = Representative::kQuadric;
+  Weight weight = Weight::kArea;
+  Backend backend = Backend::kCpu;
+  // Drop a triangle whose opposite-winding twin was already emitted. Off by
+  // default: renderers that cull back faces need both sides of a thin sheet.
+  bool drop_opposite = false;
+  // Carry normals (re-normalised), uvs and colours: area-weighted cell means.
+  bool keep_attributes = true;
+  // Triangles per accumulation chunk (the streaming path uses the same
+  // accumulation; in-core runs use it to bound temporary memory). > 0.
+  size_t chunk_triangles = size_t(1) << 20;
+};
+
+// ---------------------------------------------------------------- stats
+
+struct StageTime {
+  std::string stage;  // stage name as in the pipeline, e.g. "accumulate_quadrics"
+  double seconds = 0.0;
+};
+
+struct SimplifyStats {
+  uint64_t input_vertices = 0;
+  uint64_t input_triangles = 0;
+  uint64_t output_vertices = 0;
+  uint64_t output_triangles = 0;
+  uint32_t grid[3] = {0, 0, 0};   // cells per axis
+  uint64_t occupied_cells = 0;    // cells holding at least one referenced vertex
+  uint64_t zero_area_triangles = 0;      // input triangles with no area (no quadric)
+  uint64_t dropped_degenerate = 0;       // corners in fewer than 3 distinct cells
+  uint64_t dropped_duplicate = 0;        // same cells, same winding as an earlier one
+  uint64_t dropped_opposite = 0;         // opposite twin of an earlier one (drop_opposite)
+  uint32_t grid_searches = 0;            // grids evaluated to meet a target
+  double max_cell_error = 0.0;           // relative to bbox diagonal (see target_error)
+  double bbox_min[3] = {0, 0, 0};
+  double bbox_max[3] = {0, 0, 0};
+  std::string backend;
+  std::vector<StageTime> stage_times;    // in pipeline order
+  double total_seconds = 0.0;
+};
+
+// ---------------------------------------------------------------- entry points
+
+// Simplifies `input` into `output` (replaced). `stats` may be null.
+Status simplify(const MeshView& input, const SimplifyOptions& options, Mesh* output,
+                SimplifyStats* stats);
+
+// Reads a mesh; the format follows the extension (.ply .obj .off .stl .gltf
+// .glb, and .ply/.obj/.off/.stl with .gz or .bz2). Errors name the file.
+Status read_mesh(const std::string& path, Mesh* mesh);
+
+enum class WriteFormat { kFromExtension, kPlyBinary, kPlyAscii, kObj, kStl };
+
+// Writes a mesh; the format follows the extension (.ply = binary PLY unless
+// format says kPlyAscii; .obj; .stl binary). The file is written under a
+// temporary name in the same folder and renamed when complete, so a failure
+// leaves no partial file.
+Status write_mesh(const std::string& path, const MeshView& mesh,
+                  WriteFormat format = WriteFormat::kFromExtension);
+
+// Topology and content facts, for `quadcell info`.
+struct MeshInfo {
+  uint64_t vertices = 0;
+  uint64_t triangles = 0;
+  double bbox_min[3] = {0, 0, 0};
+  double bbox_max[3] = {0, 0, 0};
+  bool has_normals = false, has_uvs = false, has_colors = false;
+  uint64_t unreferenced_vertices = 0;
+  uint64_t boundary_edges = 0;       // undirected edges used by exactly one triangle
+  uint64_t non_manifold_edges = 0;   // undirected edges used by three or more triangles
+  uint64_t components = 0;           // connected by shared vertices
+  uint64_t duplicate_faces = 0;      // same vertex set as an earlier face (either winding)
+  uint64_t zero_area_faces = 0;      // repeated index or collinear corners
+};
+
+MeshInfo mesh_info(const MeshView& mesh);
+
+// Synthetic test meshes: an over-tessellated closed isosurface (a bumpy
+// blob, as marching cubes produce from a scan volume), with about
+// `target_triangles` triangles, shared vertices, coherent (scan-like) order.
+struct GenerateOptions {
+  uint64_t target_triangles = 1000000;  // >= 100
+  uint32_t seed = 1;                    // shape variation; same seed, same mesh
+};
+Status generate_mesh(const GenerateOptions& options, Mesh* mesh);
+
+const char* backend_name(Backend b);
+const char* version();
+
+}  // namespace qc

@@ -1,0 +1,34 @@
+find_package(GTest REQUIRED)
+find_package(Eigen3 REQUIRED NO_MODULE)
+include(GoogleTest)
+
+# Where tests find data: the bundled meshes are in the repo; the larger shared
+# set beside the checkout is optional (tests over it skip with a message when
+# it is absent; QUADCELL_SHARED_DATA in the environment overrides the path).
+set(QC_TEST_DEFS
+  QUADCELL_REPO_DATA="${PROJECT_SOURCE_DIR}/data"
+  QUADCELL_TEST_DATA="${PROJECT_SOURCE_DIR}/tests/data"
+  QUADCELL_SHARED_DATA_DEFAULT="${PROJECT_SOURCE_DIR}/../shared/data"
+  QUADCELL_TOOL="$<TARGET_FILE:quadcell>")
+
+# qc_add_test(name LABELS l1 [l2...] SOURCES a.cpp [b.cpp...])
+# Each test file is its own executable so a label runs only what it names.
+# In the sanitizer build every test also carries the label `asan`.
+function(qc_add_test name)
+  cmake_parse_arguments(T "" "" "LABELS;SOURCES" ${ARGN})
+  add_executable(${name} ${T_SOURCES} test_support.cpp)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/host ${PROJECT_SOURCE_DIR}/tests)
+  target_link_libraries(${name} PRIVATE quadcell_lib GTest::gtest GTest::gtest_main Eigen3::Eigen)
+  target_compile_definitions(${name} PRIVATE ${QC_TEST_DEFS})
+  add_dependencies(${name} quadcell)
+  set(labels ${T_LABELS})
+  if(QUADCELL_SANITIZE)
+    list(APPEND labels asan)
+  endif()
+  gtest_discover_tests(${name} PROPERTIES LABELS "${labels}" DISCOVERY_TIMEOUT 60)
+endfunction()
+
+file(GLOB QC_TEST_LISTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)
+foreach(f ${QC_TEST_LISTS})
+  include(${f})
+endforeach()

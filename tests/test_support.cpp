@@ -1,0 +1,82 @@
+#include "test_support.h"
+
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <algorithm>
+#include <array>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+
+namespace fs = std::filesystem;
+
+namespace qc::test {
+
+std::string repo_data(const std::string& name) { return std::string(QUADCELL_REPO_DATA) + "/" + name; }
+std::string test_data(const std::string& name) { return std::string(QUADCELL_TEST_DATA) + "/" + name; }
+
+std::string shared_data_dir() {
+  const char* env = std::getenv("QUADCELL_SHARED_DATA");
+  std::string dir = env && *env ? env : QUADCELL_SHARED_DATA_DEFAULT;
+  std::error_code ec;
+  return fs::is_directory(dir, ec) ? dir : std::string();
+}
+
+std::vector<std::string> shared_meshes() {
+  std::vector<std::string> out;
+  const std::string dir = shared_data_dir();
+  if (dir.empty()) return out;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const std::string name = e.path().filename().string();
+    if (name == "README.md" || !e.is_regular_file()) continue;
+    out.push_back(e.path().string());
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+namespace {
+struct TempRoot {
+  fs::path path;
+  TempRoot() {
+    std::string tmpl = (fs::temp_directory_path() / "quadcell-test-XXXXXX").string();
+    char* made = mkdtemp(tmpl.data());
+    path = made ? fs::path(made) : fs::temp_directory_path();
+  }
+  ~TempRoot() {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+};
+}  // namespace
+
+std::string temp_dir() {
+  static TempRoot root;
+  static int counter = 0;
+  fs::path p = root.path / ("t" + std::to_string(counter++));
+  fs::create_directories(p);
+  return p.string();
+}
+
+int run_tool(const std::string& args, std::string* output) {
+  const std::string cmd = std::string("\"") + QUADCELL_TOOL + "\" " + args + " 2>&1";
+  FILE* pipe = popen(cmd.c_str(), "r");
+  if (!pipe) return -1;
+  std::array<char, 4096> buf;
+  std::string out;
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) out.append(buf.data(), n);
+  const int status = pclose(pipe);
+  if (output) *output = out;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+Mesh load(const std::string& path) {
+  Mesh m;
+  Status s = read_mesh(path, &m);
+  EXPECT_TRUE(s.ok()) << s.message;
+  return m;
+}
+
+}  // namespace qc::test

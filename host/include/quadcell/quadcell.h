@@ -110,7 +110,8 @@ struct SimplifyOptions {
   uint32_t grid = 0;
   // Output triangle count to aim for (after duplicate removal). The grid is
   // searched so the result is within target_tolerance of it where a grid can
-  // reach it; otherwise simplify() returns kUnreachable naming the closest.
+  // reach it; otherwise the closest result is returned, with
+  // SimplifyStats::target_met false and target_note saying what was reached.
   uint64_t target_triangles = 0;
   // Fraction of the input triangle count to aim for, in (0, 1].
   double ratio = 0.0;
@@ -147,12 +148,15 @@ struct SimplifyStats {
   uint64_t output_vertices = 0;
   uint64_t output_triangles = 0;
   uint32_t grid[3] = {0, 0, 0};   // cells per axis
+  double cell_size = 0.0;         // cell edge, model units (a target search may pick fractional grids)
   uint64_t occupied_cells = 0;    // cells holding at least one referenced vertex
   uint64_t zero_area_triangles = 0;      // input triangles with no area (no quadric)
   uint64_t dropped_degenerate = 0;       // corners in fewer than 3 distinct cells
   uint64_t dropped_duplicate = 0;        // same cells, same winding as an earlier one
   uint64_t dropped_opposite = 0;         // opposite twin of an earlier one (drop_opposite)
   uint32_t grid_searches = 0;            // grids evaluated to meet a target
+  bool target_met = true;                // false: the closest reachable result was returned
+  std::string target_note;               // why a target was not met, and what was reached
   double max_cell_error = 0.0;           // relative to bbox diagonal (see target_error)
   double bbox_min[3] = {0, 0, 0};
   double bbox_max[3] = {0, 0, 0};

@@ -1,0 +1,280 @@
+// The quadcell command-line tool. Every failure ends in one line on stderr
+// and a non-zero exit; no output file is left behind by a failed run.
+#include <quadcell/quadcell.h>
+
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <unistd.h>
+
+namespace {
+
+using json = nlohmann::json;
+
+int fail(const std::string& message) {
+  std::fprintf(stderr, "quadcell: error: %s\n", message.c_str());
+  return 1;
+}
+
+std::string with_commas(uint64_t n) {
+  std::string s = std::to_string(n);
+  for (int i = int(s.size()) - 3; i > 0; i -= 3) s.insert(size_t(i), ",");
+  return s;
+}
+
+// Writes text to `path` through a temporary file and a rename.
+qc::Status write_text_atomically(const std::string& path, const std::string& text) {
+  const std::string tmp = path + ".tmp-" + std::to_string(getpid());
+  {
+    std::ofstream f(tmp, std::ios::binary);
+    if (!f) return qc::Status::error(qc::StatusCode::kIoError, path + ": cannot create file");
+    f << text;
+    f.flush();
+    if (!f) {
+      std::remove(tmp.c_str());
+      return qc::Status::error(qc::StatusCode::kIoError, path + ": write failed");
+    }
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    return qc::Status::error(qc::StatusCode::kIoError, path + ": cannot rename into place");
+  }
+  return qc::Status::success();
+}
+
+const char* representative_name(qc::Representative r) {
+  switch (r) {
+    case qc::Representative::kQuadric: return "quadric";
+    case qc::Representative::kMean: return "mean";
+    case qc::Representative::kVertex: return "vertex";
+  }
+  return "?";
+}
+
+json stats_json(const qc::SimplifyStats& s, const qc::SimplifyOptions& o, const std::string& in,
+                const std::string& out, double read_s, double write_s) {
+  json stages = json::object();
+  for (const auto& st : s.stage_times) stages[st.stage] = st.seconds;
+  stages["read"] = read_s;
+  stages["write"] = write_s;
+  return json{
+      {"input", {{"file", in}, {"vertices", s.input_vertices}, {"triangles", s.input_triangles}}},
+      {"output", {{"file", out}, {"vertices", s.output_vertices}, {"triangles", s.output_triangles}}},
+      {"grid", {s.grid[0], s.grid[1], s.grid[2]}},
+      {"cell_size", s.cell_size},
+      {"occupied_cells", s.occupied_cells},
+      {"dropped",
+       {{"degenerate", s.dropped_degenerate},
+        {"duplicate", s.dropped_duplicate},
+        {"opposite", s.dropped_opposite}}},
+      {"zero_area_input_triangles", s.zero_area_triangles},
+      {"grid_searches", s.grid_searches},
+      {"target_met", s.target_met},
+      {"target_note", s.target_note},
+      {"max_cell_error_relative", s.max_cell_error},
+      {"bbox", {{"min", {s.bbox_min[0], s.bbox_min[1], s.bbox_min[2]}},
+                {"max", {s.bbox_max[0], s.bbox_max[1], s.bbox_max[2]}}}},
+      {"backend", s.backend},
+      {"representative", representative_name(o.representative)},
+      {"weight", o.weight == qc::Weight::kArea ? "area" : "sqrt-area"},
+      {"seconds", {{"stages", stages}, {"simplify", s.total_seconds}}},
+  };
+}
+
+double since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+int cmd_simplify(const std::string& in, const std::string& out, qc::SimplifyOptions o,
+                 const std::string& stats_path, bool ascii, bool quiet) {
+  auto t0 = std::chrono::steady_clock::now();
+  qc::Mesh mesh;
+  if (qc::Status s = qc::read_mesh(in, &mesh); !s.ok()) return fail(s.message);
+  const double read_s = since(t0);
+  if (mesh.triangle_count() == 0) return fail(in + ": mesh has no triangles");
+
+  qc::Mesh result;
+  qc::SimplifyStats stats;
+  if (qc::Status s = qc::simplify(mesh, o, &result, &stats); !s.ok()) return fail(in + ": " + s.message);
+
+  t0 = std::chrono::steady_clock::now();
+  const auto fmt = ascii ? qc::WriteFormat::kPlyAscii : qc::WriteFormat::kFromExtension;
+  if (qc::Status s = qc::write_mesh(out, result, fmt); !s.ok()) return fail(s.message);
+  const double write_s = since(t0);
+
+  if (!stats_path.empty()) {
+    const json j = stats_json(stats, o, in, out, read_s, write_s);
+    if (qc::Status s = write_text_atomically(stats_path, j.dump(2) + "\n"); !s.ok()) {
+      std::remove(out.c_str());  // all or nothing: a run that fails writes nothing
+      return fail(s.message);
+    }
+  }
+  if (!stats.target_met) std::fprintf(stderr, "quadcell: warning: %s\n", stats.target_note.c_str());
+  if (result.triangle_count() == 0)
+    std::fprintf(stderr, "quadcell: warning: the output has no triangles (grid too coarse)\n");
+  if (!quiet) {
+    std::fprintf(stderr, "%s: %s vertices, %s triangles -> %s vertices, %s triangles\n", in.c_str(),
+                 with_commas(stats.input_vertices).c_str(), with_commas(stats.input_triangles).c_str(),
+                 with_commas(stats.output_vertices).c_str(), with_commas(stats.output_triangles).c_str());
+    std::fprintf(stderr,
+                 "  grid %ux%ux%u, %s occupied cells, dropped %s degenerate + %s duplicate%s, "
+                 "max cell error %.3g%% of diagonal\n",
+                 stats.grid[0], stats.grid[1], stats.grid[2], with_commas(stats.occupied_cells).c_str(),
+                 with_commas(stats.dropped_degenerate).c_str(),
+                 with_commas(stats.dropped_duplicate).c_str(),
+                 o.drop_opposite ? (" + " + with_commas(stats.dropped_opposite) + " opposite").c_str() : "",
+                 stats.max_cell_error * 100.0);
+    std::string times;
+    for (const auto& st : stats.stage_times) {
+      char buf[96];
+      std::snprintf(buf, sizeof buf, " %s %.1f", st.stage.c_str(), st.seconds * 1e3);
+      times += buf;
+    }
+    std::fprintf(stderr, "  ms: read %.1f,%s, write %.1f (simplify %.1f)\n", read_s * 1e3,
+                 times.c_str(), write_s * 1e3, stats.total_seconds * 1e3);
+  }
+  return 0;
+}
+
+int cmd_info(const std::string& in, bool as_json) {
+  qc::Mesh mesh;
+  if (qc::Status s = qc::read_mesh(in, &mesh); !s.ok()) return fail(s.message);
+  const qc::MeshInfo i = qc::mesh_info(mesh);
+  if (as_json) {
+    const json j{{"file", in},
+                 {"vertices", i.vertices},
+                 {"triangles", i.triangles},
+                 {"bbox", {{"min", {i.bbox_min[0], i.bbox_min[1], i.bbox_min[2]}},
+                           {"max", {i.bbox_max[0], i.bbox_max[1], i.bbox_max[2]}}}},
+                 {"attributes", {{"normals", i.has_normals}, {"uvs", i.has_uvs}, {"colors", i.has_colors}}},
+                 {"unreferenced_vertices", i.unreferenced_vertices},
+                 {"boundary_edges", i.boundary_edges},
+                 {"non_manifold_edges", i.non_manifold_edges},
+                 {"components", i.components},
+                 {"duplicate_faces", i.duplicate_faces},
+                 {"zero_area_faces", i.zero_area_faces}};
+    std::printf("%s\n", j.dump(2).c_str());
+    return 0;
+  }
+  std::string attrs;
+  if (i.has_normals) attrs += " normals";
+  if (i.has_uvs) attrs += " uvs";
+  if (i.has_colors) attrs += " colors";
+  std::printf("%s\n", in.c_str());
+  std::printf("  vertices            %s\n", with_commas(i.vertices).c_str());
+  std::printf("  triangles           %s\n", with_commas(i.triangles).c_str());
+  std::printf("  bbox min            %.6g %.6g %.6g\n", i.bbox_min[0], i.bbox_min[1], i.bbox_min[2]);
+  std::printf("  bbox max            %.6g %.6g %.6g\n", i.bbox_max[0], i.bbox_max[1], i.bbox_max[2]);
+  std::printf("  attributes         %s\n", attrs.empty() ? " none" : attrs.c_str());
+  std::printf("  unreferenced verts  %s\n", with_commas(i.unreferenced_vertices).c_str());
+  std::printf("  boundary edges      %s\n", with_commas(i.boundary_edges).c_str());
+  std::printf("  non-manifold edges  %s\n", with_commas(i.non_manifold_edges).c_str());
+  std::printf("  components          %s\n", with_commas(i.components).c_str());
+  std::printf("  duplicate faces     %s\n", with_commas(i.duplicate_faces).c_str());
+  std::printf("  zero-area faces     %s\n", with_commas(i.zero_area_faces).c_str());
+  return 0;
+}
+
+int cmd_generate(const std::string& out, uint64_t triangles, uint32_t seed, bool ascii) {
+  qc::GenerateOptions g;
+  g.target_triangles = triangles;
+  g.seed = seed;
+  qc::Mesh mesh;
+  const auto t0 = std::chrono::steady_clock::now();
+  if (qc::Status s = qc::generate_mesh(g, &mesh); !s.ok()) return fail(s.message);
+  const double gen_s = since(t0);
+  const auto fmt = ascii ? qc::WriteFormat::kPlyAscii : qc::WriteFormat::kFromExtension;
+  if (qc::Status s = qc::write_mesh(out, mesh, fmt); !s.ok()) return fail(s.message);
+  std::fprintf(stderr, "%s: %s vertices, %s triangles (generated in %.2f s)\n", out.c_str(),
+               with_commas(mesh.vertex_count()).c_str(), with_commas(mesh.triangle_count()).c_str(),
+               gen_s);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"quadcell: mesh simplification by vertex clustering with quadric error metrics"};
+  app.set_version_flag("--version", std::string(qc::version()));
+  app.require_subcommand(1);
+
+  // simplify
+  auto* simp = app.add_subcommand("simplify", "Simplify a mesh: IN -> OUT (format from extension)");
+  std::string in, out, stats_path;
+  qc::SimplifyOptions o;
+  std::string representative = "quadric", weight = "area", backend = "cpu";
+  bool ascii = false, quiet = false, no_attributes = false;
+  simp->add_option("IN", in, "input mesh (.ply .obj .off .stl .gltf .glb, .gz/.bz2)")->required();
+  simp->add_option("OUT", out, "output mesh (.ply .obj .stl)")->required();
+  auto* g = simp->add_option("--grid", o.grid, "cells along the longest bbox axis (cubic cells)")
+                ->check(CLI::Range(1u, 1u << 21));
+  auto* t = simp->add_option("--target-triangles", o.target_triangles,
+                             "output triangle count to hit (within 5%, after duplicate removal)")
+                ->check(CLI::PositiveNumber);
+  auto* r = simp->add_option("--ratio", o.ratio, "output triangles as a fraction of the input (default 0.1)")
+                ->check(CLI::Range(1e-12, 1.0));
+  auto* e = simp->add_option("--target-error", o.target_error,
+                             "largest cell error, relative to the bbox diagonal")
+                ->check(CLI::PositiveNumber);
+  g->excludes(t, r, e);
+  t->excludes(r, e);
+  r->excludes(e);
+  simp->add_option("--representative", representative, "quadric | mean | vertex")
+      ->check(CLI::IsMember({"quadric", "mean", "vertex"}));
+  simp->add_option("--weight", weight, "triangle quadric weight: area | sqrt-area")
+      ->check(CLI::IsMember({"area", "sqrt-area"}));
+  simp->add_option("--backend", backend, "cpu | opencl | vulkan")
+      ->check(CLI::IsMember({"cpu", "opencl", "vulkan"}));
+  simp->add_option("--stats", stats_path, "write counts, grid and stage times as JSON");
+  simp->add_flag("--drop-opposite", o.drop_opposite,
+                 "also drop a triangle whose opposite winding was already kept");
+  simp->add_flag("--no-attributes", no_attributes, "drop normals, uvs and colours");
+  simp->add_option("--chunk-triangles", o.chunk_triangles, "triangles per accumulation chunk")
+      ->check(CLI::PositiveNumber);
+  simp->add_flag("--ascii", ascii, "write ascii PLY");
+  simp->add_flag("-q,--quiet", quiet, "no summary on stderr");
+
+  // info
+  auto* info = app.add_subcommand("info", "Counts, bounds, attributes and topology of a mesh");
+  std::string info_in;
+  bool info_json = false;
+  info->add_option("IN", info_in, "mesh file")->required();
+  info->add_flag("--json", info_json, "print JSON");
+
+  // generate
+  auto* gen = app.add_subcommand("generate", "Write a synthetic over-tessellated isosurface");
+  std::string gen_out;
+  uint64_t gen_tris = 1000000;
+  uint32_t gen_seed = 1;
+  bool gen_ascii = false;
+  gen->add_option("OUT", gen_out, "output mesh (.ply recommended)")->required();
+  gen->add_option("-n,--triangles", gen_tris, "about this many triangles")->check(CLI::PositiveNumber);
+  gen->add_option("--seed", gen_seed, "shape variation");
+  gen->add_flag("--ascii", gen_ascii, "write ascii PLY");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& err) {
+    return app.exit(err);
+  }
+
+  if (*simp) {
+    if (o.grid == 0 && o.target_triangles == 0 && o.ratio == 0.0 && o.target_error == 0.0) o.ratio = 0.1;
+    o.representative = representative == "mean"     ? qc::Representative::kMean
+                       : representative == "vertex" ? qc::Representative::kVertex
+                                                    : qc::Representative::kQuadric;
+    o.weight = weight == "sqrt-area" ? qc::Weight::kSqrtArea : qc::Weight::kArea;
+    o.backend = backend == "opencl"   ? qc::Backend::kOpenCL
+                : backend == "vulkan" ? qc::Backend::kVulkan
+                                      : qc::Backend::kCpu;
+    o.keep_attributes = !no_attributes;
+    return cmd_simplify(in, out, o, stats_path, ascii, quiet);
+  }
+  if (*info) return cmd_info(info_in, info_json);
+  if (*gen) return cmd_generate(gen_out, gen_tris, gen_seed, gen_ascii);
+  return 1;
+}

@@ -1,0 +1,87 @@
+// The compute backend interface: the five stages every backend implements,
+// with the same flat-buffer contracts. The pipeline driver
+// (host/core/pipeline.cpp) calls them in order; a backend never decides the
+// order or the grid. The CPU reference (host/cpu) is the oracle the OpenCL
+// and Vulkan backends are tested against, buffer for buffer.
+#pragma once
+
+#include <quadcell/quadcell.h>
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "core/grid.h"
+#include "core/layout.h"
+
+namespace qc {
+
+// Per-cell state, built by the stages in order. Cells are the occupied ones
+// only, sorted by Morton key, so memory follows the surface, not the grid.
+struct CellTable {
+  // bin_vertices
+  std::vector<uint32_t> vertex_cell;       // per input vertex: cell index, or QC_NO_CELL
+  std::vector<uint64_t> keys;              // per cell: Morton key, ascending
+  std::vector<QcCellSums> position_sums;   // per cell: fixed-point sum of normalised positions
+  // accumulate_quadrics (may be called once per triangle chunk; it adds)
+  std::vector<QcCellQuadric> quadrics;     // per cell
+  // solve_representatives
+  std::vector<float> representatives;      // per cell: x y z, model units
+  std::vector<double> errors;              // per cell: RMS plane distance, normalised units
+
+  size_t cell_count() const { return keys.size(); }
+};
+
+// Triangles as cell triples, in input order.
+struct TriangleCells {
+  std::vector<uint32_t> cells;       // 3 per surviving triangle
+  uint64_t dropped_degenerate = 0;   // fewer than 3 distinct cells
+};
+
+// The compacted output: triangles over output vertices, and which cell each
+// output vertex is.
+struct CompactMesh {
+  std::vector<uint32_t> indices;      // 3 per output triangle, into output vertices
+  std::vector<uint32_t> vertex_cells; // per output vertex: its cell, ascending
+  uint64_t dropped_duplicate = 0;
+  uint64_t dropped_opposite = 0;
+};
+
+class ComputeBackend {
+ public:
+  virtual ~ComputeBackend() = default;
+  virtual const char* name() const = 0;
+
+  // Cell of every referenced vertex, the sorted occupied keys and each cell's
+  // position sum. `referenced` has one byte per vertex.
+  virtual Status bin_vertices(const MeshView& mesh, const uint8_t* referenced,
+                              const GridSpec& grid, CellTable* cells) = 0;
+
+  // Adds the plane quadric of triangles [first, first + count) to the cells of
+  // their corners. cells->quadrics must already hold cell_count() entries
+  // (zeroed before the first chunk). Counts triangles with no area.
+  virtual Status accumulate_quadrics(const MeshView& mesh, size_t first, size_t count,
+                                     const GridSpec& grid, CellTable* cells,
+                                     uint64_t* zero_area) = 0;
+
+  // One representative per cell (and its error).
+  virtual Status solve_representatives(const MeshView& mesh, const GridSpec& grid,
+                                       Representative mode, CellTable* cells) = 0;
+
+  // Triangles [first, first + count) mapped to cell triples; those whose
+  // corners fall in fewer than 3 distinct cells are dropped. Appends to `out`.
+  virtual Status remap_filter_triangles(const MeshView& mesh, size_t first, size_t count,
+                                        const CellTable& cells, TriangleCells* out) = 0;
+
+  // Drops repeated triangles (same cells, same winding; with drop_opposite
+  // also the opposite winding of an earlier one), keeping first occurrences
+  // in order, then keeps only cells that survivors use, renumbered in cell order.
+  virtual Status dedupe_compact(const TriangleCells& triangles, size_t cell_count,
+                                bool drop_opposite, CompactMesh* out) = 0;
+};
+
+std::unique_ptr<ComputeBackend> make_cpu_backend();
+// The backend for `kind`, or null with *status saying why (not built, no device).
+std::unique_ptr<ComputeBackend> make_backend(Backend kind, Status* status);
+
+}  // namespace qc

@@ -1,0 +1,241 @@
+// The pipeline driver: the one place the stage order is written.
+//
+//   bounds -> choose grid -> bin_vertices -> accumulate_quadrics
+//     -> solve_representatives -> remap_filter_triangles -> dedupe_compact
+//     -> attributes -> output
+//
+// Every backend implements the five stages (core/backend.h); this file
+// decides nothing about how they run, only what runs when.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <string>
+
+#include "core/attributes.h"
+#include "core/backend.h"
+#include "core/grid.h"
+#include "core/clusterer.h"
+#include "core/grid_search.h"
+
+namespace qc {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+Status check_options(const SimplifyOptions& o) {
+  if (o.grid == 0 && o.target_triangles == 0 && o.ratio == 0.0 && o.target_error == 0.0)
+    return Status::error(StatusCode::kInvalidArgument,
+                         "no size given: set grid, target_triangles, ratio or target_error");
+  if (o.grid > QC_MAX_GRID)
+    return Status::error(StatusCode::kInvalidArgument,
+                         "grid " + std::to_string(o.grid) + " is above the maximum " +
+                             std::to_string(QC_MAX_GRID) + " cells per axis");
+  if (o.ratio < 0.0 || o.ratio > 1.0 || std::isnan(o.ratio))
+    return Status::error(StatusCode::kInvalidArgument, "ratio must be in (0, 1]");
+  if (o.target_error < 0.0 || !std::isfinite(o.target_error))
+    return Status::error(StatusCode::kInvalidArgument, "target error must be a positive number");
+  if (!(o.target_tolerance >= 0.0 && o.target_tolerance < 1.0))
+    return Status::error(StatusCode::kInvalidArgument, "target tolerance must be in [0, 1)");
+  if (o.chunk_triangles == 0)
+    return Status::error(StatusCode::kInvalidArgument, "chunk size must be at least 1 triangle");
+  return Status::success();
+}
+
+// The first vertex with a non-finite coordinate, or SIZE_MAX.
+size_t first_non_finite(const MeshView& m) {
+  for (size_t i = 0; i < 3 * m.vertex_count; ++i)
+    if (!std::isfinite(m.positions[i])) return i / 3;
+  return SIZE_MAX;
+}
+
+}  // namespace
+
+// ------------------------------------------------------------------ stages
+
+Status Clusterer::bin(ClusterRun* run) {
+  const auto t0 = Clock::now();
+  Status s = backend_.bin_vertices(mesh_, bounds_.referenced.data(), run->grid, &run->cells);
+  times_.bin_vertices += seconds_since(t0);
+  run->binned = s.ok();
+  return s;
+}
+
+Status Clusterer::solve(ClusterRun* run) {
+  // accumulate_quadrics consumes triangles chunk by chunk, as the streaming
+  // path does, so both paths run the same code.
+  auto t0 = Clock::now();
+  run->cells.quadrics.assign(run->cells.cell_count(), QcCellQuadric{});
+  run->zero_area = 0;
+  for (size_t first = 0; first < mesh_.triangle_count; first += options_.chunk_triangles) {
+    const size_t count = std::min(options_.chunk_triangles, mesh_.triangle_count - first);
+    Status s = backend_.accumulate_quadrics(mesh_, first, count, run->grid, &run->cells,
+                                            &run->zero_area);
+    if (!s.ok()) return s;
+  }
+  times_.accumulate_quadrics += seconds_since(t0);
+
+  t0 = Clock::now();
+  Status s = backend_.solve_representatives(mesh_, run->grid, options_.representative, &run->cells);
+  times_.solve_representatives += seconds_since(t0);
+  run->solved = s.ok();
+  return s;
+}
+
+Status Clusterer::filter(ClusterRun* run) {
+  auto t0 = Clock::now();
+  run->triangles = TriangleCells{};
+  for (size_t first = 0; first < mesh_.triangle_count; first += options_.chunk_triangles) {
+    const size_t count = std::min(options_.chunk_triangles, mesh_.triangle_count - first);
+    Status s = backend_.remap_filter_triangles(mesh_, first, count, run->cells, &run->triangles);
+    if (!s.ok()) return s;
+  }
+  times_.remap_filter_triangles += seconds_since(t0);
+
+  t0 = Clock::now();
+  Status s = backend_.dedupe_compact(run->triangles, run->cells.cell_count(),
+                                     options_.drop_opposite, &run->compact);
+  times_.dedupe_compact += seconds_since(t0);
+  run->filtered = s.ok();
+  return s;
+}
+
+// The stage order, written once. A run is filled as far as `need` asks;
+// stages already done (during the grid search) are not repeated.
+Status Clusterer::run(float resolution, Need need, ClusterRun* run) {
+  if (run->grid.resolution != resolution || !run->binned) {
+    *run = ClusterRun{};
+    run->grid = make_grid(bounds_, resolution, mesh_.vertex_count, options_.weight);
+    if (Status s = bin(run); !s.ok()) return s;
+  }
+  if ((need == Need::kQuadrics || need == Need::kAll) && !run->solved)
+    if (Status s = solve(run); !s.ok()) return s;
+  if ((need == Need::kTopology || need == Need::kAll) && !run->filtered)
+    if (Status s = filter(run); !s.ok()) return s;
+  return Status::success();
+}
+
+uint64_t ClusterRun::output_triangles() const { return compact.indices.size() / 3; }
+
+double ClusterRun::max_error_relative() const {
+  double e = 0.0;
+  for (double x : cells.errors) e = std::max(e, x);
+  // errors are in normalised units (the longest extent is 1)
+  return grid.diagonal > 0 ? e * grid.extent / grid.diagonal : 0.0;
+}
+
+// ------------------------------------------------------------------ driver
+
+Status simplify(const MeshView& input, const SimplifyOptions& options, Mesh* output,
+                SimplifyStats* stats_out) {
+  const auto t_start = Clock::now();
+  if (!output) return Status::error(StatusCode::kInvalidArgument, "no output mesh given");
+  if (Status s = check_options(options); !s.ok()) return s;
+  if (input.triangle_count > 0 && (!input.positions || !input.indices))
+    return Status::error(StatusCode::kInvalidArgument, "mesh has triangles but no buffers");
+  if (input.vertex_count >= QC_NO_CELL)
+    return Status::error(StatusCode::kInvalidArgument, "more than 2^32-1 vertices");
+
+  SimplifyStats stats;
+  stats.input_vertices = input.vertex_count;
+  stats.input_triangles = input.triangle_count;
+  stats.backend = backend_name(options.backend);
+
+  Status status;
+  std::unique_ptr<ComputeBackend> backend = make_backend(options.backend, &status);
+  if (!backend) return status;
+
+  // Bounds, with the input check folded into the same pass.
+  auto t0 = Clock::now();
+  MeshBounds bounds = compute_bounds(input, options.weight);
+  if (bounds.bad_triangle != SIZE_MAX) {
+    const uint32_t* t = input.indices + 3 * bounds.bad_triangle;
+    const uint32_t bad = t[0] >= input.vertex_count ? t[0] : t[1] >= input.vertex_count ? t[1] : t[2];
+    return Status::error(StatusCode::kInvalidArgument,
+                         "triangle " + std::to_string(bounds.bad_triangle) + " references vertex " +
+                             std::to_string(bad) + " but the mesh has " +
+                             std::to_string(input.vertex_count) + " vertices");
+  }
+  if (!std::isfinite(bounds.weight_sum_model) || !std::isfinite(bounds.box.diagonal())) {
+    const size_t v = first_non_finite(input);
+    return Status::error(StatusCode::kInvalidArgument,
+                         v != SIZE_MAX ? "vertex " + std::to_string(v) + " has a non-finite coordinate"
+                                       : std::string("mesh is too large to measure in float"));
+  }
+  for (int a = 0; a < 3; ++a) {
+    stats.bbox_min[a] = bounds.box.min[a];
+    stats.bbox_max[a] = bounds.box.max[a];
+  }
+  stats.stage_times.push_back({"bounds", seconds_since(t0)});
+
+  *output = Mesh{};
+  if (input.triangle_count == 0) {
+    stats.total_seconds = seconds_since(t_start);
+    if (stats_out) *stats_out = stats;
+    return Status::success();
+  }
+
+  Clusterer clusterer(input, options, *backend, bounds);
+
+  // Choose the grid.
+  t0 = Clock::now();
+  ClusterRun run;
+  SearchResult chosen;
+  if (Status s = choose_resolution(clusterer, options, &run, &chosen); !s.ok()) return s;
+  stats.grid_searches = chosen.evaluations;
+  stats.target_met = chosen.met;
+  stats.target_note = chosen.note;
+  clusterer.reset_times();  // stage times below are the final pass's
+  stats.stage_times.push_back({"choose_grid", seconds_since(t0)});
+
+  // The chosen grid, finished: any stage the search did not run.
+  if (Status s = clusterer.run(chosen.resolution, Need::kAll, &run); !s.ok()) return s;
+  const StageTimes& st = clusterer.times();
+  stats.stage_times.push_back({"bin_vertices", st.bin_vertices});
+  stats.stage_times.push_back({"accumulate_quadrics", st.accumulate_quadrics});
+  stats.stage_times.push_back({"solve_representatives", st.solve_representatives});
+  stats.stage_times.push_back({"remap_filter_triangles", st.remap_filter_triangles});
+  stats.stage_times.push_back({"dedupe_compact", st.dedupe_compact});
+
+  // Output: one vertex per surviving cell, at its representative.
+  t0 = Clock::now();
+  const CompactMesh& compact = run.compact;
+  output->indices = compact.indices;
+  output->positions.resize(3 * compact.vertex_cells.size());
+  double max_error = 0.0;
+  for (size_t o = 0; o < compact.vertex_cells.size(); ++o) {
+    const uint32_t c = compact.vertex_cells[o];
+    for (int a = 0; a < 3; ++a) output->positions[3 * o + a] = run.cells.representatives[3 * c + a];
+    max_error = std::max(max_error, run.cells.errors[c]);
+  }
+  if (options.keep_attributes) average_attributes(input, run.cells, compact, output);
+  stats.stage_times.push_back({"output", seconds_since(t0)});
+
+  for (int a = 0; a < 3; ++a) stats.grid[a] = run.grid.params.dims[a];
+  stats.cell_size = run.grid.extent / double(run.grid.resolution);
+  stats.occupied_cells = run.cells.cell_count();
+  stats.zero_area_triangles = run.zero_area;
+  stats.dropped_degenerate = run.triangles.dropped_degenerate;
+  stats.dropped_duplicate = compact.dropped_duplicate;
+  stats.dropped_opposite = compact.dropped_opposite;
+  stats.output_vertices = output->vertex_count();
+  stats.output_triangles = output->triangle_count();
+  stats.max_cell_error =
+      run.grid.diagonal > 0 ? max_error * run.grid.extent / run.grid.diagonal : 0.0;
+  stats.total_seconds = seconds_since(t_start);
+  if (stats_out) *stats_out = stats;
+  return Status::success();
+}
+
+const char* version() {
+#ifdef QUADCELL_VERSION
+  return QUADCELL_VERSION;
+#else
+  return "dev";
+#endif
+}
+
+}  // namespace qc

@@ -1,0 +1,417 @@
+// The reference pipeline on tiny hand-built meshes, with exact expected
+// output buffers, plus the invariants every run must keep.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <numeric>
+#include <random>
+
+#include "core/backend.h"
+#include "core/grid.h"
+#include "cpu/stages.h"
+
+namespace qc {
+namespace {
+
+Mesh make_mesh(std::vector<float> positions, std::vector<uint32_t> indices) {
+  Mesh m;
+  m.positions = std::move(positions);
+  m.indices = std::move(indices);
+  return m;
+}
+
+SimplifyOptions grid_options(uint32_t n) {
+  SimplifyOptions o;
+  o.grid = n;
+  return o;
+}
+
+Mesh run(const Mesh& in, const SimplifyOptions& o, SimplifyStats* stats = nullptr) {
+  Mesh out;
+  SimplifyStats s;
+  Status st = simplify(in, o, &out, &s);
+  EXPECT_TRUE(st.ok()) << st.message;
+  if (stats) *stats = s;
+  return out;
+}
+
+// A regular n x n grid of unit-spaced vertices in the plane z = 0, two
+// triangles per square, counter-clockwise seen from +z.
+Mesh plane_grid(int n) {
+  Mesh m;
+  for (int y = 0; y <= n; ++y)
+    for (int x = 0; x <= n; ++x) {
+      m.positions.push_back(float(x));
+      m.positions.push_back(float(y));
+      m.positions.push_back(0.0f);
+    }
+  auto id = [n](int x, int y) { return uint32_t(y * (n + 1) + x); };
+  for (int y = 0; y < n; ++y)
+    for (int x = 0; x < n; ++x) {
+      m.indices.insert(m.indices.end(), {id(x, y), id(x + 1, y), id(x + 1, y + 1)});
+      m.indices.insert(m.indices.end(), {id(x, y), id(x + 1, y + 1), id(x, y + 1)});
+    }
+  return m;
+}
+
+TEST(Pipeline, TriangleSpanningThreeCellsIsKeptExactly) {
+  const Mesh in = make_mesh({0, 0, 0, 1, 0, 0, 0, 1, 0}, {0, 1, 2});
+  SimplifyStats s;
+  const Mesh out = run(in, grid_options(2), &s);
+  EXPECT_EQ(out.indices, (std::vector<uint32_t>{0, 1, 2}));
+  EXPECT_EQ(out.positions, (std::vector<float>{0, 0, 0, 1, 0, 0, 0, 1, 0}));
+  EXPECT_EQ(s.occupied_cells, 3u);
+  EXPECT_EQ(s.grid[0], 2u);
+  EXPECT_EQ(s.grid[1], 2u);
+  EXPECT_EQ(s.grid[2], 1u);
+}
+
+TEST(Pipeline, OutputVerticesFollowCellOrderAndTrianglesKeepInputCorners) {
+  // Same triangle, corners listed starting from the vertex in the last cell:
+  // the output keeps that corner order, vertices are renumbered by cell key.
+  const Mesh in = make_mesh({0, 1, 0, 0, 0, 0, 1, 0, 0}, {0, 1, 2});
+  const Mesh out = run(in, grid_options(2));
+  // cells: (0,1,0) key 2 -> vertex 2, (0,0,0) key 0 -> vertex 0, (1,0,0) key 1 -> vertex 1
+  EXPECT_EQ(out.indices, (std::vector<uint32_t>{2, 0, 1}));
+  EXPECT_EQ(out.positions, (std::vector<float>{0, 0, 0, 1, 0, 0, 0, 1, 0}));
+}
+
+TEST(Pipeline, QuadSpanningTwoCellsCollapsesToNothing) {
+  // Unit square, grid 2 along x only occupies cells (0,*) and (1,*)... make
+  // it thin in y so both y-rows fall in one cell row: two cells in all.
+  const Mesh in = make_mesh({0, 0, 0, 1, 0, 0, 1, 0.1f, 0, 0, 0.1f, 0}, {0, 1, 2, 0, 2, 3});
+  SimplifyStats s;
+  const Mesh out = run(in, grid_options(2), &s);
+  EXPECT_TRUE(out.indices.empty());
+  EXPECT_TRUE(out.positions.empty());
+  EXPECT_EQ(s.occupied_cells, 2u);
+  EXPECT_EQ(s.dropped_degenerate, 2u);
+
+  // Only repeated indices: nothing survives.
+  const Mesh none = make_mesh({0, 0, 0, 1, 0, 0, 0, 1, 0}, {0, 0, 1, 1, 2, 2, 2, 2, 2});
+  const Mesh out2 = run(none, grid_options(64), &s);
+  EXPECT_TRUE(out2.indices.empty());
+  EXPECT_TRUE(out2.positions.empty());
+  EXPECT_EQ(s.dropped_degenerate, 3u);
+}
+
+TEST(Pipeline, SingleCellDropsEverything) {
+  const Mesh in = plane_grid(4);
+  SimplifyStats s;
+  const Mesh out = run(in, grid_options(1), &s);
+  EXPECT_TRUE(out.indices.empty());
+  EXPECT_EQ(s.occupied_cells, 1u);
+  EXPECT_EQ(s.dropped_degenerate, in.triangle_count());
+}
+
+TEST(Pipeline, AllDegenerateInput) {
+  // Repeated indices and collinear corners only.
+  const Mesh in = make_mesh({0, 0, 0, 1, 0, 0, 2, 0, 0, 0, 1, 0}, {0, 0, 1, 0, 1, 2, 3, 3, 3});
+  SimplifyStats s;
+  const Mesh out = run(in, grid_options(64), &s);
+  // The collinear one spans three cells and survives as a (flat) triangle:
+  // only corners in the same cell make a triangle degenerate.
+  EXPECT_EQ(out.triangle_count(), 1u);
+  EXPECT_EQ(s.zero_area_triangles, 3u);
+  EXPECT_EQ(s.dropped_degenerate, 2u);
+}
+
+TEST(Pipeline, EmptyInput) {
+  Mesh in;
+  SimplifyStats s;
+  const Mesh out = run(in, grid_options(8), &s);
+  EXPECT_EQ(out.vertex_count(), 0u);
+  EXPECT_EQ(out.triangle_count(), 0u);
+  EXPECT_EQ(s.input_triangles, 0u);
+}
+
+TEST(Pipeline, DuplicateWithSameWindingIsDroppedOppositeIsKept) {
+  // Two copies of one triangle, slightly offset (same cells), one rotated,
+  // then a reversed copy: a thin two-sided sheet.
+  const Mesh in = make_mesh(
+      {0, 0, 0, 1, 0, 0, 0, 1, 0, 0.01f, 0.01f, 0, 0.99f, 0.01f, 0, 0.01f, 0.99f, 0},
+      {0, 1, 2, /* rotated copy */ 4, 5, 3, /* reversed */ 3, 5, 4});
+  SimplifyStats s;
+  Mesh out = run(in, grid_options(2), &s);
+  EXPECT_EQ(out.indices, (std::vector<uint32_t>{0, 1, 2, 0, 2, 1}));
+  EXPECT_EQ(s.dropped_duplicate, 1u);
+  EXPECT_EQ(s.dropped_opposite, 0u);
+
+  SimplifyOptions o = grid_options(2);
+  o.drop_opposite = true;
+  out = run(in, o, &s);
+  EXPECT_EQ(out.indices, (std::vector<uint32_t>{0, 1, 2}));
+  EXPECT_EQ(s.dropped_duplicate, 1u);
+  EXPECT_EQ(s.dropped_opposite, 1u);
+}
+
+TEST(Pipeline, FineGridKeepsEveryTriangle) {
+  const Mesh in = plane_grid(6);
+  SimplifyStats s;
+  const Mesh out = run(in, grid_options(1024), &s);
+  EXPECT_EQ(out.triangle_count(), in.triangle_count());
+  EXPECT_EQ(out.vertex_count(), in.vertex_count());
+  // Every output position is an input position (one vertex per cell, on its plane).
+  for (size_t v = 0; v < out.vertex_count(); ++v) {
+    bool found = false;
+    for (size_t w = 0; w < in.vertex_count() && !found; ++w)
+      found = out.positions[3 * v] == in.positions[3 * w] && out.positions[3 * v + 1] == in.positions[3 * w + 1] &&
+              out.positions[3 * v + 2] == in.positions[3 * w + 2];
+    EXPECT_TRUE(found) << "vertex " << v;
+  }
+}
+
+TEST(Pipeline, PlaneStaysInPlaneWithEveryRepresentative) {
+  const Mesh in = plane_grid(16);
+  for (auto rep : {Representative::kQuadric, Representative::kMean, Representative::kVertex}) {
+    SimplifyOptions o = grid_options(4);
+    o.representative = rep;
+    SimplifyStats s;
+    const Mesh out = run(in, o, &s);
+    ASSERT_GT(out.triangle_count(), 0u);
+    for (size_t v = 0; v < out.vertex_count(); ++v) EXPECT_EQ(out.positions[3 * v + 2], 0.0f);
+    EXPECT_LT(s.max_cell_error, 1e-9);
+  }
+}
+
+TEST(Pipeline, VertexRepresentativeIsAnInputVertex) {
+  // A bent sheet: the vertex mode must pick input vertices only.
+  Mesh in = plane_grid(8);
+  for (size_t v = 0; v < in.vertex_count(); ++v) in.positions[3 * v + 2] = 0.1f * in.positions[3 * v] * in.positions[3 * v];
+  SimplifyOptions o = grid_options(3);
+  o.representative = Representative::kVertex;
+  const Mesh out = run(in, o);
+  for (size_t v = 0; v < out.vertex_count(); ++v) {
+    bool found = false;
+    for (size_t w = 0; w < in.vertex_count() && !found; ++w)
+      found = std::equal(&out.positions[3 * v], &out.positions[3 * v + 3], &in.positions[3 * w]);
+    EXPECT_TRUE(found);
+  }
+}
+
+TEST(Pipeline, UnreferencedVerticesDoNotStretchTheGrid) {
+  Mesh in = make_mesh({0, 0, 0, 1, 0, 0, 0, 1, 0, 100, 100, 100}, {0, 1, 2});
+  SimplifyStats s;
+  const Mesh out = run(in, grid_options(2), &s);
+  EXPECT_EQ(out.triangle_count(), 1u);
+  EXPECT_EQ(s.bbox_max[0], 1.0);
+  EXPECT_EQ(s.occupied_cells, 3u);
+}
+
+TEST(Pipeline, BadIndexIsAnError) {
+  Mesh in = make_mesh({0, 0, 0, 1, 0, 0, 0, 1, 0}, {0, 1, 7});
+  Mesh out;
+  Status s = simplify(in, grid_options(2), &out, nullptr);
+  EXPECT_EQ(s.code, StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message.find("vertex 7"), std::string::npos) << s.message;
+}
+
+TEST(Pipeline, NonFiniteCoordinateIsAnError) {
+  Mesh in = make_mesh({0, 0, 0, 1, 0, 0, 0, NAN, 0}, {0, 1, 2});
+  Mesh out;
+  Status s = simplify(in, grid_options(2), &out, nullptr);
+  EXPECT_EQ(s.code, StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message.find("vertex 2"), std::string::npos) << s.message;
+}
+
+TEST(Pipeline, BadOptionsAreErrors) {
+  const Mesh in = plane_grid(2);
+  Mesh out;
+  SimplifyOptions o;  // no size
+  EXPECT_EQ(simplify(in, o, &out, nullptr).code, StatusCode::kInvalidArgument);
+  o.ratio = 1.5;
+  EXPECT_EQ(simplify(in, o, &out, nullptr).code, StatusCode::kInvalidArgument);
+  o = grid_options(QC_MAX_GRID + 1);
+  EXPECT_EQ(simplify(in, o, &out, nullptr).code, StatusCode::kInvalidArgument);
+  o = grid_options(4);
+  o.backend = Backend::kVulkan;
+  Status s = simplify(in, o, &out, nullptr);
+  if (!s.ok()) EXPECT_EQ(s.code, StatusCode::kUnsupported);
+}
+
+// A closed bumpy sphere: the workhorse for invariants.
+Mesh sphere(int n_lat, int n_lon) {
+  Mesh m;
+  m.positions.insert(m.positions.end(), {0, 0, 1});
+  for (int i = 1; i < n_lat; ++i)
+    for (int j = 0; j < n_lon; ++j) {
+      const double th = M_PI * i / n_lat, ph = 2 * M_PI * j / n_lon;
+      const double r = 1.0 + 0.1 * std::sin(5 * th) * std::cos(3 * ph);
+      m.positions.insert(m.positions.end(), {float(r * std::sin(th) * std::cos(ph)),
+                                             float(r * std::sin(th) * std::sin(ph)), float(r * std::cos(th))});
+    }
+  m.positions.insert(m.positions.end(), {0, 0, -1});
+  const uint32_t south = uint32_t(m.vertex_count() - 1);
+  auto id = [&](int i, int j) { return uint32_t(1 + (i - 1) * n_lon + (j % n_lon)); };
+  for (int j = 0; j < n_lon; ++j) m.indices.insert(m.indices.end(), {0, id(1, j), id(1, j + 1)});
+  for (int i = 1; i < n_lat - 1; ++i)
+    for (int j = 0; j < n_lon; ++j) {
+      m.indices.insert(m.indices.end(), {id(i, j), id(i + 1, j), id(i + 1, j + 1)});
+      m.indices.insert(m.indices.end(), {id(i, j), id(i + 1, j + 1), id(i, j + 1)});
+    }
+  for (int j = 0; j < n_lon; ++j) m.indices.insert(m.indices.end(), {south, id(n_lat - 1, j + 1), id(n_lat - 1, j)});
+  return m;
+}
+
+TEST(Pipeline, ChunkSizeDoesNotChangeTheResult) {
+  const Mesh in = sphere(40, 80);
+  SimplifyOptions o = grid_options(12);
+  const Mesh ref = run(in, o);
+  for (size_t chunk : {size_t(1), size_t(7), size_t(1000), size_t(1) << 30}) {
+    o.chunk_triangles = chunk;
+    const Mesh out = run(in, o);
+    EXPECT_EQ(out.indices, ref.indices) << "chunk " << chunk;
+    EXPECT_EQ(out.positions, ref.positions) << "chunk " << chunk;
+  }
+}
+
+TEST(Pipeline, QuadricSumsDoNotDependOnTriangleOrder) {
+  // Fixed-point sums are associative: shuffled triangles give the same bits.
+  const Mesh in = sphere(30, 60);
+  Mesh shuffled = in;
+  std::vector<size_t> order(in.triangle_count());
+  std::iota(order.begin(), order.end(), 0);
+  std::shuffle(order.begin(), order.end(), std::mt19937(1));
+  for (size_t t = 0; t < order.size(); ++t)
+    for (int k = 0; k < 3; ++k) shuffled.indices[3 * t + k] = in.indices[3 * order[t] + k];
+  auto cells_of = [](const Mesh& m) {
+    MeshBounds b = compute_bounds(m, Weight::kArea);
+    GridSpec g = make_grid(b, 10, m.vertex_count(), Weight::kArea);
+    CellTable cells;
+    cpu::bin_vertices(m, b.referenced.data(), g, &cells);
+    cells.quadrics.assign(cells.cell_count(), QcCellQuadric{});
+    cpu::accumulate_quadrics(m, 0, m.triangle_count(), g, &cells);
+    return cells;
+  };
+  const CellTable a = cells_of(in), b = cells_of(shuffled);
+  ASSERT_EQ(a.cell_count(), b.cell_count());
+  for (size_t c = 0; c < a.cell_count(); ++c)
+    for (int k = 0; k < QC_QUADRIC_TERMS; ++k) ASSERT_EQ(a.quadrics[c].q[k], b.quadrics[c].q[k]);
+}
+
+void check_invariants(const Mesh& in, const Mesh& out, const SimplifyStats& s) {
+  const size_t nv = out.vertex_count();
+  std::vector<uint8_t> used(nv, 0);
+  std::vector<std::array<uint32_t, 3>> canon;
+  for (size_t t = 0; t < out.triangle_count(); ++t) {
+    const uint32_t a = out.indices[3 * t], b = out.indices[3 * t + 1], c = out.indices[3 * t + 2];
+    ASSERT_LT(a, nv);
+    ASSERT_LT(b, nv);
+    ASSERT_LT(c, nv);
+    ASSERT_TRUE(a != b && b != c && a != c) << "degenerate triangle " << t;
+    used[a] = used[b] = used[c] = 1;
+    std::array<uint32_t, 3> k = {a, b, c};
+    std::rotate(k.begin(), std::min_element(k.begin(), k.end()), k.end());
+    canon.push_back(k);
+  }
+  std::sort(canon.begin(), canon.end());
+  EXPECT_EQ(std::adjacent_find(canon.begin(), canon.end()), canon.end()) << "duplicate triangle";
+  EXPECT_EQ(std::count(used.begin(), used.end(), 0), 0) << "unreferenced output vertex";
+  EXPECT_LE(nv, s.occupied_cells);
+  // Representatives stay in the input's box.
+  for (size_t v = 0; v < nv; ++v)
+    for (int a = 0; a < 3; ++a) {
+      EXPECT_GE(out.positions[3 * v + a], s.bbox_min[a]);
+      EXPECT_LE(out.positions[3 * v + a], s.bbox_max[a]);
+    }
+  (void)in;
+}
+
+TEST(Pipeline, InvariantsOnASphereAtManyGrids) {
+  const Mesh in = sphere(60, 120);
+  for (uint32_t n : {1u, 2u, 3u, 5u, 8u, 13u, 32u, 100u, 4096u, QC_MAX_GRID})
+    for (auto rep : {Representative::kQuadric, Representative::kMean, Representative::kVertex}) {
+      SimplifyOptions o = grid_options(n);
+      o.representative = rep;
+      SimplifyStats s;
+      const Mesh out = run(in, o, &s);
+      check_invariants(in, out, s);
+      if (n >= 4096) EXPECT_EQ(out.triangle_count(), in.triangle_count());
+    }
+}
+
+TEST(Pipeline, TargetTrianglesWithinFivePercent) {
+  const Mesh in = sphere(200, 400);  // ~160k triangles
+  for (uint64_t target : {200u, 1000u, 5000u, 40000u}) {
+    SimplifyOptions o;
+    o.target_triangles = target;
+    SimplifyStats s;
+    const Mesh out = run(in, o, &s);
+    EXPECT_TRUE(s.target_met) << s.target_note;
+    EXPECT_NEAR(double(out.triangle_count()), double(target), 0.05 * target) << "target " << target;
+    EXPECT_GT(s.grid_searches, 0u);
+  }
+}
+
+TEST(Pipeline, RatioIsATargetFraction) {
+  const Mesh in = sphere(100, 200);
+  SimplifyOptions o;
+  o.ratio = 0.05;
+  const Mesh out = run(in, o);
+  const double target = 0.05 * in.triangle_count();
+  EXPECT_NEAR(double(out.triangle_count()), target, 0.05 * target);
+}
+
+TEST(Pipeline, UnreachableTargetSaysSoAndReturnsTheClosest) {
+  const Mesh in = sphere(20, 40);
+  SimplifyOptions o;
+  o.target_triangles = 2 * in.triangle_count();
+  SimplifyStats s;
+  const Mesh out = run(in, o, &s);
+  EXPECT_FALSE(s.target_met);
+  EXPECT_NE(s.target_note.find("closest"), std::string::npos) << s.target_note;
+  EXPECT_EQ(out.triangle_count(), in.triangle_count());
+  o.target_triangles = 1;
+  run(in, o, &s);
+  EXPECT_FALSE(s.target_met);
+}
+
+TEST(Pipeline, TargetErrorIsMetByTheCoarsestGrid) {
+  const Mesh in = sphere(80, 160);
+  for (double e : {0.02, 0.005}) {
+    SimplifyOptions o;
+    o.target_error = e;
+    SimplifyStats s;
+    run(in, o, &s);
+    EXPECT_TRUE(s.target_met) << s.target_note;
+    EXPECT_LE(s.max_cell_error, e);
+    // One cell coarser fails (the search found the boundary).
+    const uint32_t chosen = std::max({s.grid[0], s.grid[1], s.grid[2]});
+    if (chosen == 1) continue;
+    SimplifyOptions coarser = grid_options(chosen - 1);
+    SimplifyStats s2;
+    run(in, coarser, &s2);
+    if (coarser.grid >= 1 && s.grid_searches > 1) EXPECT_GT(s2.max_cell_error, e);
+  }
+}
+
+TEST(Pipeline, AttributesAreAveragedAndNormalsRenormalised) {
+  Mesh in = plane_grid(8);
+  const size_t nv = in.vertex_count();
+  for (size_t v = 0; v < nv; ++v) {
+    const float tilt = 0.3f * float(v % 3);
+    in.normals.insert(in.normals.end(), {tilt, 0.0f, 1.0f});
+    in.uvs.insert(in.uvs.end(), {in.positions[3 * v] / 8.0f, in.positions[3 * v + 1] / 8.0f});
+    in.colors.insert(in.colors.end(), {1.0f, 0.5f, 0.0f, 1.0f});
+  }
+  const Mesh out = run(in, grid_options(4));
+  ASSERT_EQ(out.normals.size(), 3 * out.vertex_count());
+  ASSERT_EQ(out.uvs.size(), 2 * out.vertex_count());
+  ASSERT_EQ(out.colors.size(), 4 * out.vertex_count());
+  for (size_t v = 0; v < out.vertex_count(); ++v) {
+    const float* n = &out.normals[3 * v];
+    EXPECT_NEAR(n[0] * n[0] + n[1] * n[1] + n[2] * n[2], 1.0f, 1e-5f);
+    EXPECT_GT(n[2], 0.9f);
+    EXPECT_FLOAT_EQ(out.colors[4 * v + 1], 0.5f);
+    // uv means stay within the uv range of their cell.
+    EXPECT_GE(out.uvs[2 * v], 0.0f);
+    EXPECT_LE(out.uvs[2 * v], 1.0f);
+  }
+  SimplifyOptions o = grid_options(4);
+  o.keep_attributes = false;
+  const Mesh bare = run(in, o);
+  EXPECT_TRUE(bare.normals.empty() && bare.uvs.empty() && bare.colors.empty());
+}
+
+}  // namespace
+}  // namespace qc

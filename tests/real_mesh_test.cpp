@@ -1,0 +1,109 @@
+// The pipeline on real meshes: the bundled ones always, the shared set when
+// it is present. Invariants at several grids, and the target search.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <array>
+
+#include "test_support.h"
+
+namespace qc {
+namespace {
+
+std::vector<std::string> all_meshes() {
+  std::vector<std::string> files = {"cgal_cow.off",         "cgal_fandisk.off",       "cgal_dino.off",
+                                    "cgal_armadillo.off",   "cgal_colored_tetra.ply", "cgal_pig.stl",
+                                    "assimp_cube_binary.ply", "assimp_2CylinderEngine.glb",
+                                    "petsc_horse.ply.bz2",  "mujoco_mug.obj"};
+  for (auto& f : files) f = test::repo_data(f);
+  for (const auto& f : test::shared_meshes()) {
+    const std::string name = f.substr(f.find_last_of('/') + 1);
+    bool bundled = false;
+    for (const auto& b : files) bundled |= b.size() >= name.size() && b.compare(b.size() - name.size(), name.size(), name) == 0;
+    if (!bundled) files.push_back(f);
+  }
+  return files;
+}
+
+void check_output(const Mesh& out, const SimplifyStats& s, const std::string& what) {
+  const size_t nv = out.vertex_count();
+  std::vector<uint8_t> used(nv, 0);
+  std::vector<std::array<uint32_t, 3>> canon;
+  canon.reserve(out.triangle_count());
+  for (size_t t = 0; t < out.triangle_count(); ++t) {
+    std::array<uint32_t, 3> k = {out.indices[3 * t], out.indices[3 * t + 1], out.indices[3 * t + 2]};
+    for (uint32_t i : k) ASSERT_LT(i, nv) << what;
+    ASSERT_TRUE(k[0] != k[1] && k[1] != k[2] && k[0] != k[2]) << what << ": degenerate triangle " << t;
+    for (uint32_t i : k) used[i] = 1;
+    std::rotate(k.begin(), std::min_element(k.begin(), k.end()), k.end());
+    canon.push_back(k);
+  }
+  std::sort(canon.begin(), canon.end());
+  ASSERT_EQ(std::adjacent_find(canon.begin(), canon.end()), canon.end()) << what << ": duplicate triangle";
+  ASSERT_EQ(std::count(used.begin(), used.end(), 0), 0) << what << ": unreferenced vertex";
+  ASSERT_LE(nv, s.occupied_cells) << what;
+  for (size_t i = 0; i < out.positions.size(); ++i) ASSERT_TRUE(std::isfinite(out.positions[i])) << what;
+  if (out.has_normals()) ASSERT_EQ(out.normals.size(), 3 * nv) << what;
+}
+
+TEST(RealMeshes, InvariantsAtSeveralGrids) {
+  if (test::shared_data_dir().empty())
+    std::printf("note: shared mesh set not found; checking the bundled meshes only\n");
+  for (const auto& file : all_meshes()) {
+    Mesh in;
+    Status st = read_mesh(file, &in);
+    ASSERT_TRUE(st.ok()) << st.message;
+    for (uint32_t grid : {4u, 16u, 64u, 256u, 4096u}) {
+      for (auto rep : {Representative::kQuadric, Representative::kVertex}) {
+        SimplifyOptions o;
+        o.grid = grid;
+        o.representative = rep;
+        Mesh out;
+        SimplifyStats s;
+        st = simplify(in, o, &out, &s);
+        ASSERT_TRUE(st.ok()) << file << ": " << st.message;
+        check_output(out, s, file + " grid " + std::to_string(grid));
+        EXPECT_EQ(s.output_triangles + s.dropped_degenerate + s.dropped_duplicate, s.input_triangles) << file;
+      }
+    }
+  }
+}
+
+TEST(RealMeshes, TargetTrianglesWithinFivePercent) {
+  for (const auto& file : all_meshes()) {
+    Mesh in;
+    ASSERT_TRUE(read_mesh(file, &in).ok());
+    if (in.triangle_count() < 4000) continue;  // tiny fixtures cannot express most targets
+    for (double frac : {0.01, 0.1, 0.3}) {
+      SimplifyOptions o;
+      o.target_triangles = uint64_t(frac * double(in.triangle_count()));
+      Mesh out;
+      SimplifyStats s;
+      ASSERT_TRUE(simplify(in, o, &out, &s).ok());
+      if (!s.target_met) {
+        // Allowed only when neighbouring grids straddle the target: say so.
+        EXPECT_NE(s.target_note.find("grids"), std::string::npos) << file << ": " << s.target_note;
+        continue;
+      }
+      EXPECT_NEAR(double(out.triangle_count()), double(o.target_triangles), 0.05 * o.target_triangles)
+          << file << " target " << o.target_triangles;
+    }
+  }
+}
+
+TEST(RealMeshes, TargetErrorBoundHolds) {
+  Mesh in = test::load(test::repo_data("cgal_armadillo.off"));
+  for (double e : {0.01, 0.002}) {
+    SimplifyOptions o;
+    o.target_error = e;
+    Mesh out;
+    SimplifyStats s;
+    ASSERT_TRUE(simplify(in, o, &out, &s).ok());
+    EXPECT_TRUE(s.target_met);
+    EXPECT_LE(s.max_cell_error, e);
+    EXPECT_GT(out.triangle_count(), 0u);
+  }
+}
+
+}  // namespace
+}  // namespace qc

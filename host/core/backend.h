@@ -22,10 +22,10 @@ struct CellTable {
   // bin_vertices
   std::vector<uint32_t> vertex_cell;       // per input vertex: cell index, or QC_NO_CELL
   std::vector<uint64_t> keys;              // per cell: Morton key, ascending
-  std::vector<QcCellSums> position_sums;   // per cell: fixed-point sum of normalised positions
   // accumulate_quadrics (may be called once per triangle chunk; it adds)
   std::vector<QcCellQuadric> quadrics;     // per cell
   // solve_representatives
+  std::vector<QcCellSums> position_sums;   // per cell: fixed-point sum of normalised positions
   std::vector<float> representatives;      // per cell: x y z, model units
   std::vector<double> errors;              // per cell: RMS plane distance, normalised units
 
@@ -52,9 +52,9 @@ class ComputeBackend {
   virtual ~ComputeBackend() = default;
   virtual const char* name() const = 0;
 
-  // Cell of every referenced vertex, the sorted occupied keys and each cell's
-  // position sum. `referenced` has one byte per vertex.
-  virtual Status bin_vertices(const MeshView& mesh, const uint8_t* referenced,
+  // Cell of every referenced vertex and the sorted occupied keys.
+  // `referenced` has one bit per vertex (MeshBounds).
+  virtual Status bin_vertices(const MeshView& mesh, const uint64_t* referenced,
                               const GridSpec& grid, CellTable* cells) = 0;
 
   // Adds the plane quadric of triangles [first, first + count) to the cells of
@@ -64,7 +64,8 @@ class ComputeBackend {
                                      const GridSpec& grid, CellTable* cells,
                                      uint64_t* zero_area) = 0;
 
-  // One representative per cell (and its error).
+  // One representative per cell (and its error), from the cell's quadric and
+  // the mean of its vertices.
   virtual Status solve_representatives(const MeshView& mesh, const GridSpec& grid,
                                        Representative mode, CellTable* cells) = 0;
 

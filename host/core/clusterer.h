@@ -20,6 +20,7 @@ struct ClusterRun {
   uint64_t zero_area = 0;
   bool binned = false, solved = false, filtered = false;
 
+  void reset();
   uint64_t output_triangles() const;
   double max_error_relative() const;  // largest cell error / bbox diagonal
 };

@@ -25,8 +25,8 @@ MeshBounds compute_bounds(const MeshView& mesh, Weight weight) {
   const size_t nv = mesh.vertex_count;
   // Only referenced vertices count: a stray unreferenced vertex must not
   // stretch the grid. A byte per vertex is cheap next to the positions.
-  out.referenced.assign(nv, 0);
-  uint8_t* used = out.referenced.data();
+  out.referenced.assign((nv + 63) / 64, 0);
+  uint64_t* used = out.referenced.data();
   const uint32_t* idx = mesh.indices;
   const float* pos = mesh.positions;
   double wsum = 0.0, area_sum = 0.0;
@@ -36,7 +36,9 @@ MeshBounds compute_bounds(const MeshView& mesh, Weight weight) {
       out.bad_triangle = t;
       return out;
     }
-    used[a] = used[b] = used[c] = 1;
+    used[a >> 6] |= uint64_t(1) << (a & 63);
+    used[b >> 6] |= uint64_t(1) << (b & 63);
+    used[c >> 6] |= uint64_t(1) << (c & 63);
     const float* p0 = pos + 3 * size_t(a);
     const float* p1 = pos + 3 * size_t(b);
     const float* p2 = pos + 3 * size_t(c);
@@ -51,7 +53,7 @@ MeshBounds compute_bounds(const MeshView& mesh, Weight weight) {
   float lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
   uint64_t referenced = 0;
   for (size_t v = 0; v < nv; ++v) {
-    if (!used[v]) continue;
+    if (!is_referenced(used, v)) continue;
     ++referenced;
     for (int a = 0; a < 3; ++a) {
       lo[a] = std::min(lo[a], pos[3 * v + a]);

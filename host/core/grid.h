@@ -29,7 +29,10 @@ struct MeshBounds {
   // Input check done on the way: the first triangle with an index out of
   // range (compute_bounds stops there), or SIZE_MAX.
   size_t bad_triangle = SIZE_MAX;
-  std::vector<uint8_t> referenced;  // per vertex: 1 if a triangle uses it
+  // Per vertex, one bit: set if a triangle uses it. Bits, not bytes: on this
+  // class of VM first-touching fresh memory costs ~2.5 ms per MB, more than
+  // the pass that fills it.
+  std::vector<uint64_t> referenced;
 };
 MeshBounds compute_bounds(const MeshView& mesh, Weight weight);
 
@@ -55,6 +58,8 @@ GridSpec make_grid(const MeshBounds& bounds, float resolution, uint64_t vertex_c
                    Weight weight);
 
 // --- per-element maths, shared by the stages (the kernels mirror these) -----
+
+inline bool is_referenced(const uint64_t* bits, size_t v) { return (bits[v >> 6] >> (v & 63)) & 1u; }
 
 inline void normalize_position(const QcGridParams& g, const float* p, float u[3]) {
   u[0] = (p[0] - g.origin[0]) * g.scale;

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <utility>
 
 namespace qc {
 namespace {
@@ -21,42 +20,46 @@ std::string resolution_text(float r) {
 // so steps and interpolation happen in log-log space. The resolution is a
 // real number (cells need not tile the box a whole number of times), which
 // lets the count be tuned finer than whole-cell steps allow: at small
-// targets neighbouring integer grids often differ by 50%. Unlike
-// meshoptimizer's search, the count is taken after duplicate removal, which
-// is what the user gets.
-Status search_triangles(Clusterer& clusterer, uint64_t target, double tolerance, ClusterRun* best,
-                        SearchResult* r) {
-  const MeshBounds& b = clusterer.bounds();
-  const double extent = b.box.longest_extent();
-  const double area = extent > 0 ? b.area_sum_model / (extent * extent) : 0.0;
-  const double kMax = double(QC_MAX_GRID);
-  // First guess: a surface of area A (longest extent 1) crosses about A N^2
-  // cells, and a closed surface has about two triangles per vertex.
-  double n = std::clamp(std::sqrt(double(target) / (2.0 * std::max(area, 1e-12))), 1.0, kMax);
-
-  ClusterRun cur;
-  uint64_t best_diff = UINT64_MAX;
-  double lo = 0, hi = 0;  // finest resolution known under the target, coarsest known over
+// targets neighbouring integer grids often differ by 50%.
+struct CountSearch {
+  uint64_t target = 0;
+  double tolerance = 0.05;  // relative
+  int max_evaluations = 24;
+  // filled in:
+  double best = 0;          // resolution with the count closest to the target
+  uint64_t best_count = 0;
+  double lo = 0, hi = 0;    // finest resolution known under the target, coarsest known over
   uint64_t f_lo = 0, f_hi = 0;
-  const double tol = tolerance * double(target);
-  constexpr int kMaxEvaluations = 24;
-  for (int iter = 0; iter < kMaxEvaluations; ++iter) {
-    const float res = float(n);
-    if (Status s = clusterer.run(res, Need::kTopology, &cur); !s.ok()) return s;
-    ++r->evaluations;
-    const uint64_t f = cur.output_triangles();
+  int evaluations = 0;
+  bool met() const {
+    const uint64_t d = best_count > target ? best_count - target : target - best_count;
+    return evaluations > 0 && double(d) <= tolerance * double(target);
+  }
+};
+
+template <typename Count>
+Status search_count(double start, CountSearch* cs, Count&& count) {
+  const double kMax = double(QC_MAX_GRID);
+  const uint64_t target = cs->target;
+  uint64_t best_diff = UINT64_MAX;
+  double n = std::clamp(start, 1.0, kMax);
+  for (cs->evaluations = 0; cs->evaluations < cs->max_evaluations;) {
+    uint64_t f = 0;
+    if (Status s = count(n, &f); !s.ok()) return s;
+    ++cs->evaluations;
     const uint64_t diff = f > target ? f - target : target - f;
     if (diff < best_diff) {
       best_diff = diff;
-      r->resolution = res;
-      std::swap(cur, *best);
+      cs->best = n;
+      cs->best_count = f;
     }
-    if (double(diff) <= tol) break;
+    if (cs->met()) break;
     if (f < target) {
-      if (n > lo) lo = n, f_lo = f;
+      if (n > cs->lo) cs->lo = n, cs->f_lo = f;
     } else {
-      if (hi == 0 || n < hi) hi = n, f_hi = f;
+      if (cs->hi == 0 || n < cs->hi) cs->hi = n, cs->f_hi = f;
     }
+    const double lo = cs->lo, hi = cs->hi;
     double next;
     if (lo > 0 && hi > 0) {
       // Stop when the bracket is too thin to hold another float resolution
@@ -64,12 +67,11 @@ Status search_triangles(Clusterer& clusterer, uint64_t target, double tolerance,
       // non-monotone count; keep the best seen).
       if (hi <= lo * (1.0 + 1e-6)) break;
       const double x0 = std::log(lo), x1 = std::log(hi);
-      const double y0 = std::log(std::max(double(f_lo), 1.0)), y1 = std::log(double(f_hi));
+      const double y0 = std::log(std::max(double(cs->f_lo), 1.0)), y1 = std::log(double(cs->f_hi));
       double x = y1 > y0 ? x0 + (std::log(double(target)) - y0) * (x1 - x0) / (y1 - y0) : 0.5 * (x0 + x1);
       // Stay inside the bracket, away from its ends, so it keeps shrinking.
       const double margin = 0.1 * (x1 - x0);
-      x = std::clamp(x, x0 + margin, x1 - margin);
-      next = std::exp(x);
+      next = std::exp(std::clamp(x, x0 + margin, x1 - margin));
     } else if (hi > 0) {  // every grid so far gives too many: coarser
       if (n <= 1.0) break;
       next = std::max(1.0, n * std::sqrt(double(target) / double(f)));
@@ -79,16 +81,76 @@ Status search_triangles(Clusterer& clusterer, uint64_t target, double tolerance,
     }
     n = next;
   }
-  const uint64_t got = best->output_triangles();
-  if (double(best_diff) > tol) {
+  return Status::success();
+}
+
+// A cheap estimate of the output count: corners of a sample of triangles
+// keyed directly from their positions, counting those in three distinct
+// cells. It ignores duplicates, so it only steers the exact search's start.
+uint64_t sampled_count(const MeshView& mesh, const MeshBounds& b, float resolution, size_t stride,
+                       Weight weight) {
+  const GridSpec g = make_grid(b, resolution, mesh.vertex_count, weight);
+  uint64_t kept = 0;
+  for (size_t t = 0; t < mesh.triangle_count; t += stride) {
+    const uint32_t* tri = mesh.indices + 3 * t;
+    const uint64_t k0 = vertex_key(g.params, mesh.positions + 3 * size_t(tri[0]));
+    const uint64_t k1 = vertex_key(g.params, mesh.positions + 3 * size_t(tri[1]));
+    const uint64_t k2 = vertex_key(g.params, mesh.positions + 3 * size_t(tri[2]));
+    kept += k0 != k1 && k1 != k2 && k0 != k2;
+  }
+  return kept * stride;
+}
+
+// Unlike meshoptimizer's search, the count that must meet the target is
+// taken after duplicate removal: it is what the user gets.
+Status search_triangles(Clusterer& clusterer, const SimplifyOptions& o, uint64_t target,
+                        ClusterRun* run, SearchResult* r) {
+  const MeshBounds& b = clusterer.bounds();
+  const MeshView& mesh = clusterer.mesh();
+  const double extent = b.box.longest_extent();
+  const double area = extent > 0 ? b.area_sum_model / (extent * extent) : 0.0;
+  // First guess: a surface of area A (longest extent 1) crosses about A N^2
+  // cells, and a closed surface has about two triangles per vertex.
+  double start = std::sqrt(double(target) / (2.0 * std::max(area, 1e-12)));
+
+  // On large inputs, refine the guess on a sample first: a full evaluation
+  // bins every vertex, a sampled one touches a few hundred thousand
+  // triangles. Aim for ~2000 sampled survivors (about 2% noise).
+  const double sample = std::max(50000.0, 2000.0 * double(mesh.triangle_count) / double(target));
+  if (sample * 4 < double(mesh.triangle_count)) {
+    const size_t stride = size_t(double(mesh.triangle_count) / sample);
+    CountSearch pre;
+    pre.target = target;
+    pre.tolerance = 0.01;
+    pre.max_evaluations = 12;
+    search_count(start, &pre, [&](double n, uint64_t* f) {
+      *f = sampled_count(mesh, b, float(n), stride, o.weight);
+      return Status::success();
+    });
+    start = pre.best;
+  }
+
+  CountSearch cs;
+  cs.target = target;
+  cs.tolerance = o.target_tolerance;
+  if (Status s = search_count(start, &cs, [&](double n, uint64_t* f) {
+        if (Status st = clusterer.run(float(n), Need::kTopology, run); !st.ok()) return st;
+        *f = run->output_triangles();
+        return Status::success();
+      });
+      !s.ok())
+    return s;
+  r->evaluations = uint32_t(cs.evaluations);
+  r->resolution = float(cs.best);
+  if (!cs.met()) {
     r->met = false;
     r->note = "target of " + std::to_string(target) + " triangles not reachable within " +
-              std::to_string(int(std::round(tolerance * 100))) + "%: closest is " +
-              std::to_string(got) + " triangles at grid " + resolution_text(r->resolution);
-    if (lo > 0 && hi > 0)
-      r->note += " (between grids " + resolution_text(float(lo)) + " and " +
-                 resolution_text(float(hi)) + " the count jumps from " + std::to_string(f_lo) +
-                 " to " + std::to_string(f_hi) + ")";
+              std::to_string(int(std::round(o.target_tolerance * 100))) + "%: closest is " +
+              std::to_string(cs.best_count) + " triangles at grid " + resolution_text(r->resolution);
+    if (cs.lo > 0 && cs.hi > 0)
+      r->note += " (between grids " + resolution_text(float(cs.lo)) + " and " +
+                 resolution_text(float(cs.hi)) + " the count jumps from " + std::to_string(cs.f_lo) +
+                 " to " + std::to_string(cs.f_hi) + ")";
     else if (r->resolution <= 1.0f)
       r->note += ", the coarsest grid";
     else
@@ -102,38 +164,40 @@ Status search_triangles(Clusterer& clusterer, uint64_t target, double tolerance,
 // of its vertices, and its representative lies in it), so that resolution
 // bounds the search from above. Whole-cell resolutions: the error bound is a
 // tolerance, not a count to hit.
-Status search_error(Clusterer& clusterer, double target_error, ClusterRun* best, SearchResult* r) {
+Status search_error(Clusterer& clusterer, double target_error, ClusterRun* run, SearchResult* r) {
   const MeshBounds& b = clusterer.bounds();
   const double extent = b.box.longest_extent(), diag = b.box.diagonal();
   double upper = diag > 0 ? std::ceil(std::sqrt(3.0) * extent / (target_error * diag)) : 1.0;
   uint32_t hi = uint32_t(std::clamp(upper, 1.0, double(QC_MAX_GRID)));
   uint32_t lo = 0;  // largest grid known to fail
-  ClusterRun cur;
+  double hi_error = 0.0;
   bool hi_evaluated = false;
   while (hi > lo + 1) {
     // Bisect in log space: error falls about as 1/N.
     const uint32_t mid = lo == 0 ? std::max(1u, uint32_t(std::sqrt(double(hi))))
                                  : uint32_t(std::round(std::sqrt(double(lo) * double(hi))));
     const uint32_t m = std::clamp(mid, lo + 1, hi - 1);
-    if (Status s = clusterer.run(float(m), Need::kQuadrics, &cur); !s.ok()) return s;
+    if (Status s = clusterer.run(float(m), Need::kQuadrics, run); !s.ok()) return s;
     ++r->evaluations;
-    if (cur.max_error_relative() <= target_error) {
+    const double e = run->max_error_relative();
+    if (e <= target_error) {
       hi = m;
+      hi_error = e;
       hi_evaluated = true;
-      std::swap(cur, *best);
     } else {
       lo = m;
     }
   }
   r->resolution = float(hi);
   if (!hi_evaluated) {
-    if (Status s = clusterer.run(float(hi), Need::kQuadrics, best); !s.ok()) return s;
+    if (Status s = clusterer.run(float(hi), Need::kQuadrics, run); !s.ok()) return s;
     ++r->evaluations;
+    hi_error = run->max_error_relative();
   }
-  if (best->max_error_relative() > target_error) {
+  if (hi_error > target_error) {
     r->met = false;
     r->note = "target error " + std::to_string(target_error) + " not reached: grid " +
-              std::to_string(hi) + " gives " + std::to_string(best->max_error_relative());
+              std::to_string(hi) + " gives " + std::to_string(hi_error);
   }
   return Status::success();
 }
@@ -152,7 +216,7 @@ Status choose_resolution(Clusterer& clusterer, const SimplifyOptions& o, Cluster
     if (target == 0)
       target = std::max<uint64_t>(
           1, uint64_t(std::llround(o.ratio * double(clusterer.mesh().triangle_count))));
-    return search_triangles(clusterer, target, o.target_tolerance, run, result);
+    return search_triangles(clusterer, o, target, run, result);
   }
   return search_error(clusterer, o.target_error, run, result);
 }

@@ -17,8 +17,8 @@ struct SearchResult {
   std::string note;  // when not met: what was reached instead
 };
 
-// `run` receives the evaluation at the chosen resolution (possibly empty if
-// nothing was evaluated, e.g. an explicit grid).
+// `run` is left holding the last evaluation (its buffers are reused); the
+// driver's Clusterer::run keeps it when its resolution is the chosen one.
 Status choose_resolution(Clusterer& clusterer, const SimplifyOptions& options, ClusterRun* run,
                          SearchResult* result);
 

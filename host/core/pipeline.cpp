@@ -87,7 +87,8 @@ Status Clusterer::solve(ClusterRun* run) {
 
 Status Clusterer::filter(ClusterRun* run) {
   auto t0 = Clock::now();
-  run->triangles = TriangleCells{};
+  run->triangles.cells.clear();
+  run->triangles.dropped_degenerate = 0;
   for (size_t first = 0; first < mesh_.triangle_count; first += options_.chunk_triangles) {
     const size_t count = std::min(options_.chunk_triangles, mesh_.triangle_count - first);
     Status s = backend_.remap_filter_triangles(mesh_, first, count, run->cells, &run->triangles);
@@ -107,7 +108,7 @@ Status Clusterer::filter(ClusterRun* run) {
 // stages already done (during the grid search) are not repeated.
 Status Clusterer::run(float resolution, Need need, ClusterRun* run) {
   if (run->grid.resolution != resolution || !run->binned) {
-    *run = ClusterRun{};
+    run->reset();
     run->grid = make_grid(bounds_, resolution, mesh_.vertex_count, options_.weight);
     if (Status s = bin(run); !s.ok()) return s;
   }
@@ -116,6 +117,17 @@ Status Clusterer::run(float resolution, Need need, ClusterRun* run) {
   if ((need == Need::kTopology || need == Need::kAll) && !run->filtered)
     if (Status s = filter(run); !s.ok()) return s;
   return Status::success();
+}
+
+// Buffers keep their capacity: the search re-runs at several resolutions,
+// and re-touching fresh memory costs more here than the stages' arithmetic.
+void ClusterRun::reset() {
+  binned = solved = filtered = false;
+  zero_area = 0;
+  triangles.cells.clear();
+  triangles.dropped_degenerate = 0;
+  compact.indices.clear();
+  compact.vertex_cells.clear();
 }
 
 uint64_t ClusterRun::output_triangles() const { return compact.indices.size() / 3; }

@@ -57,7 +57,7 @@ class KeySet {
 
 }  // namespace
 
-void bin_vertices(const MeshView& mesh, const uint8_t* referenced, const GridSpec& grid,
+void bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSpec& grid,
                   CellTable* cells) {
   const QcGridParams& g = grid.params;
   const size_t nv = mesh.vertex_count;
@@ -70,7 +70,7 @@ void bin_vertices(const MeshView& mesh, const uint8_t* referenced, const GridSpe
   uint64_t last_key = QC_NO_KEY;
   uint32_t last_id = 0;
   for (size_t v = 0; v < nv; ++v) {
-    if (!referenced[v]) {
+    if (!is_referenced(referenced, v)) {
       vertex_cell[v] = QC_NO_CELL;
       continue;
     }
@@ -94,21 +94,9 @@ void bin_vertices(const MeshView& mesh, const uint8_t* referenced, const GridSpe
   for (size_t i = 0; i < nc; ++i) rank[ids[i]] = uint32_t(i);
   cells->keys.swap(keys);
 
-  // Pass 3: final cell per vertex, and each cell's fixed-point position sum.
-  cells->position_sums.assign(nc, QcCellSums{});
-  QcCellSums* sums = cells->position_sums.data();
-  const float pf = g.position_factor;
-  for (size_t v = 0; v < nv; ++v) {
-    if (vertex_cell[v] == QC_NO_CELL) continue;
-    const uint32_t c = rank[vertex_cell[v]];
-    vertex_cell[v] = c;
-    float u[3];
-    normalize_position(g, mesh.positions + 3 * v, u);
-    sums[c].sum[0] += int64_t(u[0] * pf);
-    sums[c].sum[1] += int64_t(u[1] * pf);
-    sums[c].sum[2] += int64_t(u[2] * pf);
-    sums[c].count += 1;
-  }
+  // Pass 3: final cell per vertex.
+  for (size_t v = 0; v < nv; ++v)
+    if (vertex_cell[v] != QC_NO_CELL) vertex_cell[v] = rank[vertex_cell[v]];
 }
 
 }  // namespace qc::cpu

@@ -8,7 +8,7 @@ class CpuBackend final : public ComputeBackend {
  public:
   const char* name() const override { return "cpu"; }
 
-  Status bin_vertices(const MeshView& mesh, const uint8_t* referenced, const GridSpec& grid,
+  Status bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSpec& grid,
                       CellTable* cells) override {
     cpu::bin_vertices(mesh, referenced, grid, cells);
     return Status::success();

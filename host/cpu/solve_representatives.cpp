@@ -43,6 +43,22 @@ void solve_representatives(const MeshView& mesh, const GridSpec& grid, Represent
   for (int a = 0; a < 3; ++a)
     box_hi[a] = (double(grid.box.max[a]) - double(grid.box.min[a])) * double(g.scale);
 
+  // Each cell's mean position, from fixed-point sums (exact in any order, so
+  // every backend agrees on it bit for bit).
+  cells->position_sums.assign(nc, QcCellSums{});
+  QcCellSums* sums = cells->position_sums.data();
+  const float pf = g.position_factor;
+  for (size_t v = 0; v < mesh.vertex_count; ++v) {
+    const uint32_t c = cells->vertex_cell[v];
+    if (c == QC_NO_CELL) continue;
+    float u[3];
+    normalize_position(g, mesh.positions + 3 * v, u);
+    sums[c].sum[0] += int64_t(u[0] * pf);
+    sums[c].sum[1] += int64_t(u[1] * pf);
+    sums[c].sum[2] += int64_t(u[2] * pf);
+    sums[c].count += 1;
+  }
+
   if (mode == Representative::kVertex) {
     // The input vertex of least quadric error; ties go to the lowest index so
     // every backend picks the same one.

@@ -8,7 +8,7 @@
 
 namespace qc::cpu {
 
-void bin_vertices(const MeshView& mesh, const uint8_t* referenced, const GridSpec& grid,
+void bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSpec& grid,
                   CellTable* cells);
 uint64_t accumulate_quadrics(const MeshView& mesh, size_t first, size_t count,
                              const GridSpec& grid, CellTable* cells);

@@ -238,7 +238,8 @@ TEST(Grid, FixedPointScaleLeavesHeadroom) {
     b.weight_sum_model = w;
     const GridSpec g = make_grid(b, 16, 1000, Weight::kArea);
     EXPECT_LT(9.0 * w * std::ldexp(1.0, g.quadric_shift), std::ldexp(1.0, 62));
-    EXPECT_GE(9.0 * w * std::ldexp(1.0, g.quadric_shift + 1), std::ldexp(1.0, 62) * 0.98);
+    // ... and no more than two bits of headroom are given away (factor 2 margin + floor).
+    EXPECT_GE(9.0 * w * std::ldexp(1.0, g.quadric_shift + 2), std::ldexp(1.0, 62));
   }
 }
 

@@ -96,12 +96,13 @@ GridSpec make_grid(const MeshBounds& bounds, float resolution, uint64_t vertex_c
   // Fixed-point quadrics: each term of one triangle is at most 3w in the unit
   // cube (|n| = 1, d^2 <= 3), a cell gets a triangle at most 3 times, so a
   // cell's sum is at most 9 W for total weight W. Pick the largest power of
-  // two keeping 9 W 2^k below 2^62 (a margin of 1% covers float rounding of
-  // the per-triangle weights).
+  // two keeping 9 W 2^k below 2^62, with a factor 2 for the float rounding
+  // of per-triangle weights (tiny triangles' float areas can be well off
+  // their double areas); it costs one bit of the ~50 kept.
   const double s = 1.0 / extent;  // area scales by s^2, sqrt(area) by s
   double w_unit = weight == Weight::kArea ? bounds.weight_sum_model * s * s
                                           : bounds.weight_sum_model * s;
-  w_unit = std::max(w_unit * 1.01, 1e-30);
+  w_unit = std::max(w_unit * 2.0, 1e-30);
   int k = int(std::floor(std::log2(std::ldexp(1.0, 62) / (9.0 * w_unit))));
   g.quadric_shift = std::clamp(k, 0, 100);
   p.quadric_factor = std::ldexp(1.0f, g.quadric_shift);

@@ -73,7 +73,7 @@ void solve_representatives(const MeshView& mesh, const GridSpec& grid, Represent
       normalize_position(g, mesh.positions + 3 * v, u);
       const double x[3] = {u[0], u[1], u[2]};
       const double e = quadric_error(q[c], x);
-      if (e < best[c]) {
+      if (e < best[c] || best_vertex[c] == QC_NO_CELL) {
         best[c] = e;
         best_vertex[c] = uint32_t(v);
       }

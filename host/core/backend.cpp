@@ -11,16 +11,27 @@ const char* backend_name(Backend b) {
   return "unknown";
 }
 
-std::unique_ptr<ComputeBackend> make_backend(Backend kind, Status* status) {
+std::unique_ptr<ComputeBackend> make_backend(const SimplifyOptions& options, Status* status) {
   *status = Status::success();
+  const Backend kind = options.backend;
   switch (kind) {
     case Backend::kCpu: return make_cpu_backend();
     case Backend::kOpenCL:
+#ifdef QUADCELL_HAVE_OPENCL
+      return make_opencl_backend(options.device, status);
+#else
+      break;
+#endif
     case Backend::kVulkan: break;
   }
+#ifdef QUADCELL_HAVE_OPENCL
+  const char* available = "cpu, opencl";
+#else
+  const char* available = "cpu";
+#endif
   *status = Status::error(StatusCode::kUnsupported,
                           std::string("backend '") + backend_name(kind) +
-                              "' is not built into this quadcell (available: cpu)");
+                              "' is not built into this quadcell (available: " + available + ")");
   return nullptr;
 }
 

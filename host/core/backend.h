@@ -82,7 +82,12 @@ class ComputeBackend {
 };
 
 std::unique_ptr<ComputeBackend> make_cpu_backend();
-// The backend for `kind`, or null with *status saying why (not built, no device).
-std::unique_ptr<ComputeBackend> make_backend(Backend kind, Status* status);
+// The backend options.backend names (on options.device), or null with
+// *status saying why (not built, no device).
+std::unique_ptr<ComputeBackend> make_backend(const SimplifyOptions& options, Status* status);
+#ifdef QUADCELL_HAVE_OPENCL
+// host/opencl: the OpenCL backend on `device` (index or name substring; "" = first GPU, else first device).
+std::unique_ptr<ComputeBackend> make_opencl_backend(const std::string& device, Status* status);
+#endif
 
 }  // namespace qc

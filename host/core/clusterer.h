@@ -18,6 +18,7 @@ struct ClusterRun {
   TriangleCells triangles;
   CompactMesh compact;
   uint64_t zero_area = 0;
+  uint32_t level_min = 0, level_max = 0;  // octree cuts: levels used
   bool binned = false, solved = false, filtered = false;
 
   void reset();
@@ -38,6 +39,9 @@ class Clusterer {
 
   Status run(float resolution, Need need, ClusterRun* run);
 
+  // The last two stages alone, on whatever cells `run` holds (an octree cut).
+  Status filter(ClusterRun* run);
+
   const MeshBounds& bounds() const { return bounds_; }
   const MeshView& mesh() const { return mesh_; }
   const StageTimes& times() const { return times_; }
@@ -46,9 +50,8 @@ class Clusterer {
  private:
   Status bin(ClusterRun* run);
   Status solve(ClusterRun* run);
-  Status filter(ClusterRun* run);
 
-  const MeshView& mesh_;
+  const MeshView mesh_;  // a view: pointers, copied so a temporary view cannot dangle
   const SimplifyOptions& options_;
   ComputeBackend& backend_;
   const MeshBounds& bounds_;

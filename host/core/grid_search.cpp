@@ -1,5 +1,7 @@
 #include "core/grid_search.h"
 
+#include "core/octree.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -25,6 +27,7 @@ struct CountSearch {
   uint64_t target = 0;
   double tolerance = 0.05;  // relative
   int max_evaluations = 24;
+  double min_n = 1.0, max_n = double(QC_MAX_GRID);  // range of the searched variable
   // filled in:
   double best = 0;          // resolution with the count closest to the target
   uint64_t best_count = 0;
@@ -39,10 +42,10 @@ struct CountSearch {
 
 template <typename Count>
 Status search_count(double start, CountSearch* cs, Count&& count) {
-  const double kMax = double(QC_MAX_GRID);
+  const double kMin = cs->min_n, kMax = cs->max_n;
   const uint64_t target = cs->target;
   uint64_t best_diff = UINT64_MAX;
-  double n = std::clamp(start, 1.0, kMax);
+  double n = std::clamp(start, kMin, kMax);
   for (cs->evaluations = 0; cs->evaluations < cs->max_evaluations;) {
     uint64_t f = 0;
     if (Status s = count(n, &f); !s.ok()) return s;
@@ -73,8 +76,8 @@ Status search_count(double start, CountSearch* cs, Count&& count) {
       const double margin = 0.1 * (x1 - x0);
       next = std::exp(std::clamp(x, x0 + margin, x1 - margin));
     } else if (hi > 0) {  // every grid so far gives too many: coarser
-      if (n <= 1.0) break;
-      next = std::max(1.0, n * std::sqrt(double(target) / double(f)));
+      if (n <= kMin) break;
+      next = std::max(kMin, n * std::sqrt(double(target) / double(f)));
     } else {  // too few: finer
       if (n >= kMax) break;
       next = std::min(kMax, f > 0 ? n * std::sqrt(double(target) / double(f)) * 1.02 : n * 4.0);
@@ -203,6 +206,57 @@ Status search_error(Clusterer& clusterer, double target_error, ClusterRun* run, 
 }
 
 }  // namespace
+
+// The octree's count falls as the threshold grows; searching its inverse
+// (about a resolution: error scales with cell size) reuses the count search.
+Status choose_octree_cut(Clusterer& clusterer, const Octree& tree, const SimplifyOptions& o,
+                         ClusterRun* run, SearchResult* r, CutPolicy* policy) {
+  *r = SearchResult{};
+  const MeshBounds& b = clusterer.bounds();
+  const double diag = b.box.diagonal(), extent = b.box.longest_extent();
+  policy->has_focus = o.has_focus;
+  for (int a = 0; a < 3; ++a) policy->focus[a] = o.focus[a];
+  policy->falloff = o.focus_falloff;
+  auto cut_and_count = [&](double error, uint64_t* f) -> Status {
+    policy->error = error;
+    cut_octree(tree, *policy, diag, extent, &run->cells, &run->level_min, &run->level_max);
+    run->binned = run->solved = true;
+    run->filtered = false;
+    if (Status s = clusterer.filter(run); !s.ok()) return s;
+    *f = run->output_triangles();
+    return Status::success();
+  };
+  if (o.target_error > 0 && o.target_triangles == 0 && o.ratio == 0.0) {
+    uint64_t f;
+    r->evaluations = 1;
+    return cut_and_count(o.target_error, &f);
+  }
+  uint64_t target = o.target_triangles;
+  if (target == 0)
+    target = std::max<uint64_t>(1, uint64_t(std::llround(o.ratio * double(clusterer.mesh().triangle_count))));
+  CountSearch cs;
+  cs.target = target;
+  cs.tolerance = std::min(o.target_tolerance, 0.01);
+  cs.max_evaluations = 40;
+  cs.min_n = 1.0;    // threshold 1 x diagonal: everything in the root
+  cs.max_n = 1e12;   // below any representable cell error: the finest level
+  // Start where a uniform grid would be: error about a tenth of a cell.
+  const double area = extent > 0 ? b.area_sum_model / (extent * extent) : 0.0;
+  const double grid_guess = std::sqrt(double(target) / (2.0 * std::max(area, 1e-12)));
+  if (Status s = search_count(grid_guess * 10.0, &cs, [&](double n, uint64_t* f) { return cut_and_count(1.0 / n, f); });
+      !s.ok())
+    return s;
+  r->evaluations = uint32_t(cs.evaluations);
+  uint64_t f;
+  if (Status s = cut_and_count(1.0 / cs.best, &f); !s.ok()) return s;  // leave the best cut in `run`
+  if (!cs.met()) {
+    r->met = false;
+    r->note = "target of " + std::to_string(target) + " triangles not reachable within " +
+              std::to_string(int(std::round(cs.tolerance * 100))) + "% by this octree (depth " +
+              std::to_string(tree.depth) + "): closest is " + std::to_string(f) + " triangles";
+  }
+  return Status::success();
+}
 
 Status choose_resolution(Clusterer& clusterer, const SimplifyOptions& o, ClusterRun* run,
                          SearchResult* result) {

@@ -22,4 +22,12 @@ struct SearchResult {
 Status choose_resolution(Clusterer& clusterer, const SimplifyOptions& options, ClusterRun* run,
                          SearchResult* result);
 
+struct Octree;
+struct CutPolicy;
+// The octree's cut for the options' target_error (directly) or
+// target_triangles / ratio (searched over the threshold); `run` is left
+// holding the chosen cut, filtered and compacted.
+Status choose_octree_cut(Clusterer& clusterer, const Octree& tree, const SimplifyOptions& options,
+                         ClusterRun* run, SearchResult* result, CutPolicy* policy);
+
 }  // namespace qc

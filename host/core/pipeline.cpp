@@ -16,6 +16,7 @@
 #include "core/grid.h"
 #include "core/clusterer.h"
 #include "core/grid_search.h"
+#include "core/octree.h"
 
 namespace qc {
 namespace {
@@ -40,6 +41,10 @@ Status check_options(const SimplifyOptions& o) {
     return Status::error(StatusCode::kInvalidArgument, "target error must be a positive number");
   if (!(o.target_tolerance >= 0.0 && o.target_tolerance < 1.0))
     return Status::error(StatusCode::kInvalidArgument, "target tolerance must be in [0, 1)");
+  if (o.octree && o.grid > 0)
+    return Status::error(StatusCode::kInvalidArgument,
+                         "the octree takes a target error, triangle count or ratio, not a grid "
+                         "(its finest level is 2^max_depth cells per axis)");
   if (o.chunk_triangles == 0)
     return Status::error(StatusCode::kInvalidArgument, "chunk size must be at least 1 triangle");
   return Status::success();
@@ -141,28 +146,36 @@ double ClusterRun::max_error_relative() const {
 
 // ------------------------------------------------------------------ driver
 
-Status simplify(const MeshView& input, const SimplifyOptions& options, Mesh* output,
-                SimplifyStats* stats_out) {
-  const auto t_start = Clock::now();
-  if (!output) return Status::error(StatusCode::kInvalidArgument, "no output mesh given");
+namespace {
+
+// Option and input checks, the backend, and the bounds pass: what every
+// simplification starts with.
+struct Prepared {
+  std::unique_ptr<ComputeBackend> backend;
+  MeshBounds bounds;
+};
+
+Status prepare(const MeshView& input, const SimplifyOptions& options, Prepared* p,
+               SimplifyStats* stats) {
   if (Status s = check_options(options); !s.ok()) return s;
+  if (options.octree && (options.max_depth < 1 || options.max_depth > QC_MORTON_BITS))
+    return Status::error(StatusCode::kInvalidArgument, "octree depth must be in 1..21");
   if (input.triangle_count > 0 && (!input.positions || !input.indices))
     return Status::error(StatusCode::kInvalidArgument, "mesh has triangles but no buffers");
   if (input.vertex_count >= QC_NO_CELL)
     return Status::error(StatusCode::kInvalidArgument, "more than 2^32-1 vertices");
-
-  SimplifyStats stats;
-  stats.input_vertices = input.vertex_count;
-  stats.input_triangles = input.triangle_count;
-  stats.backend = backend_name(options.backend);
+  stats->input_vertices = input.vertex_count;
+  stats->input_triangles = input.triangle_count;
+  stats->backend = backend_name(options.backend);
 
   Status status;
-  std::unique_ptr<ComputeBackend> backend = make_backend(options.backend, &status);
-  if (!backend) return status;
+  p->backend = make_backend(options, &status);
+  if (!p->backend) return status;
 
   // Bounds, with the input check folded into the same pass.
-  auto t0 = Clock::now();
-  MeshBounds bounds = compute_bounds(input, options.weight);
+  const auto t0 = Clock::now();
+  p->bounds = compute_bounds(input, options.weight);
+  const MeshBounds& bounds = p->bounds;
   if (bounds.bad_triangle != SIZE_MAX) {
     const uint32_t* t = input.indices + 3 * bounds.bad_triangle;
     const uint32_t bad = t[0] >= input.vertex_count ? t[0] : t[1] >= input.vertex_count ? t[1] : t[2];
@@ -178,42 +191,27 @@ Status simplify(const MeshView& input, const SimplifyOptions& options, Mesh* out
                                        : std::string("mesh is too large to measure in float"));
   }
   for (int a = 0; a < 3; ++a) {
-    stats.bbox_min[a] = bounds.box.min[a];
-    stats.bbox_max[a] = bounds.box.max[a];
+    stats->bbox_min[a] = bounds.box.min[a];
+    stats->bbox_max[a] = bounds.box.max[a];
   }
-  stats.stage_times.push_back({"bounds", seconds_since(t0)});
+  stats->stage_times.push_back({"bounds", seconds_since(t0)});
+  return Status::success();
+}
 
+void push_stage_times(const StageTimes& st, SimplifyStats* stats) {
+  stats->stage_times.push_back({"bin_vertices", st.bin_vertices});
+  stats->stage_times.push_back({"accumulate_quadrics", st.accumulate_quadrics});
+  stats->stage_times.push_back({"solve_representatives", st.solve_representatives});
+  stats->stage_times.push_back({"remap_filter_triangles", st.remap_filter_triangles});
+  stats->stage_times.push_back({"dedupe_compact", st.dedupe_compact});
+}
+
+// Output: one vertex per surviving cell, at its representative, with the
+// cell means of the attributes.
+void assemble(const MeshView& input, const SimplifyOptions& options, const ClusterRun& run,
+              Mesh* output, SimplifyStats* stats) {
+  const auto t0 = Clock::now();
   *output = Mesh{};
-  if (input.triangle_count == 0) {
-    stats.total_seconds = seconds_since(t_start);
-    if (stats_out) *stats_out = stats;
-    return Status::success();
-  }
-
-  Clusterer clusterer(input, options, *backend, bounds);
-
-  // Choose the grid.
-  t0 = Clock::now();
-  ClusterRun run;
-  SearchResult chosen;
-  if (Status s = choose_resolution(clusterer, options, &run, &chosen); !s.ok()) return s;
-  stats.grid_searches = chosen.evaluations;
-  stats.target_met = chosen.met;
-  stats.target_note = chosen.note;
-  clusterer.reset_times();  // stage times below are the final pass's
-  stats.stage_times.push_back({"choose_grid", seconds_since(t0)});
-
-  // The chosen grid, finished: any stage the search did not run.
-  if (Status s = clusterer.run(chosen.resolution, Need::kAll, &run); !s.ok()) return s;
-  const StageTimes& st = clusterer.times();
-  stats.stage_times.push_back({"bin_vertices", st.bin_vertices});
-  stats.stage_times.push_back({"accumulate_quadrics", st.accumulate_quadrics});
-  stats.stage_times.push_back({"solve_representatives", st.solve_representatives});
-  stats.stage_times.push_back({"remap_filter_triangles", st.remap_filter_triangles});
-  stats.stage_times.push_back({"dedupe_compact", st.dedupe_compact});
-
-  // Output: one vertex per surviving cell, at its representative.
-  t0 = Clock::now();
   const CompactMesh& compact = run.compact;
   output->indices = compact.indices;
   output->positions.resize(3 * compact.vertex_cells.size());
@@ -224,20 +222,139 @@ Status simplify(const MeshView& input, const SimplifyOptions& options, Mesh* out
     max_error = std::max(max_error, run.cells.errors[c]);
   }
   if (options.keep_attributes) average_attributes(input, run.cells, compact, output);
-  stats.stage_times.push_back({"output", seconds_since(t0)});
+  stats->stage_times.push_back({"output", seconds_since(t0)});
 
-  for (int a = 0; a < 3; ++a) stats.grid[a] = run.grid.params.dims[a];
-  stats.cell_size = run.grid.extent / double(run.grid.resolution);
-  stats.occupied_cells = run.cells.cell_count();
-  stats.zero_area_triangles = run.zero_area;
-  stats.dropped_degenerate = run.triangles.dropped_degenerate;
-  stats.dropped_duplicate = compact.dropped_duplicate;
-  stats.dropped_opposite = compact.dropped_opposite;
-  stats.output_vertices = output->vertex_count();
-  stats.output_triangles = output->triangle_count();
-  stats.max_cell_error =
+  for (int a = 0; a < 3; ++a) stats->grid[a] = run.grid.params.dims[a];
+  stats->cell_size = run.grid.extent / double(run.grid.resolution);
+  stats->occupied_cells = run.cells.cell_count();
+  stats->zero_area_triangles = run.zero_area;
+  stats->dropped_degenerate = run.triangles.dropped_degenerate;
+  stats->dropped_duplicate = compact.dropped_duplicate;
+  stats->dropped_opposite = compact.dropped_opposite;
+  stats->output_vertices = output->vertex_count();
+  stats->output_triangles = output->triangle_count();
+  stats->max_cell_error =
       run.grid.diagonal > 0 ? max_error * run.grid.extent / run.grid.diagonal : 0.0;
+}
+
+// The octree path: build every level once, then cut it.
+Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend, const SimplifyOptions& options,
+                       Octree* tree, ClusterRun* run, SimplifyStats* stats) {
+  auto t0 = Clock::now();
+  StageTimes build_times;
+  if (Status s = build_octree(clusterer, backend, options, options.max_depth, tree, &build_times); !s.ok())
+    return s;
+  stats->stage_times.push_back({"build_octree", seconds_since(t0)});
+  clusterer.reset_times();
+  t0 = Clock::now();
+  SearchResult chosen;
+  CutPolicy policy;
+  if (Status s = choose_octree_cut(clusterer, *tree, options, run, &chosen, &policy); !s.ok()) return s;
+  stats->stage_times.push_back({"cut_octree", seconds_since(t0)});
+  run->grid = tree->leaf_grid;
+  run->zero_area = 0;
+  stats->grid_searches = chosen.evaluations;
+  stats->target_met = chosen.met;
+  stats->target_note = chosen.note;
+  stats->octree_depth = tree->depth;
+  stats->octree_level_min = run->level_min;
+  stats->octree_level_max = run->level_max;
+  stats->octree_threshold = policy.error;
+  stats->octree_bytes = tree->memory_bytes();
+  push_stage_times(build_times, stats);
+  return Status::success();
+}
+
+}  // namespace
+
+Status simplify(const MeshView& input, const SimplifyOptions& options, Mesh* output,
+                SimplifyStats* stats_out) {
+  const auto t_start = Clock::now();
+  if (!output) return Status::error(StatusCode::kInvalidArgument, "no output mesh given");
+  SimplifyStats stats;
+  Prepared prep;
+  if (Status s = prepare(input, options, &prep, &stats); !s.ok()) return s;
+  *output = Mesh{};
+  if (input.triangle_count > 0) {
+    Clusterer clusterer(input, options, *prep.backend, prep.bounds);
+    ClusterRun run;
+    if (options.octree) {
+      Octree tree;
+      if (Status s = octree_simplify(clusterer, *prep.backend, options, &tree, &run, &stats); !s.ok())
+        return s;
+    } else {
+      auto t0 = Clock::now();
+      SearchResult chosen;
+      if (Status s = choose_resolution(clusterer, options, &run, &chosen); !s.ok()) return s;
+      stats.grid_searches = chosen.evaluations;
+      stats.target_met = chosen.met;
+      stats.target_note = chosen.note;
+      clusterer.reset_times();  // stage times below are the final pass's
+      stats.stage_times.push_back({"choose_grid", seconds_since(t0)});
+      // The chosen grid, finished: any stage the search did not run.
+      if (Status s = clusterer.run(chosen.resolution, Need::kAll, &run); !s.ok()) return s;
+      push_stage_times(clusterer.times(), &stats);
+    }
+    assemble(input, options, run, output, &stats);
+  }
   stats.total_seconds = seconds_since(t_start);
+  if (stats_out) *stats_out = stats;
+  return Status::success();
+}
+
+Status simplify_lods(const MeshView& input, const SimplifyOptions& options_in,
+                     const std::vector<uint64_t>& targets, std::vector<Mesh>* lods,
+                     std::vector<SimplifyStats>* stats_out) {
+  if (!lods) return Status::error(StatusCode::kInvalidArgument, "no output given");
+  if (targets.empty()) return Status::error(StatusCode::kInvalidArgument, "no LOD targets given");
+  for (uint64_t t : targets)
+    if (t == 0) return Status::error(StatusCode::kInvalidArgument, "LOD targets must be positive");
+  SimplifyOptions options = options_in;
+  options.octree = true;
+  options.grid = 0;
+  options.ratio = 0.0;
+  options.target_error = 0.0;
+  options.target_triangles = targets.front();  // passes check_options; each cut sets its own
+  SimplifyStats base;
+  Prepared prep;
+  if (Status s = prepare(input, options, &prep, &base); !s.ok()) return s;
+  lods->assign(targets.size(), Mesh{});
+  std::vector<SimplifyStats> stats(targets.size(), base);
+  if (input.triangle_count > 0) {
+    Clusterer clusterer(input, options, *prep.backend, prep.bounds);
+    auto t0 = Clock::now();
+    Octree tree;
+    StageTimes build_times;
+    if (Status s = build_octree(clusterer, *prep.backend, options, options.max_depth, &tree, &build_times);
+        !s.ok())
+      return s;
+    const double build_s = seconds_since(t0);
+    for (size_t i = 0; i < targets.size(); ++i) {
+      SimplifyOptions level = options;
+      level.target_triangles = targets[i];
+      clusterer.reset_times();
+      t0 = Clock::now();
+      ClusterRun run;
+      SearchResult chosen;
+      CutPolicy policy;
+      if (Status s = choose_octree_cut(clusterer, tree, level, &run, &chosen, &policy); !s.ok()) return s;
+      run.grid = tree.leaf_grid;
+      SimplifyStats& st = stats[i];
+      // The build is shared: the first level carries its cost.
+      st.stage_times.push_back({"build_octree", i == 0 ? build_s : 0.0});
+      st.stage_times.push_back({"cut_octree", seconds_since(t0)});
+      st.grid_searches = chosen.evaluations;
+      st.target_met = chosen.met;
+      st.target_note = chosen.note;
+      st.octree_depth = tree.depth;
+      st.octree_level_min = run.level_min;
+      st.octree_level_max = run.level_max;
+      st.octree_threshold = policy.error;
+      st.octree_bytes = tree.memory_bytes();
+      assemble(input, level, run, &(*lods)[i], &st);
+      for (const auto& t : st.stage_times) st.total_seconds += t.seconds;
+    }
+  }
   if (stats_out) *stats_out = stats;
   return Status::success();
 }

@@ -125,11 +125,26 @@ struct SimplifyOptions {
   Representative representative = Representative::kQuadric;
   Weight weight = Weight::kArea;
   Backend backend = Backend::kCpu;
+  std::string device;  // backend device: index or name substring; empty = first GPU, else first device
   // Drop a triangle whose opposite-winding twin was already emitted. Off by
   // default: renderers that cull back faces need both sides of a thin sheet.
   bool drop_opposite = false;
   // Carry normals (re-normalised), uvs and colours: area-weighted cell means.
   bool keep_attributes = true;
+  // Octree clustering (DeCoro & Tatarchuk 2007): quadrics for every level
+  // 1..max_depth from one accumulation; target_error makes each region stop
+  // at the coarsest cell within it (adaptive), target_triangles / ratio
+  // search that threshold over the built tree (within 1% where the tree can
+  // express it). grid is not used with the octree.
+  bool octree = false;
+  uint32_t max_depth = 10;  // finest level: 2^max_depth cells per axis, 1 .. 21
+  // View-dependent cuts: the error threshold scales with distance from
+  // `focus` (model units): target_error at focus_falloff x bbox diagonal,
+  // proportionally finer nearer (down to 1/8) and coarser farther.
+  bool has_focus = false;
+  float focus[3] = {0, 0, 0};
+  double focus_falloff = 0.25;
+
   // Triangles per accumulation chunk (the streaming path uses the same
   // accumulation; in-core runs use it to bound temporary memory). > 0.
   size_t chunk_triangles = size_t(1) << 20;
@@ -158,6 +173,11 @@ struct SimplifyStats {
   bool target_met = true;                // false: the closest reachable result was returned
   std::string target_note;               // why a target was not met, and what was reached
   double max_cell_error = 0.0;           // relative to bbox diagonal (see target_error)
+  // Octree runs: finest level, the coarsest and finest levels the cut used,
+  // the error threshold it used (relative to the diagonal), and the tree's memory.
+  uint32_t octree_depth = 0, octree_level_min = 0, octree_level_max = 0;
+  double octree_threshold = 0.0;
+  uint64_t octree_bytes = 0;
   double bbox_min[3] = {0, 0, 0};
   double bbox_max[3] = {0, 0, 0};
   std::string backend;
@@ -170,6 +190,13 @@ struct SimplifyStats {
 // Simplifies `input` into `output` (replaced). `stats` may be null.
 Status simplify(const MeshView& input, const SimplifyOptions& options, Mesh* output,
                 SimplifyStats* stats);
+
+// A chain of levels of detail from one accumulation (an octree is built
+// once; each target is a cut of it): lods[i] gets about targets[i]
+// triangles. options.octree is implied; its size fields are ignored.
+Status simplify_lods(const MeshView& input, const SimplifyOptions& options,
+                     const std::vector<uint64_t>& targets, std::vector<Mesh>* lods,
+                     std::vector<SimplifyStats>* stats);
 
 // Reads a mesh; the format follows the extension (.ply .obj .off .stl .gltf
 // .glb, and .ply/.obj/.off/.stl with .gz or .bz2). Errors name the file.

@@ -211,6 +211,13 @@ enum class WriteFormat { kFromExtension, kPlyBinary, kPlyAscii, kObj, kStl };
 Status write_mesh(const std::string& path, const MeshView& mesh,
                   WriteFormat format = WriteFormat::kFromExtension);
 
+// Writes a chain of LODs as one glTF 2.0 file (.gltf with the buffer
+// embedded, or .glb) using the MSFT_lod extension: one node per level, the
+// first (finest) in the scene listing the others, each with its own mesh
+// (positions, indices, and normals / uvs / colours when present). Written
+// under a temporary name and renamed when complete.
+Status write_gltf_lods(const std::string& path, const std::vector<Mesh>& lods);
+
 // Topology and content facts, for `quadcell info`.
 struct MeshInfo {
   uint64_t vertices = 0;

@@ -1,0 +1,65 @@
+# libFuzzer targets, one per reader, each a ctest test labelled `fuzz` that
+# fuzzes for 15 s from a seed corpus copied out of tests/data. Included from
+# the top level when QUADCELL_FUZZ=ON (clang; ./run also turns on ASan+UBSan).
+if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(FATAL_ERROR "QUADCELL_FUZZ=ON needs clang: CC=clang CXX=clang++")
+endif()
+
+# The readers alone, built again with coverage instrumentation so libFuzzer
+# can steer; quadcell_lib itself stays as the tests use it.
+file(GLOB QC_FUZZ_IO_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/host/io/*.cpp)
+add_library(quadcell_io_fuzz STATIC ${QC_FUZZ_IO_SOURCES})
+target_include_directories(quadcell_io_fuzz PUBLIC ${PROJECT_SOURCE_DIR}/host/include ${PROJECT_SOURCE_DIR}/host)
+target_compile_options(quadcell_io_fuzz PRIVATE -fsanitize=fuzzer-no-link)
+target_link_libraries(quadcell_io_fuzz PRIVATE ZLIB::ZLIB BZip2::BZip2 TinyGLTF::TinyGLTF)
+
+set(QC_FUZZ_TIME 15 CACHE STRING "Seconds each fuzz test runs under ctest")
+set(QC_FUZZ_SEEDS ${PROJECT_SOURCE_DIR}/tests/data)
+
+# target suffix | MeshFormat enumerator | seed file patterns (comma separated)
+set(QC_FUZZ_TARGETS
+  "ply|kPly|*.ply"
+  "obj|kObj|*.obj"
+  "off|kOff|*.off"
+  "stl|kStl|*.stl"
+  "gltf|kGltf|*.glb,*.gltf")
+
+foreach(spec ${QC_FUZZ_TARGETS})
+  string(REPLACE "|" ";" parts "${spec}")
+  list(GET parts 0 fmt)
+  list(GET parts 1 enumerator)
+  list(GET parts 2 patterns)
+  set(name fuzz_${fmt})
+  add_executable(${name} fuzz_reader.cpp)
+  target_compile_definitions(${name} PRIVATE QC_FUZZ_FORMAT=${enumerator})
+  target_compile_options(${name} PRIVATE -fsanitize=fuzzer)
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+  target_link_libraries(${name} PRIVATE quadcell_io_fuzz)
+
+  # Seeds: the good fixtures and the bad corpus of this format, copied at
+  # configure time; libFuzzer adds what it finds to corpus/<fmt>, which
+  # stays under the build tree.
+  set(seed_dir ${CMAKE_CURRENT_BINARY_DIR}/seeds/${fmt})
+  set(work_dir ${CMAKE_CURRENT_BINARY_DIR}/corpus/${fmt})
+  file(MAKE_DIRECTORY ${seed_dir} ${work_dir} ${CMAKE_CURRENT_BINARY_DIR}/artifacts)
+  string(REPLACE "," ";" pattern_list "${patterns}")
+  foreach(p ${pattern_list})
+    file(GLOB seeds CONFIGURE_DEPENDS ${QC_FUZZ_SEEDS}/${p} ${QC_FUZZ_SEEDS}/bad/${p})
+    # The small bundled meshes too.
+    file(GLOB bundled ${PROJECT_SOURCE_DIR}/data/${p})
+    foreach(b ${bundled})
+      file(SIZE ${b} bytes)
+      if(bytes LESS 65536)
+        list(APPEND seeds ${b})
+      endif()
+    endforeach()
+    if(seeds)
+      file(COPY ${seeds} DESTINATION ${seed_dir})
+    endif()
+  endforeach()
+
+  add_test(NAME ${name}
+           COMMAND ${name} -max_total_time=${QC_FUZZ_TIME} -rss_limit_mb=1024 -timeout=10 -print_final_stats=1
+                   -artifact_prefix=${CMAKE_CURRENT_BINARY_DIR}/artifacts/${name}- ${work_dir} ${seed_dir})
+  set_tests_properties(${name} PROPERTIES LABELS fuzz TIMEOUT 300)
+endforeach()

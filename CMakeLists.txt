@@ -41,12 +41,15 @@ add_library(quadcell_lib STATIC ${QC_CORE_SOURCES} ${QC_CPU_SOURCES} ${QC_IO_SOU
 target_include_directories(quadcell_lib PUBLIC host/include PRIVATE host)
 target_link_libraries(quadcell_lib PUBLIC Threads::Threads PRIVATE ZLIB::ZLIB BZip2::BZip2 TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json)
 target_compile_definitions(quadcell_lib PRIVATE QUADCELL_VERSION="${PROJECT_VERSION}")
+add_subdirectory(host/opencl)
+
+add_subdirectory(host/error)
 
 # --- the tool -----------------------------------------------------------------
 file(GLOB QC_APP_SOURCES CONFIGURE_DEPENDS host/app/*.cpp)
 add_executable(quadcell ${QC_APP_SOURCES})
 target_include_directories(quadcell PRIVATE host)
-target_link_libraries(quadcell PRIVATE quadcell_lib nlohmann_json::nlohmann_json CLI11::CLI11)
+target_link_libraries(quadcell PRIVATE quadcell_lib quadcell_error nlohmann_json::nlohmann_json CLI11::CLI11)
 
 if(QUADCELL_BUILD_TESTS)
   enable_testing()

@@ -11,3 +11,4 @@ add_executable(quadcell_bench ${QC_BENCH_SOURCES})
 target_include_directories(quadcell_bench PRIVATE ${PROJECT_SOURCE_DIR}/host)
 target_link_libraries(quadcell_bench PRIVATE quadcell_lib benchmark::benchmark
                       meshoptimizer::meshoptimizer)
+target_link_libraries(quadcell_bench PRIVATE quadcell_error)  # bench_measure.cpp

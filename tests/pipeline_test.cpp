@@ -20,13 +20,25 @@ Mesh make_mesh(std::vector<float> positions, std::vector<uint32_t> indices) {
   return m;
 }
 
+// The backend every test here runs on: this file is built twice, as
+// test_pipeline (cpu) and as test_pipeline_opencl (tests/opencl.cmake, with
+// QC_TEST_BACKEND_OPENCL), so every pipeline test runs on both backends.
+#ifdef QC_TEST_BACKEND_OPENCL
+constexpr Backend kTestBackend = Backend::kOpenCL;
+#else
+constexpr Backend kTestBackend = Backend::kCpu;
+#endif
+
 SimplifyOptions grid_options(uint32_t n) {
   SimplifyOptions o;
   o.grid = n;
+  o.backend = kTestBackend;
   return o;
 }
 
-Mesh run(const Mesh& in, const SimplifyOptions& o, SimplifyStats* stats = nullptr) {
+Mesh run(const Mesh& in, const SimplifyOptions& options, SimplifyStats* stats = nullptr) {
+  SimplifyOptions o = options;
+  if (o.backend == Backend::kCpu) o.backend = kTestBackend;
   Mesh out;
   SimplifyStats s;
   Status st = simplify(in, o, &out, &s);

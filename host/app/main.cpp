@@ -11,6 +11,10 @@
 #include <string>
 #include <unistd.h>
 
+#include "app/error_commands.h"
+#include "app/lod_command.h"
+#include "app/devices_command.h"
+
 namespace {
 
 using json = nlohmann::json;
@@ -61,7 +65,7 @@ json stats_json(const qc::SimplifyStats& s, const qc::SimplifyOptions& o, const 
   for (const auto& st : s.stage_times) stages[st.stage] = st.seconds;
   stages["read"] = read_s;
   stages["write"] = write_s;
-  return json{
+  json j = json{
       {"input", {{"file", in}, {"vertices", s.input_vertices}, {"triangles", s.input_triangles}}},
       {"output", {{"file", out}, {"vertices", s.output_vertices}, {"triangles", s.output_triangles}}},
       {"grid", {s.grid[0], s.grid[1], s.grid[2]}},
@@ -83,6 +87,12 @@ json stats_json(const qc::SimplifyStats& s, const qc::SimplifyOptions& o, const 
       {"weight", o.weight == qc::Weight::kArea ? "area" : "sqrt-area"},
       {"seconds", {{"stages", stages}, {"simplify", s.total_seconds}}},
   };
+  if (s.octree_depth > 0)
+    j["octree"] = {{"depth", s.octree_depth},
+                   {"levels_used", {s.octree_level_min, s.octree_level_max}},
+                   {"threshold_relative", s.octree_threshold},
+                   {"bytes", s.octree_bytes}};
+  return j;
 }
 
 double since(std::chrono::steady_clock::time_point t0) {
@@ -90,7 +100,7 @@ double since(std::chrono::steady_clock::time_point t0) {
 }
 
 int cmd_simplify(const std::string& in, const std::string& out, qc::SimplifyOptions o,
-                 const std::string& stats_path, bool ascii, bool quiet) {
+                 const std::string& stats_path, bool ascii, bool quiet, bool measure) {
   auto t0 = std::chrono::steady_clock::now();
   qc::Mesh mesh;
   if (qc::Status s = qc::read_mesh(in, &mesh); !s.ok()) return fail(s.message);
@@ -100,6 +110,11 @@ int cmd_simplify(const std::string& in, const std::string& out, qc::SimplifyOpti
   qc::Mesh result;
   qc::SimplifyStats stats;
   if (qc::Status s = qc::simplify(mesh, o, &result, &stats); !s.ok()) return fail(in + ": " + s.message);
+  qc::MeasureReport error;  // --measure: the result against the input
+  if (qc::Status s; measure && !(s = qc::app::measure_simplified(mesh, result, &error)).ok()) {
+    std::fprintf(stderr, "quadcell: warning: %s: cannot measure the result: %s\n", in.c_str(), s.message.c_str());
+    measure = false;
+  }
 
   t0 = std::chrono::steady_clock::now();
   const auto fmt = ascii ? qc::WriteFormat::kPlyAscii : qc::WriteFormat::kFromExtension;
@@ -107,7 +122,8 @@ int cmd_simplify(const std::string& in, const std::string& out, qc::SimplifyOpti
   const double write_s = since(t0);
 
   if (!stats_path.empty()) {
-    const json j = stats_json(stats, o, in, out, read_s, write_s);
+    json j = stats_json(stats, o, in, out, read_s, write_s);
+    if (measure) j["error"] = qc::app::measure_json(error);
     if (qc::Status s = write_text_atomically(stats_path, j.dump(2) + "\n"); !s.ok()) {
       std::remove(out.c_str());  // all or nothing: a run that fails writes nothing
       return fail(s.message);
@@ -136,6 +152,7 @@ int cmd_simplify(const std::string& in, const std::string& out, qc::SimplifyOpti
     }
     std::fprintf(stderr, "  ms: read %.1f,%s, write %.1f (simplify %.1f)\n", read_s * 1e3,
                  times.c_str(), write_s * 1e3, stats.total_seconds * 1e3);
+    if (measure) qc::app::print_measure(stderr, error, "  ");
   }
   return 0;
 }
@@ -229,6 +246,7 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"area", "sqrt-area"}));
   simp->add_option("--backend", backend, "cpu | opencl | vulkan")
       ->check(CLI::IsMember({"cpu", "opencl", "vulkan"}));
+  simp->add_option("--device", o.device, "backend device: index (see `quadcell devices`) or name substring");
   simp->add_option("--stats", stats_path, "write counts, grid and stage times as JSON");
   simp->add_flag("--drop-opposite", o.drop_opposite,
                  "also drop a triangle whose opposite winding was already kept");
@@ -237,6 +255,26 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber);
   simp->add_flag("--ascii", ascii, "write ascii PLY");
   simp->add_flag("-q,--quiet", quiet, "no summary on stderr");
+  std::string lods_spec;
+  std::vector<float> focus;
+  simp->add_flag("--octree", o.octree,
+                 "adaptive octree clustering: every level from one pass; regions stop at the coarsest "
+                 "cell within the error (with --target-error) or the threshold is searched (with a count)");
+  simp->add_option("--max-depth", o.max_depth, "octree: finest level, 2^D cells per axis (default 10)")
+      ->check(CLI::Range(1u, 21u));
+  simp->add_option("--focus", focus, "octree: refine near X,Y,Z (model units), coarsen far away")
+      ->delimiter(',')
+      ->expected(3);
+  simp->add_option("--falloff", o.focus_falloff,
+                   "octree focus: distance (x bbox diagonal) where the threshold is the target error")
+      ->check(CLI::PositiveNumber);
+  simp->add_option("--lods", lods_spec,
+                   "a chain of LODs from one octree: N levels (each half the last) or a list T1,T2,...; "
+                   "OUT .gltf/.glb holds all levels (MSFT_lod), other formats get OUT.lod0.ext, ...");
+  bool measure = false;
+  simp->add_flag("--measure", measure, "measure the result against the input (as `quadcell measure`)");
+  auto error_commands = qc::app::add_error_commands(app);  // measure, render, compare
+  auto* devices = qc::app::add_devices_command(app);
 
   // info
   auto* info = app.add_subcommand("info", "Counts, bounds, attributes and topology of a mesh");
@@ -263,7 +301,8 @@ int main(int argc, char** argv) {
   }
 
   if (*simp) {
-    if (o.grid == 0 && o.target_triangles == 0 && o.ratio == 0.0 && o.target_error == 0.0) o.ratio = 0.1;
+    if (o.grid == 0 && o.target_triangles == 0 && o.ratio == 0.0 && o.target_error == 0.0 && lods_spec.empty())
+      o.ratio = 0.1;
     o.representative = representative == "mean"     ? qc::Representative::kMean
                        : representative == "vertex" ? qc::Representative::kVertex
                                                     : qc::Representative::kQuadric;
@@ -272,8 +311,20 @@ int main(int argc, char** argv) {
                 : backend == "vulkan" ? qc::Backend::kVulkan
                                       : qc::Backend::kCpu;
     o.keep_attributes = !no_attributes;
-    return cmd_simplify(in, out, o, stats_path, ascii, quiet);
+    if (focus.size() == 3) {
+      o.has_focus = true;
+      for (int a = 0; a < 3; ++a) o.focus[a] = focus[a];
+      if (!o.octree) return fail("--focus needs --octree");
+    }
+    if (!lods_spec.empty()) {
+      o.octree = true;
+      return qc::app::run_lods(in, out, o, lods_spec, stats_path, ascii, quiet, measure);
+    }
+    if (o.octree && o.grid > 0) return fail("--grid is a uniform-grid size; with --octree use --max-depth");
+    return cmd_simplify(in, out, o, stats_path, ascii, quiet, measure);
   }
+  if (int rc = 0; qc::app::run_error_commands(*error_commands, &rc)) return rc;
+  if (*devices) return qc::app::run_devices_command();
   if (*info) return cmd_info(info_in, info_json);
   if (*gen) return cmd_generate(gen_out, gen_tris, gen_seed, gen_ascii);
   return 1;

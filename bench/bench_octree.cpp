@@ -1,0 +1,102 @@
+// The octree: one build serving a chain of LODs, against the same chain made
+// by separate runs (uniform grid and octree), so "N levels cost far less
+// than N runs" is a ratio from one binary. items_processed is input
+// triangles per chain.
+#include <cmath>
+#include <vector>
+
+#include "bench_common.h"
+
+namespace qc::bench {
+namespace {
+
+// Eight levels, each half the triangles of the one before, from 1/4 of the input.
+std::vector<uint64_t> chain(const Mesh& m) {
+  std::vector<uint64_t> t;
+  uint64_t n = m.triangle_count() / 4;
+  for (int i = 0; i < 8; ++i, n /= 2) t.push_back(n);
+  return t;
+}
+
+void check_chain(benchmark::State& state, const std::vector<uint64_t>& targets, const std::vector<Mesh>& lods,
+                 double tolerance) {
+  for (size_t i = 0; i < lods.size(); ++i) {
+    const double got = double(lods[i].triangle_count()), want = double(targets[i]);
+    if (std::fabs(got / want - 1.0) > tolerance) {
+      state.SkipWithError("a level missed its target");
+      return;
+    }
+  }
+}
+
+// One octree build, eight cuts.
+void BM_lod_chain_octree(benchmark::State& state) {
+  const Mesh* mesh = input(state);
+  if (!mesh) return;
+  const auto targets = chain(*mesh);
+  std::vector<Mesh> lods;
+  std::vector<SimplifyStats> stats;
+  for (auto _ : state) {
+    const Status s = simplify_lods(*mesh, SimplifyOptions{}, targets, &lods, &stats);
+    if (!s.ok()) {
+      state.SkipWithError(s.message.c_str());
+      return;
+    }
+  }
+  check_chain(state, targets, lods, 0.01);
+  state.SetItemsProcessed(int64_t(mesh->triangle_count()) * state.iterations());
+  state.counters["levels"] = double(lods.size());
+}
+BENCHMARK(BM_lod_chain_octree)->Arg(kSmall)->Arg(kLarge)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// The same chain as eight separate simplify() calls.
+void separate_runs(benchmark::State& state, bool octree) {
+  const Mesh* mesh = input(state);
+  if (!mesh) return;
+  const auto targets = chain(*mesh);
+  std::vector<Mesh> lods(targets.size());
+  for (auto _ : state) {
+    for (size_t i = 0; i < targets.size(); ++i) {
+      SimplifyOptions o;
+      o.octree = octree;
+      o.target_triangles = targets[i];
+      const Status s = simplify(*mesh, o, &lods[i], nullptr);
+      if (!s.ok()) {
+        state.SkipWithError(s.message.c_str());
+        return;
+      }
+    }
+  }
+  check_chain(state, targets, lods, octree ? 0.01 : 0.05);
+  state.SetItemsProcessed(int64_t(mesh->triangle_count()) * state.iterations());
+}
+void BM_lod_chain_separate_uniform(benchmark::State& state) { separate_runs(state, false); }
+void BM_lod_chain_separate_octree(benchmark::State& state) { separate_runs(state, true); }
+BENCHMARK(BM_lod_chain_separate_uniform)->Arg(kSmall)->Arg(kLarge)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_lod_chain_separate_octree)->Arg(kSmall)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// One adaptive octree simplification at 1% (build + threshold search).
+void BM_simplify_octree(benchmark::State& state) {
+  const Mesh* mesh = input(state);
+  if (!mesh) return;
+  SimplifyOptions o;
+  o.octree = true;
+  o.target_triangles = target_triangles(*mesh);
+  Mesh out;
+  SimplifyStats stats;
+  for (auto _ : state) {
+    const Status s = simplify(*mesh, o, &out, &stats);
+    if (!s.ok()) {
+      state.SkipWithError(s.message.c_str());
+      return;
+    }
+  }
+  state.SetItemsProcessed(int64_t(mesh->triangle_count()) * state.iterations());
+  state.counters["output_triangles"] = double(out.triangle_count());
+  state.counters["octree_MB"] = double(stats.octree_bytes) / 1e6;
+  state.counters["cut_searches"] = double(stats.grid_searches);
+}
+BENCHMARK(BM_simplify_octree)->Arg(kSmall)->Arg(kLarge)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
+}  // namespace qc::bench

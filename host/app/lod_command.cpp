@@ -1,0 +1,166 @@
+#include "app/lod_command.h"
+
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <unistd.h>
+
+#include "app/error_commands.h"
+
+namespace qc::app {
+namespace {
+
+bool is_gltf(const std::string& path) {
+  auto ends = [&](const char* s) {
+    const size_t n = std::strlen(s);
+    return path.size() >= n && path.compare(path.size() - n, n, s) == 0;
+  };
+  return ends(".gltf") || ends(".glb");
+}
+
+int fail(const std::string& message) {
+  std::fprintf(stderr, "quadcell: error: %s\n", message.c_str());
+  return 1;
+}
+
+}  // namespace
+
+Status parse_lod_spec(const std::string& spec, uint64_t input_triangles, std::vector<uint64_t>* targets) {
+  targets->clear();
+  const auto bad = [&] {
+    return Status::error(StatusCode::kInvalidArgument,
+                         "--lods takes a level count or a comma-separated list of triangle counts, not '" +
+                             spec + "'");
+  };
+  if (spec.empty()) return bad();
+  std::vector<uint64_t> values;
+  size_t pos = 0;
+  while (pos <= spec.size()) {
+    const size_t comma = spec.find(',', pos);
+    const std::string item = spec.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
+    if (item.empty() || item.find_first_not_of("0123456789") != std::string::npos || item.size() > 18) return bad();
+    values.push_back(std::stoull(item));
+    if (values.back() == 0) return bad();
+    if (comma == std::string::npos) break;
+    pos = comma + 1;
+  }
+  if (values.size() == 1) {
+    const uint64_t n = values[0];
+    if (n > 32) return Status::error(StatusCode::kInvalidArgument, "--lods: at most 32 levels");
+    uint64_t t = input_triangles;
+    for (uint64_t i = 0; i < n; ++i) {
+      t /= 2;
+      if (t < 4) break;
+      targets->push_back(t);
+    }
+    if (targets->empty()) return Status::error(StatusCode::kInvalidArgument, "--lods: the mesh is too small");
+    return Status::success();
+  }
+  *targets = values;
+  return Status::success();
+}
+
+std::string lod_path(const std::string& out, size_t level) {
+  const size_t slash = out.find_last_of('/');
+  const size_t dot = out.find('.', slash == std::string::npos ? 0 : slash + 1);
+  const std::string tag = ".lod" + std::to_string(level);
+  if (dot == std::string::npos) return out + tag;
+  return out.substr(0, dot) + tag + out.substr(dot);
+}
+
+int run_lods(const std::string& in, const std::string& out, const SimplifyOptions& options,
+             const std::string& spec, const std::string& stats_path, bool ascii, bool quiet,
+             bool measure) {
+  Mesh mesh;
+  if (Status s = read_mesh(in, &mesh); !s.ok()) return fail(s.message);
+  if (mesh.triangle_count() == 0) return fail(in + ": mesh has no triangles");
+  std::vector<uint64_t> targets;
+  if (Status s = parse_lod_spec(spec, mesh.triangle_count(), &targets); !s.ok()) return fail(s.message);
+
+  std::vector<Mesh> lods;
+  std::vector<SimplifyStats> stats;
+  if (Status s = simplify_lods(mesh, options, targets, &lods, &stats); !s.ok()) return fail(in + ": " + s.message);
+
+  std::vector<MeasureReport> errors(lods.size());
+  if (measure)
+    for (size_t i = 0; i < lods.size(); ++i)
+      if (Status s = measure_simplified(mesh, lods[i], &errors[i]); !s.ok()) {
+        std::fprintf(stderr, "quadcell: warning: cannot measure level %zu: %s\n", i, s.message.c_str());
+        measure = false;
+      }
+
+  // Write everything, or nothing: on a failure remove what was written.
+  std::vector<std::string> written;
+  auto undo = [&] {
+    for (const auto& f : written) std::remove(f.c_str());
+  };
+  if (is_gltf(out)) {
+    if (Status s = write_gltf_lods(out, lods); !s.ok()) return fail(s.message);
+    written.push_back(out);
+  } else {
+    for (size_t i = 0; i < lods.size(); ++i) {
+      const std::string path = lod_path(out, i);
+      if (Status s = write_mesh(path, lods[i], ascii ? WriteFormat::kPlyAscii : WriteFormat::kFromExtension);
+          !s.ok()) {
+        undo();
+        return fail(s.message);
+      }
+      written.push_back(path);
+    }
+  }
+
+  nlohmann::json levels = nlohmann::json::array();
+  double total = 0;
+  for (size_t i = 0; i < lods.size(); ++i) {
+    const SimplifyStats& s = stats[i];
+    total += s.total_seconds;
+    nlohmann::json l = {{"level", i},
+                        {"file", is_gltf(out) ? out : lod_path(out, i)},
+                        {"target_triangles", targets[i]},
+                        {"triangles", s.output_triangles},
+                        {"vertices", s.output_vertices},
+                        {"target_met", s.target_met},
+                        {"cut_searches", s.grid_searches},
+                        {"octree_threshold_relative", s.octree_threshold},
+                        {"octree_levels", {s.octree_level_min, s.octree_level_max}},
+                        {"max_cell_error_relative", s.max_cell_error},
+                        {"seconds", s.total_seconds}};
+    if (measure) l["error"] = measure_json(errors[i]);
+    levels.push_back(l);
+  }
+  if (!stats_path.empty()) {
+    const nlohmann::json j = {{"input", {{"file", in}, {"triangles", mesh.triangle_count()}, {"vertices", mesh.vertex_count()}}},
+                              {"octree_depth", options.max_depth},
+                              {"octree_bytes", stats.empty() ? 0 : stats[0].octree_bytes},
+                              {"levels", levels},
+                              {"seconds", total}};
+    const std::string tmp = stats_path + ".tmp-" + std::to_string(getpid());
+    std::ofstream f(tmp);
+    f << j.dump(2) << "\n";
+    f.close();
+    if (!f || std::rename(tmp.c_str(), stats_path.c_str()) != 0) {
+      std::remove(tmp.c_str());
+      undo();
+      return fail(stats_path + ": cannot write stats");
+    }
+  }
+  if (!quiet) {
+    std::fprintf(stderr, "%s: %zu triangles -> %zu levels from one octree (depth %u) in %.1f ms\n", in.c_str(),
+                 mesh.triangle_count(), lods.size(), options.max_depth, total * 1e3);
+    for (size_t i = 0; i < lods.size(); ++i) {
+      std::fprintf(stderr, "  lod%-2zu %10llu triangles (target %llu)%s", i,
+                   (unsigned long long)stats[i].output_triangles, (unsigned long long)targets[i],
+                   stats[i].target_met ? "" : "  [not met]");
+      if (measure)
+        std::fprintf(stderr, "  error mean %.4f%% max %.4f%% of diagonal",
+                     errors[i].combined.mean / errors[i].diagonal * 100,
+                     errors[i].combined.max / errors[i].diagonal * 100);
+      std::fprintf(stderr, "\n");
+    }
+  }
+  return 0;
+}
+
+}  // namespace qc::app

@@ -1,0 +1,933 @@
+// The OpenCL backend: each stage of core/backend.h as kernels of the file
+// named after it in kernels/. Results equal the CPU reference (host/cpu) by
+// construction; see each kernel file's header for how.
+//
+// Buffers: the mesh's positions and indices are wrapped once per simplify()
+// (CL_MEM_USE_HOST_PTR: no copy on CPU devices); per-cell and scratch
+// buffers grow and are reused across the grid search's runs; the vertex ->
+// cell map stays on the device between stages. Inputs above the device's
+// largest allocation (or QUADCELL_CL_MAX_ALLOC) are processed in windows of
+// vertices and chunks of triangles; a chunk whose vertices do not fit one
+// window is gathered into per-corner arrays on the host.
+#include "opencl/opencl_backend.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstdlib>
+#include <cstring>
+#include <map>
+#include <numeric>
+
+#include "core/quadric.h"
+#include "core/radix_sort.h"
+#include "opencl/cl_runtime.h"
+
+// The layout shared with the kernels (host/core/layout.h): sizes and offsets
+// the OpenCL C side assumes.
+static_assert(sizeof(QcCellQuadric) == 8 * QC_QUADRIC_TERMS, "QcCellQuadric: 11 longs");
+static_assert(offsetof(QcCellQuadric, q) == 0);
+static_assert(sizeof(QcCellSums) == 32, "QcCellSums: 4 longs");
+static_assert(offsetof(QcCellSums, sum) == 0 && offsetof(QcCellSums, count) == 24);
+static_assert(sizeof(QcGridParams) == 48, "QcGridParams is passed by value to kernels");
+static_assert(offsetof(QcGridParams, origin) == 0);
+static_assert(offsetof(QcGridParams, scale) == 12);
+static_assert(offsetof(QcGridParams, resolution) == 16);
+static_assert(offsetof(QcGridParams, dims) == 20);
+static_assert(offsetof(QcGridParams, quadric_factor) == 32);
+static_assert(offsetof(QcGridParams, position_factor) == 36);
+static_assert(offsetof(QcGridParams, weight_mode) == 40);
+static_assert(sizeof(qc_i64) == 8 && sizeof(qc_u64) == 8 && sizeof(qc_u32) == 4);
+
+namespace qc {
+namespace ocl {
+namespace {
+
+// Two kinds of kernel: one element per work-item (local size 64, which PoCL
+// vectorises across work-items), and "range" kernels where one item walks a
+// contiguous block (run-length tricks, order-preserving compaction). Range
+// kernels run with local size 1: PoCL executes a work-group's items in
+// lockstep, which for range kernels turns each step into a 64-way strided
+// gather (measured 2-3x slower than local size 1).
+constexpr size_t kLocal = 64;
+constexpr size_t kRange = 1;
+constexpr cl_uint kVertexBlock = 4096;  // vertices per item
+constexpr cl_uint kTriBlock = 4096;     // triangles per item
+constexpr cl_uint kCellBlock = 16384;   // cells per item
+
+uint64_t next_pow2(uint64_t v) {
+  uint64_t p = 1;
+  while (p < v) p <<= 1;
+  return p;
+}
+size_t round_up(size_t v, size_t m) { return (v + m - 1) / m * m; }
+
+// A device buffer that grows (never shrinks) and is reused.
+struct Buffer {
+  Mem mem;
+  size_t bytes = 0;
+};
+
+class Backend final : public OpenClBackend {
+ public:
+  Backend(Runtime* rt, const BackendConfig& cfg) : rt_(rt), cfg_(cfg) {}
+
+  Status init() {
+    const DeviceInfo& d = rt_->device();
+    device_max_alloc_ = d.max_alloc;
+    max_alloc_ = cfg_.max_alloc ? std::min<uint64_t>(cfg_.max_alloc, d.max_alloc) : d.max_alloc;
+    struct K {
+      const char* file;
+      const char* name;
+      Kernel* k;
+    };
+    const K kernels[] = {
+        {"bin_vertices.cl", "insert_keys", &k_insert_keys_},
+        {"bin_vertices.cl", "rank_keys", &k_rank_keys_},
+        {"bin_vertices.cl", "assign_cells", &k_assign_cells_},
+        {"accumulate_quadrics.cl", "accumulate_private", &k_acc_private_},
+        {"accumulate_quadrics.cl", "merge_tables", &k_merge_tables_},
+        {"accumulate_quadrics.cl", "accumulate_atomic", &k_acc_atomic_},
+        {"solve_representatives.cl", "position_sums", &k_position_sums_},
+        {"solve_representatives.cl", "solve_cells", &k_solve_cells_},
+        {"solve_representatives.cl", "vertex_min_error", &k_vertex_min_},
+        {"solve_representatives.cl", "vertex_pick", &k_vertex_pick_},
+        {"remap_filter_triangles.cl", "count_survivors", &k_count_survivors_},
+        {"remap_filter_triangles.cl", "write_survivors", &k_write_survivors_},
+        {"dedupe_compact.cl", "insert_triangles", &k_insert_tris_},
+        {"dedupe_compact.cl", "classify_triangles", &k_classify_},
+        {"dedupe_compact.cl", "count_used", &k_count_used_},
+        {"dedupe_compact.cl", "number_used", &k_number_used_},
+        {"dedupe_compact.cl", "write_kept", &k_write_kept_},
+    };
+    std::lock_guard<std::mutex> lock(rt_->mutex());
+    for (const K& k : kernels) {
+      cl_program p = nullptr;
+      if (Status s = rt_->program(k.file, &p); !s.ok()) return s;
+      cl_int err = CL_SUCCESS;
+      k.k->reset(clCreateKernel(p, k.name, &err));
+      if (err != CL_SUCCESS) return cl_error(std::string("clCreateKernel(") + k.file + ": " + k.name + ")", err);
+    }
+    return Status::success();
+  }
+
+  const char* name() const override { return "opencl"; }
+  std::string device_name() const override { return rt_->device().name; }
+  Accumulation last_accumulation() const override { return last_accumulation_; }
+  std::vector<std::pair<std::string, double>> kernel_seconds() const override {
+    return {kernel_seconds_.begin(), kernel_seconds_.end()};
+  }
+  void reset_profile() override { kernel_seconds_.clear(); }
+
+  // ------------------------------------------------------------ bin_vertices
+  Status bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSpec& grid,
+                      CellTable* cells) override {
+    stage_ = "bin_vertices";
+    if (Status s = bind_mesh(mesh); !s.ok()) return s;
+    const size_t nv = mesh.vertex_count;
+    cells->vertex_cell.resize(nv);
+    cells->keys.clear();
+    vcell_owner_ = nullptr;
+    if (nv == 0) return Status::success();
+    const size_t ref_words = (nv + 63) / 64;
+    if (Status s = bind_host(&ref_buf_, &ref_ptr_, referenced, ref_words * 8); !s.ok()) return s;
+    std::vector<Window> windows;
+    if (Status s = vertex_windows(mesh, &windows); !s.ok()) return s;
+
+    // Occupied keys: insert into a table sized from the last run (the search
+    // runs similar grids), growing and retrying when it fills.
+    const uint64_t bound = std::min<uint64_t>(nv, std::max<uint64_t>(1, grid.cell_count_bound()));
+    uint64_t expected = last_key_count_ ? 2 * last_key_count_ : std::min<uint64_t>(bound, 1 << 16);
+    expected = std::min(expected, bound);
+    uint64_t cap = next_pow2(std::max<uint64_t>(1024, 2 * expected));
+    cl_uint count = 0;
+    for (;;) {
+      if (cap > (uint64_t(1) << 31))
+        return Status::error(StatusCode::kOutOfMemory, "opencl: too many occupied cells for the key table");
+      const cl_uint mask = cl_uint(cap - 1);
+      cl_uint shift = 64;
+      for (uint64_t c = cap; c > 1; c >>= 1) --shift;
+      const cl_uint keys_cap = cl_uint(cap / 4 * 3);
+      if (Status s = ensure(&table_, cap * 8); !s.ok()) return s;
+      if (Status s = ensure(&keys_list_, size_t(keys_cap) * 8); !s.ok()) return s;
+      if (Status s = ensure(&counters_, 16); !s.ok()) return s;
+      if (Status s = ensure(&status_, 16); !s.ok()) return s;
+      const cl_ulong no_key = QC_NO_KEY;
+      if (Status s = fill(&table_, &no_key, 8, cap * 8); !s.ok()) return s;
+      const cl_uint zero = 0;
+      if (Status s = fill(&counters_, &zero, 4, 16); !s.ok()) return s;
+      if (Status s = fill(&status_, &zero, 4, 16); !s.ok()) return s;
+      for (const Window& w : windows) {
+        if (Status s = set_args(k_insert_keys_.get(), w.positions, ref_buf_.mem.get(), cl_ulong(w.first),
+                                cl_ulong(w.count), kVertexBlock, grid.params, table_.mem.get(), mask, shift,
+                                keys_list_.mem.get(), counters_.mem.get(), keys_cap, status_.mem.get());
+            !s.ok())
+          return s;
+        if (Status s = enqueue(k_insert_keys_.get(), (w.count + kVertexBlock - 1) / kVertexBlock, kRange); !s.ok())
+          return s;
+      }
+      cl_uint st[2] = {0, 0};
+      if (Status s = read(counters_.mem.get(), 0, 4, &st[0]); !s.ok()) return s;
+      if (Status s = read(status_.mem.get(), 0, 4, &st[1]); !s.ok()) return s;
+      count = st[0];
+      if (st[1] == 0 && count <= keys_cap) break;
+      cap = next_pow2(std::max<uint64_t>(cap * 8, uint64_t(count) * 2));
+    }
+    last_key_count_ = count;
+
+    // Sort the unique keys (on the host: they are only the occupied cells).
+    std::vector<uint64_t>& keys = cells->keys;
+    keys.resize(count);
+    if (count) {
+      if (Status s = read(keys_list_.mem.get(), 0, size_t(count) * 8, keys.data()); !s.ok()) return s;
+    }
+    sort_ids_.resize(count);
+    std::iota(sort_ids_.begin(), sort_ids_.end(), 0u);
+    radix_sort_pairs(keys, sort_ids_, sort_scratch_keys_, sort_scratch_ids_);
+
+    const cl_uint mask = cl_uint(cap - 1);
+    cl_uint shift = 64;
+    for (uint64_t c = cap; c > 1; c >>= 1) --shift;
+    if (Status s = ensure(&sorted_keys_, std::max<size_t>(8, size_t(count) * 8)); !s.ok()) return s;
+    if (Status s = ensure(&slot_rank_, cap * 4); !s.ok()) return s;
+    if (count) {
+      if (Status s = write(sorted_keys_.mem.get(), 0, size_t(count) * 8, keys.data()); !s.ok()) return s;
+      if (Status s = set_args(k_rank_keys_.get(), sorted_keys_.mem.get(), count, table_.mem.get(), mask, shift,
+                              slot_rank_.mem.get());
+          !s.ok())
+        return s;
+      if (Status s = enqueue(k_rank_keys_.get(), count); !s.ok()) return s;
+    }
+
+    // Every vertex's cell.
+    const bool whole = windows.size() == 1 && windows[0].first == 0 && windows[0].count == nv;
+    for (const Window& w : windows) {
+      Buffer* out = &vcell_;
+      Buffer scratch;
+      if (!whole) out = &scratch;
+      if (Status s = ensure(out, w.count * 4); !s.ok()) return s;
+      if (Status s = set_args(k_assign_cells_.get(), w.positions, ref_buf_.mem.get(), cl_ulong(w.first),
+                              cl_ulong(w.count), kVertexBlock, grid.params, table_.mem.get(), mask, shift,
+                              slot_rank_.mem.get(), out->mem.get());
+          !s.ok())
+        return s;
+      if (Status s = enqueue(k_assign_cells_.get(), (w.count + kVertexBlock - 1) / kVertexBlock, kRange); !s.ok())
+        return s;
+      if (Status s = read(out->mem.get(), 0, w.count * 4, cells->vertex_cell.data() + w.first); !s.ok())
+        return s;
+    }
+    if (whole) mark_resident(*cells);
+    return finish_stage();
+  }
+
+  // ------------------------------------------------------------ accumulate_quadrics
+  Status accumulate_quadrics(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
+                             CellTable* cells, uint64_t* zero_area) override {
+    stage_ = "accumulate_quadrics";
+    const size_t nc = cells->cell_count();
+    if (count == 0 || nc == 0) return Status::success();
+    if (cells->quadrics.size() != nc)
+      return Status::error(StatusCode::kInvalidArgument, "accumulate_quadrics: quadrics not sized to the cells");
+    if (Status s = bind_mesh(mesh); !s.ok()) return s;
+    const size_t table_bytes = nc * sizeof(QcCellQuadric);
+    if (table_bytes > device_max_alloc_)
+      return Status::error(StatusCode::kOutOfMemory, "opencl: cell table of " + std::to_string(nc) +
+                                                         " cells exceeds the device's largest allocation");
+    if (Status s = ensure(&quadrics_, table_bytes); !s.ok()) return s;
+    if (Status s = write(quadrics_.mem.get(), 0, table_bytes, cells->quadrics.data()); !s.ok()) return s;
+    if (Status s = ensure(&zero_area_, 8); !s.ok()) return s;
+    const cl_ulong zero64 = 0;
+    if (Status s = fill(&zero_area_, &zero64, 8, 8); !s.ok()) return s;
+
+    const DeviceInfo& d = rt_->device();
+    const cl_uint copies = std::max<cl_uint>(1, d.compute_units);
+    const uint64_t private_bytes = uint64_t(copies) * table_bytes;
+    bool use_private = (d.type & CL_DEVICE_TYPE_CPU) && private_bytes <= std::min<uint64_t>(device_max_alloc_, 1ull << 30);
+    if (cfg_.accumulation == Accumulation::kPrivate) use_private = private_bytes <= device_max_alloc_;
+    if (cfg_.accumulation == Accumulation::kAtomic) use_private = false;
+    last_accumulation_ = use_private ? Accumulation::kPrivate : Accumulation::kAtomic;
+    if (use_private) {
+      const bool fresh = private_tables_.bytes < private_bytes;
+      if (Status s = ensure(&private_tables_, private_bytes); !s.ok()) return s;
+      // Invariant: the private tables are all zero between calls (merge clears them).
+      if (fresh) {
+        if (Status s = fill(&private_tables_, &zero64, 8, private_tables_.bytes); !s.ok()) return s;
+      }
+      if (Status s = ensure(&locks_, 4 * copies); !s.ok()) return s;
+      const cl_uint zero = 0;
+      if (Status s = fill(&locks_, &zero, 4, 4 * copies); !s.ok()) return s;
+    }
+
+    std::vector<TriBatch> batches;
+    std::vector<Mem> keep;
+    if (Status s = triangle_batches(mesh, first, count, *cells, &batches, &keep); !s.ok()) return s;
+    const cl_ulong table_longs = nc * QC_QUADRIC_TERMS;
+    for (const TriBatch& b : batches) {
+      if (use_private) {
+        // A few items per table, so a busy core does not hold the rest up.
+        const size_t items = std::clamp<size_t>((b.count + 4095) / 4096, 1, size_t(8) * copies);
+        const cl_uint per_item = cl_uint((b.count + items - 1) / items);
+        if (Status s = set_args(k_acc_private_.get(), b.indices, b.tri_begin, b.count, per_item, b.vbase, b.soup,
+                                b.positions, b.vertex_cell, grid.params, private_tables_.mem.get(), copies,
+                                table_longs, locks_.mem.get(), zero_area_.mem.get());
+            !s.ok())
+          return s;
+        if (Status s = enqueue(k_acc_private_.get(), items, 1); !s.ok()) return s;
+      } else {
+        const cl_uint per_item = 1024;
+        if (Status s = set_args(k_acc_atomic_.get(), b.indices, b.tri_begin, b.count, per_item, b.vbase, b.soup,
+                                b.positions, b.vertex_cell, grid.params, quadrics_.mem.get(), zero_area_.mem.get());
+            !s.ok())
+          return s;
+        if (Status s = enqueue(k_acc_atomic_.get(), (b.count + per_item - 1) / per_item, kRange); !s.ok()) return s;
+      }
+    }
+    if (use_private) {
+      if (Status s = set_args(k_merge_tables_.get(), quadrics_.mem.get(), private_tables_.mem.get(), copies,
+                              table_longs);
+          !s.ok())
+        return s;
+      if (Status s = enqueue(k_merge_tables_.get(), table_longs); !s.ok()) return s;
+    }
+    if (Status s = read(quadrics_.mem.get(), 0, table_bytes, cells->quadrics.data()); !s.ok()) return s;
+    cl_ulong z = 0;
+    if (Status s = read(zero_area_.mem.get(), 0, 8, &z); !s.ok()) return s;
+    *zero_area += z;
+    return finish_stage();
+  }
+
+  // ------------------------------------------------------------ solve_representatives
+  Status solve_representatives(const MeshView& mesh, const GridSpec& grid, Representative mode,
+                               CellTable* cells) override {
+    stage_ = "solve_representatives";
+    const size_t nc = cells->cell_count();
+    cells->representatives.resize(3 * nc);
+    cells->errors.resize(nc);
+    cells->position_sums.assign(nc, QcCellSums{});
+    if (nc == 0) return Status::success();
+    if (cells->quadrics.size() != nc)
+      return Status::error(StatusCode::kInvalidArgument, "solve_representatives: quadrics not sized to the cells");
+    if (Status s = bind_mesh(mesh); !s.ok()) return s;
+    const QcGridParams& g = grid.params;
+    std::vector<Window> windows;
+    if (Status s = vertex_windows(mesh, &windows); !s.ok()) return s;
+    std::vector<Mem> keep;
+    if (Status s = window_cells(*cells, &windows, &keep); !s.ok()) return s;
+
+    // Fixed-point position sums (exact in any order).
+    const size_t sums_bytes = nc * sizeof(QcCellSums);
+    if (Status s = ensure(&sums_, sums_bytes); !s.ok()) return s;
+    const cl_ulong zero64 = 0;
+    if (Status s = fill(&sums_, &zero64, 8, sums_bytes); !s.ok()) return s;
+    for (const Window& w : windows) {
+      if (Status s = set_args(k_position_sums_.get(), w.positions, w.vertex_cell, cl_ulong(w.count), kVertexBlock,
+                              g, sums_.mem.get());
+          !s.ok())
+        return s;
+      if (Status s = enqueue(k_position_sums_.get(), (w.count + kVertexBlock - 1) / kVertexBlock, kRange); !s.ok())
+        return s;
+    }
+    if (Status s = read(sums_.mem.get(), 0, sums_bytes, cells->position_sums.data()); !s.ok()) return s;
+
+    const size_t table_bytes = nc * sizeof(QcCellQuadric);
+    if (Status s = ensure(&quadrics_, table_bytes); !s.ok()) return s;
+    if (Status s = write(quadrics_.mem.get(), 0, table_bytes, cells->quadrics.data()); !s.ok()) return s;
+    const double quadric_unit = std::ldexp(1.0, -grid.quadric_shift);
+
+    if (mode == Representative::kVertex) {
+      if (Status s = ensure(&best_bits_, nc * 8); !s.ok()) return s;
+      if (Status s = ensure(&best_vertex_, nc * 4); !s.ok()) return s;
+      const cl_ulong ones64 = ~cl_ulong(0);
+      const cl_uint ones32 = ~cl_uint(0);
+      if (Status s = fill(&best_bits_, &ones64, 8, nc * 8); !s.ok()) return s;
+      if (Status s = fill(&best_vertex_, &ones32, 4, nc * 4); !s.ok()) return s;
+      for (const Window& w : windows) {
+        if (Status s = set_args(k_vertex_min_.get(), w.positions, w.vertex_cell, cl_ulong(w.count), kVertexBlock, g,
+                                quadrics_.mem.get(), quadric_unit, best_bits_.mem.get());
+            !s.ok())
+          return s;
+        if (Status s = enqueue(k_vertex_min_.get(), (w.count + kVertexBlock - 1) / kVertexBlock, kRange); !s.ok()) return s;
+      }
+      for (const Window& w : windows) {
+        if (Status s = set_args(k_vertex_pick_.get(), w.positions, w.vertex_cell, cl_ulong(w.count), kVertexBlock,
+                                cl_ulong(w.first), g, quadrics_.mem.get(), quadric_unit, best_bits_.mem.get(),
+                                best_vertex_.mem.get());
+            !s.ok())
+          return s;
+        if (Status s = enqueue(k_vertex_pick_.get(), (w.count + kVertexBlock - 1) / kVertexBlock, kRange); !s.ok())
+          return s;
+      }
+      std::vector<uint64_t> bits(nc);
+      std::vector<uint32_t> best(nc);
+      if (Status s = read(best_bits_.mem.get(), 0, nc * 8, bits.data()); !s.ok()) return s;
+      if (Status s = read(best_vertex_.mem.get(), 0, nc * 4, best.data()); !s.ok()) return s;
+      // The epilogue is O(cells): copy the chosen vertex, error from its quadric.
+      for (size_t c = 0; c < nc; ++c) {
+        if (best[c] >= mesh.vertex_count)
+          return Status::error(StatusCode::kBackendError, "opencl: no finite-error vertex in cell " + std::to_string(c));
+        const uint64_t b = bits[c];
+        const uint64_t raw = (b >> 63) ? (b & ~(uint64_t(1) << 63)) : ~b;
+        double e;
+        std::memcpy(&e, &raw, 8);
+        const QuadricD q = quadric_from_fixed(cells->quadrics[c], grid.quadric_shift);
+        const float* p = mesh.positions + 3 * size_t(best[c]);
+        for (int a = 0; a < 3; ++a) cells->representatives[3 * c + a] = p[a];
+        cells->errors[c] = q.w > 0.0 && e > 0.0 ? std::sqrt(e / q.w) : 0.0;
+      }
+      return finish_stage();
+    }
+
+    // The per-cell solve, in double, in the reference's operation order.
+    double sp[8] = {quadric_unit, std::ldexp(1.0, -grid.position_shift), double(grid.resolution),
+                    1.0 / double(g.scale), 0, 0, 0, 0};
+    for (int a = 0; a < 3; ++a) sp[4 + a] = (double(grid.box.max[a]) - double(grid.box.min[a])) * double(g.scale);
+    float box[6];
+    for (int a = 0; a < 3; ++a) {
+      box[a] = grid.box.min[a];
+      box[3 + a] = grid.box.max[a];
+    }
+    if (Status s = ensure(&solve_params_, sizeof sp + sizeof box); !s.ok()) return s;
+    if (Status s = write(solve_params_.mem.get(), 0, sizeof sp, sp); !s.ok()) return s;
+    if (Status s = ensure(&box_, sizeof box); !s.ok()) return s;
+    if (Status s = write(box_.mem.get(), 0, sizeof box, box); !s.ok()) return s;
+    if (Status s = ensure(&sorted_keys_, nc * 8); !s.ok()) return s;
+    if (Status s = write(sorted_keys_.mem.get(), 0, nc * 8, cells->keys.data()); !s.ok()) return s;
+    if (Status s = ensure(&reps_, nc * 12); !s.ok()) return s;
+    if (Status s = ensure(&errors_, nc * 8); !s.ok()) return s;
+    const cl_int m = mode == Representative::kQuadric ? 0 : 1;
+    if (Status s = set_args(k_solve_cells_.get(), quadrics_.mem.get(), sums_.mem.get(), sorted_keys_.mem.get(),
+                            cl_uint(nc), g, solve_params_.mem.get(), box_.mem.get(), m, reps_.mem.get(),
+                            errors_.mem.get());
+        !s.ok())
+      return s;
+    if (Status s = enqueue(k_solve_cells_.get(), nc); !s.ok()) return s;
+    if (Status s = read(reps_.mem.get(), 0, nc * 12, cells->representatives.data()); !s.ok()) return s;
+    if (Status s = read(errors_.mem.get(), 0, nc * 8, cells->errors.data()); !s.ok()) return s;
+    return finish_stage();
+  }
+
+  // ------------------------------------------------------------ remap_filter_triangles
+  Status remap_filter_triangles(const MeshView& mesh, size_t first, size_t count, const CellTable& cells,
+                                TriangleCells* out) override {
+    stage_ = "remap_filter_triangles";
+    if (count == 0) return Status::success();
+    if (Status s = bind_mesh(mesh); !s.ok()) return s;
+    std::vector<TriBatch> batches;
+    std::vector<Mem> keep;
+    if (Status s = triangle_batches(mesh, first, count, cells, &batches, &keep); !s.ok()) return s;
+    for (const TriBatch& b : batches) {
+      const size_t blocks = (b.count + kTriBlock - 1) / kTriBlock;
+      if (Status s = ensure(&block_counts_, blocks * 4); !s.ok()) return s;
+      if (Status s = set_args(k_count_survivors_.get(), b.indices, b.tri_begin, b.count, kTriBlock, b.vbase, b.soup,
+                              b.vertex_cell, block_counts_.mem.get());
+          !s.ok())
+        return s;
+      if (Status s = enqueue(k_count_survivors_.get(), blocks, kRange); !s.ok()) return s;
+      uint64_t total = 0;
+      if (Status s = exclusive_scan(blocks, &total); !s.ok()) return s;
+      out->dropped_degenerate += b.count - total;
+      if (total == 0) continue;
+      if (Status s = ensure(&survivors_, total * 12); !s.ok()) return s;
+      if (Status s = set_args(k_write_survivors_.get(), b.indices, b.tri_begin, b.count, kTriBlock, b.vbase, b.soup,
+                              b.vertex_cell, block_offsets_.mem.get(), survivors_.mem.get());
+          !s.ok())
+        return s;
+      if (Status s = enqueue(k_write_survivors_.get(), blocks, kRange); !s.ok()) return s;
+      const size_t old = out->cells.size();
+      out->cells.resize(old + 3 * total);
+      if (Status s = read(survivors_.mem.get(), 0, total * 12, out->cells.data() + old); !s.ok()) return s;
+    }
+    return finish_stage();
+  }
+
+  // ------------------------------------------------------------ dedupe_compact
+  Status dedupe_compact(const TriangleCells& triangles, size_t cell_count, bool drop_opposite,
+                        CompactMesh* out) override {
+    stage_ = "dedupe_compact";
+    out->indices.clear();
+    out->vertex_cells.clear();
+    out->dropped_duplicate = 0;
+    out->dropped_opposite = 0;
+    const size_t n = triangles.cells.size() / 3;
+    if (n == 0 || cell_count == 0) return Status::success();
+    if (n >= QC_NO_CELL || cell_count >= QC_NO_CELL)
+      return Status::error(StatusCode::kInvalidArgument, "dedupe_compact: more than 2^32-1 triangles or cells");
+    if (n * 12 > device_max_alloc_)
+      return Status::error(StatusCode::kOutOfMemory, "opencl: surviving triangles exceed the device's largest allocation");
+    if (Status s = ensure(&tris_, n * 12); !s.ok()) return s;
+    if (Status s = write(tris_.mem.get(), 0, n * 12, triangles.cells.data()); !s.ok()) return s;
+    const uint64_t cap = next_pow2(std::max<uint64_t>(16, 2 * n));
+    const cl_uint mask = cl_uint(cap - 1);
+    if (Status s = ensure(&tri_table_, cap * 4); !s.ok()) return s;
+    const cl_uint empty = 0xffffffffu;
+    if (Status s = fill(&tri_table_, &empty, 4, cap * 4); !s.ok()) return s;
+    if (Status s = set_args(k_insert_tris_.get(), tris_.mem.get(), cl_uint(n), tri_table_.mem.get(), mask); !s.ok())
+      return s;
+    if (Status s = enqueue(k_insert_tris_.get(), n); !s.ok()) return s;
+
+    // Fates per block, used cells marked.
+    const size_t blocks = (n + kTriBlock - 1) / kTriBlock;
+    if (Status s = ensure(&used_, round_up(cell_count, 4)); !s.ok()) return s;
+    const cl_uchar zero8 = 0;
+    if (Status s = fill(&used_, &zero8, 1, round_up(cell_count, 4)); !s.ok()) return s;
+    if (Status s = ensure(&block_counts3_, blocks * 12); !s.ok()) return s;
+    const cl_int drop = drop_opposite ? 1 : 0;
+    if (Status s = set_args(k_classify_.get(), tris_.mem.get(), cl_uint(n), kTriBlock, tri_table_.mem.get(), mask,
+                            drop, block_counts3_.mem.get(), used_.mem.get());
+        !s.ok())
+      return s;
+    if (Status s = enqueue(k_classify_.get(), blocks, kRange); !s.ok()) return s;
+    std::vector<uint32_t> counts3(blocks * 3);
+    if (Status s = read(block_counts3_.mem.get(), 0, blocks * 12, counts3.data()); !s.ok()) return s;
+    std::vector<uint32_t> kept_offset(blocks);
+    uint64_t kept = 0;
+    for (size_t b = 0; b < blocks; ++b) {
+      kept_offset[b] = uint32_t(kept);
+      kept += counts3[3 * b];
+      out->dropped_duplicate += counts3[3 * b + 1];
+      out->dropped_opposite += counts3[3 * b + 2];
+    }
+
+    // Used cells, renumbered in cell order.
+    const size_t cblocks = (cell_count + kCellBlock - 1) / kCellBlock;
+    if (Status s = ensure(&block_counts_, cblocks * 4); !s.ok()) return s;
+    if (Status s = set_args(k_count_used_.get(), used_.mem.get(), cl_uint(cell_count), kCellBlock,
+                            block_counts_.mem.get());
+        !s.ok())
+      return s;
+    if (Status s = enqueue(k_count_used_.get(), cblocks, kRange); !s.ok()) return s;
+    uint64_t used = 0;
+    if (Status s = exclusive_scan(cblocks, &used); !s.ok()) return s;
+    if (Status s = ensure(&remap_, cell_count * 4); !s.ok()) return s;
+    if (Status s = ensure(&vertex_cells_, std::max<size_t>(4, used * 4)); !s.ok()) return s;
+    if (Status s = set_args(k_number_used_.get(), used_.mem.get(), cl_uint(cell_count), kCellBlock,
+                            block_offsets_.mem.get(), remap_.mem.get(), vertex_cells_.mem.get());
+        !s.ok())
+      return s;
+    if (Status s = enqueue(k_number_used_.get(), cblocks, kRange); !s.ok()) return s;
+
+    // Kept triangles, in input order and input corner order.
+    if (kept) {
+      if (Status s = ensure(&kept_offsets_, blocks * 4); !s.ok()) return s;
+      if (Status s = write(kept_offsets_.mem.get(), 0, blocks * 4, kept_offset.data()); !s.ok()) return s;
+      if (Status s = ensure(&out_indices_, kept * 12); !s.ok()) return s;
+      if (Status s = set_args(k_write_kept_.get(), tris_.mem.get(), cl_uint(n), kTriBlock, tri_table_.mem.get(), mask,
+                              drop, kept_offsets_.mem.get(), remap_.mem.get(), out_indices_.mem.get());
+          !s.ok())
+        return s;
+      if (Status s = enqueue(k_write_kept_.get(), blocks, kRange); !s.ok()) return s;
+      out->indices.resize(3 * kept);
+      if (Status s = read(out_indices_.mem.get(), 0, kept * 12, out->indices.data()); !s.ok()) return s;
+    }
+    out->vertex_cells.resize(used);
+    if (used) {
+      if (Status s = read(vertex_cells_.mem.get(), 0, used * 4, out->vertex_cells.data()); !s.ok()) return s;
+    }
+    return finish_stage();
+  }
+
+ private:
+  // A range of vertices with its buffers: positions (and vertex cells, for
+  // the stages after binning) start at vertex `first`.
+  struct Window {
+    size_t first = 0, count = 0;
+    cl_mem positions = nullptr;
+    cl_mem vertex_cell = nullptr;
+  };
+  // A run of triangles: corners indices[3 (tri_begin + i) + k] - vbase into
+  // positions / vertex_cell, or with soup, corner 3i + k of gathered arrays.
+  struct TriBatch {
+    cl_mem indices = nullptr;
+    cl_ulong tri_begin = 0, count = 0;
+    cl_uint vbase = 0;
+    cl_int soup = 0;
+    cl_mem positions = nullptr, vertex_cell = nullptr;
+  };
+
+  // ---- plumbing
+  template <typename T>
+  static cl_int set_one(cl_kernel k, cl_uint i, const T& v) {
+    return clSetKernelArg(k, i, sizeof(T), &v);
+  }
+  template <typename... A>
+  Status set_args(cl_kernel k, const A&... args) {
+    cl_uint i = 0;
+    cl_int err = CL_SUCCESS;
+    ((err = err == CL_SUCCESS ? set_one(k, i++, args) : err), ...);
+    if (err != CL_SUCCESS) return cl_error(std::string("clSetKernelArg in ") + stage_ + " (arg " + std::to_string(i - 1) + ")", err);
+    return Status::success();
+  }
+
+  Status enqueue(cl_kernel k, size_t items, size_t local = kLocal) {
+    if (items == 0) return Status::success();
+    const size_t global = round_up(items, local);
+    cl_event ev = nullptr;
+    cl_int err = clEnqueueNDRangeKernel(rt_->queue(), k, 1, nullptr, &global, &local, 0, nullptr, &ev);
+    if (err != CL_SUCCESS) {
+      char name[128] = {0};
+      clGetKernelInfo(k, CL_KERNEL_FUNCTION_NAME, sizeof name - 1, name, nullptr);
+      return cl_error(std::string("enqueue ") + name + " (" + stage_ + ")", err);
+    }
+    events_.emplace_back(ev);
+    return Status::success();
+  }
+
+  Status finish_stage() {
+    cl_int err = clFinish(rt_->queue());
+    if (err != CL_SUCCESS) return cl_error(std::string("clFinish after ") + stage_, err);
+    double t = 0;
+    for (Event& e : events_) {
+      cl_ulong a = 0, b = 0;
+      if (clGetEventProfilingInfo(e.get(), CL_PROFILING_COMMAND_START, sizeof a, &a, nullptr) == CL_SUCCESS &&
+          clGetEventProfilingInfo(e.get(), CL_PROFILING_COMMAND_END, sizeof b, &b, nullptr) == CL_SUCCESS && b > a)
+        t += double(b - a) * 1e-9;
+    }
+    events_.clear();
+    kernel_seconds_[stage_] += t;
+    return Status::success();
+  }
+
+  Status ensure(Buffer* b, size_t bytes) {
+    bytes = std::max<size_t>(bytes, 16);
+    if (b->mem && b->bytes >= bytes) return Status::success();
+    // Grow with headroom: the grid search asks for similar sizes repeatedly.
+    size_t want = b->mem ? std::max(bytes, b->bytes + b->bytes / 2) : bytes;
+    if (want > device_max_alloc_) want = bytes;
+    if (bytes > device_max_alloc_)
+      return Status::error(StatusCode::kOutOfMemory, std::string("opencl: ") + stage_ + " needs a buffer of " +
+                                                         std::to_string(bytes) + " bytes, above the device's largest allocation");
+    b->mem.reset();
+    cl_int err = CL_SUCCESS;
+    b->mem.reset(clCreateBuffer(rt_->context(), CL_MEM_READ_WRITE, want, nullptr, &err));
+    if (err != CL_SUCCESS) {
+      b->bytes = 0;
+      return cl_error(std::string("clCreateBuffer(") + std::to_string(want) + " bytes) in " + stage_, err);
+    }
+    b->bytes = want;
+    return Status::success();
+  }
+
+  Status fill(Buffer* b, const void* pattern, size_t pattern_size, size_t bytes) {
+    cl_event ev = nullptr;
+    cl_int err = clEnqueueFillBuffer(rt_->queue(), b->mem.get(), pattern, pattern_size, 0, bytes, 0, nullptr, &ev);
+    if (err != CL_SUCCESS) return cl_error(std::string("clEnqueueFillBuffer in ") + stage_, err);
+    events_.emplace_back(ev);
+    return Status::success();
+  }
+  Status write(cl_mem m, size_t offset, size_t bytes, const void* src) {
+    if (bytes == 0) return Status::success();
+    cl_int err = clEnqueueWriteBuffer(rt_->queue(), m, CL_FALSE, offset, bytes, src, 0, nullptr, nullptr);
+    if (err != CL_SUCCESS) return cl_error(std::string("clEnqueueWriteBuffer in ") + stage_, err);
+    return Status::success();
+  }
+  Status read(cl_mem m, size_t offset, size_t bytes, void* dst) {
+    if (bytes == 0) return Status::success();
+    cl_int err = clEnqueueReadBuffer(rt_->queue(), m, CL_TRUE, offset, bytes, dst, 0, nullptr, nullptr);
+    if (err != CL_SUCCESS) return cl_error(std::string("clEnqueueReadBuffer in ") + stage_, err);
+    return Status::success();
+  }
+  // A read-only buffer over host memory (no copy on CPU devices).
+  Status host_buffer(const void* p, size_t bytes, Mem* out) {
+    cl_int err = CL_SUCCESS;
+    out->reset(clCreateBuffer(rt_->context(), CL_MEM_READ_ONLY | CL_MEM_USE_HOST_PTR, std::max<size_t>(bytes, 4),
+                              const_cast<void*>(p), &err));
+    if (err != CL_SUCCESS) return cl_error(std::string("clCreateBuffer(host memory) in ") + stage_, err);
+    return Status::success();
+  }
+  Status copy_buffer(const void* p, size_t bytes, Mem* out) {
+    cl_int err = CL_SUCCESS;
+    out->reset(clCreateBuffer(rt_->context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, std::max<size_t>(bytes, 4),
+                              const_cast<void*>(p), &err));
+    if (err != CL_SUCCESS) return cl_error(std::string("clCreateBuffer(copy) in ") + stage_, err);
+    return Status::success();
+  }
+  Status bind_host(Buffer* b, const void** key, const void* p, size_t bytes) {
+    if (b->mem && *key == p && b->bytes == bytes) return Status::success();
+    if (Status s = host_buffer(p, bytes, &b->mem); !s.ok()) return s;
+    b->bytes = bytes;
+    *key = p;
+    return Status::success();
+  }
+
+  // The mesh's positions and indices as whole buffers when they fit.
+  Status bind_mesh(const MeshView& mesh) {
+    if (mesh.positions == mesh_pos_ && mesh.vertex_count == mesh_nv_ && mesh.indices == mesh_idx_ &&
+        mesh.triangle_count == mesh_nt_)
+      return Status::success();
+    positions_.reset();
+    indices_.reset();
+    vcell_owner_ = nullptr;
+    mesh_pos_ = mesh.positions;
+    mesh_nv_ = mesh.vertex_count;
+    mesh_idx_ = mesh.indices;
+    mesh_nt_ = mesh.triangle_count;
+    whole_ = 12 * uint64_t(mesh.vertex_count) <= max_alloc_ && 12 * uint64_t(mesh.triangle_count) <= max_alloc_;
+    if (!whole_) return Status::success();
+    if (mesh.vertex_count)
+      if (Status s = host_buffer(mesh.positions, 12 * mesh.vertex_count, &positions_); !s.ok()) return s;
+    if (mesh.triangle_count)
+      if (Status s = host_buffer(mesh.indices, 12 * mesh.triangle_count, &indices_); !s.ok()) return s;
+    return Status::success();
+  }
+
+  // Vertex windows over positions (whole mesh: one window).
+  Status vertex_windows(const MeshView& mesh, std::vector<Window>* out) {
+    out->clear();
+    const size_t nv = mesh.vertex_count;
+    if (whole_) {
+      out->push_back({0, nv, positions_.get(), nullptr});
+      return Status::success();
+    }
+    const size_t per = std::max<size_t>(64, size_t(max_alloc_ / 12) / 64 * 64);
+    window_mems_.clear();
+    for (size_t v0 = 0; v0 < nv; v0 += per) {
+      const size_t n = std::min(per, nv - v0);
+      Mem m;
+      if (Status s = host_buffer(mesh.positions + 3 * v0, 12 * n, &m); !s.ok()) return s;
+      out->push_back({v0, n, m.get(), nullptr});
+      window_mems_.push_back(std::move(m));
+    }
+    return Status::success();
+  }
+
+  // Fills each window's vertex_cell buffer: the resident one when it is
+  // this table's, else from the host copy.
+  Status window_cells(const CellTable& cells, std::vector<Window>* windows, std::vector<Mem>* keep) {
+    if (whole_) {
+      if (Status s = resident_cells(cells); !s.ok()) return s;
+      (*windows)[0].vertex_cell = vcell_.mem.get();
+      return Status::success();
+    }
+    for (Window& w : *windows) {
+      Mem m;
+      if (Status s = host_buffer(cells.vertex_cell.data() + w.first, 4 * w.count, &m); !s.ok()) return s;
+      w.vertex_cell = m.get();
+      keep->push_back(std::move(m));
+    }
+    return Status::success();
+  }
+
+  void mark_resident(const CellTable& cells) {
+    vcell_owner_ = &cells;
+    vcell_data_ = cells.vertex_cell.data();
+    vcell_n_ = cells.vertex_cell.size();
+  }
+  // The vertex -> cell map on the device, uploaded unless bin_vertices left
+  // this very table's there (the stages are called in order on one table).
+  Status resident_cells(const CellTable& cells) {
+    if (vcell_owner_ == &cells && vcell_data_ == cells.vertex_cell.data() && vcell_n_ == cells.vertex_cell.size())
+      return Status::success();
+    const size_t n = cells.vertex_cell.size();
+    if (Status s = ensure(&vcell_, n * 4); !s.ok()) return s;
+    if (Status s = write(vcell_.mem.get(), 0, n * 4, cells.vertex_cell.data()); !s.ok()) return s;
+    mark_resident(cells);
+    return Status::success();
+  }
+
+  // Triangles [first, first + count) as batches the kernels can address.
+  Status triangle_batches(const MeshView& mesh, size_t first, size_t count, const CellTable& cells,
+                          std::vector<TriBatch>* out, std::vector<Mem>* keep) {
+    out->clear();
+    if (whole_) {
+      if (Status s = resident_cells(cells); !s.ok()) return s;
+      TriBatch b;
+      b.indices = indices_.get();
+      b.tri_begin = first;
+      b.count = count;
+      b.positions = positions_.get();
+      b.vertex_cell = vcell_.mem.get();
+      out->push_back(b);
+      return Status::success();
+    }
+    // Chunks small enough that even their gathered corners fit one buffer.
+    const size_t per = std::max<size_t>(1, size_t(max_alloc_ / 36));
+    for (size_t t0 = first; t0 < first + count; t0 += per) {
+      const size_t n = std::min(per, first + count - t0);
+      const uint32_t* idx = mesh.indices + 3 * t0;
+      uint32_t lo = UINT32_MAX, hi = 0;
+      for (size_t i = 0; i < 3 * n; ++i) {
+        lo = std::min(lo, idx[i]);
+        hi = std::max(hi, idx[i]);
+      }
+      const uint64_t span = uint64_t(hi) - lo + 1;
+      TriBatch b;
+      b.count = n;
+      Mem mi, mp, mc;
+      if (span * 12 <= max_alloc_) {
+        // The chunk's vertices fit one window: address them in place.
+        if (Status s = host_buffer(idx, 12 * n, &mi); !s.ok()) return s;
+        if (Status s = host_buffer(mesh.positions + 3 * size_t(lo), 12 * span, &mp); !s.ok()) return s;
+        if (Status s = host_buffer(cells.vertex_cell.data() + lo, 4 * span, &mc); !s.ok()) return s;
+        b.vbase = lo;
+      } else {
+        // Scattered corners: gather them per corner.
+        std::vector<float> pos(9 * n);
+        std::vector<uint32_t> vc(3 * n);
+        for (size_t i = 0; i < 3 * n; ++i) {
+          std::memcpy(&pos[3 * i], mesh.positions + 3 * size_t(idx[i]), 12);
+          vc[i] = cells.vertex_cell[idx[i]];
+        }
+        if (Status s = copy_buffer(idx, 4, &mi); !s.ok()) return s;
+        if (Status s = copy_buffer(pos.data(), 36 * n, &mp); !s.ok()) return s;
+        if (Status s = copy_buffer(vc.data(), 12 * n, &mc); !s.ok()) return s;
+        b.soup = 1;
+      }
+      b.indices = mi.get();
+      b.positions = mp.get();
+      b.vertex_cell = mc.get();
+      out->push_back(b);
+      keep->push_back(std::move(mi));
+      keep->push_back(std::move(mp));
+      keep->push_back(std::move(mc));
+    }
+    return Status::success();
+  }
+
+  // block_counts_[0..n) -> block_offsets_ (exclusive prefix sum); the block
+  // counts are few (one per 4096 elements), so the host scans them.
+  Status exclusive_scan(size_t n, uint64_t* total) {
+    scan_.resize(n);
+    if (Status s = read(block_counts_.mem.get(), 0, n * 4, scan_.data()); !s.ok()) return s;
+    uint64_t sum = 0;
+    for (size_t i = 0; i < n; ++i) {
+      const uint32_t c = scan_[i];
+      scan_[i] = uint32_t(sum);
+      sum += c;
+    }
+    *total = sum;
+    if (Status s = ensure(&block_offsets_, n * 4); !s.ok()) return s;
+    return write(block_offsets_.mem.get(), 0, n * 4, scan_.data());
+  }
+
+  Runtime* rt_;
+  BackendConfig cfg_;
+  uint64_t max_alloc_ = 0, device_max_alloc_ = 0;
+  const char* stage_ = "";
+  std::vector<Event> events_;
+  std::map<std::string, double> kernel_seconds_;
+  Accumulation last_accumulation_ = Accumulation::kAuto;
+
+  Kernel k_insert_keys_, k_rank_keys_, k_assign_cells_, k_acc_private_, k_merge_tables_, k_acc_atomic_,
+      k_position_sums_, k_solve_cells_, k_vertex_min_, k_vertex_pick_, k_count_survivors_, k_write_survivors_,
+      k_insert_tris_, k_classify_, k_count_used_, k_number_used_, k_write_kept_;
+
+  // The mesh.
+  const float* mesh_pos_ = nullptr;
+  const uint32_t* mesh_idx_ = nullptr;
+  size_t mesh_nv_ = 0, mesh_nt_ = 0;
+  bool whole_ = false;
+  Mem positions_, indices_;
+  std::vector<Mem> window_mems_;
+  Buffer ref_buf_;
+  const void* ref_ptr_ = nullptr;
+
+  // Resident vertex -> cell map.
+  Buffer vcell_;
+  const CellTable* vcell_owner_ = nullptr;
+  const uint32_t* vcell_data_ = nullptr;
+  size_t vcell_n_ = 0;
+
+  // Scratch, reused.
+  Buffer table_, keys_list_, counters_, status_, sorted_keys_, slot_rank_;
+  uint64_t last_key_count_ = 0;
+  std::vector<uint32_t> sort_ids_, sort_scratch_ids_;
+  std::vector<uint64_t> sort_scratch_keys_;
+  Buffer quadrics_, private_tables_, locks_, zero_area_;
+  Buffer sums_, best_bits_, best_vertex_, solve_params_, box_, reps_, errors_;
+  Buffer block_counts_, block_offsets_, survivors_;
+  Buffer kept_offsets_, tris_, tri_table_, used_, block_counts3_, remap_, vertex_cells_, out_indices_;
+  std::vector<uint32_t> scan_;
+};
+
+uint64_t env_u64(const char* name) {
+  const char* v = std::getenv(name);
+  if (!v || !*v) return 0;
+  char* end = nullptr;
+  double x = std::strtod(v, &end);
+  if (end && (*end == 'k' || *end == 'K')) x *= 1024;
+  if (end && (*end == 'm' || *end == 'M')) x *= 1024 * 1024;
+  if (end && (*end == 'g' || *end == 'G')) x *= 1024.0 * 1024 * 1024;
+  return x > 0 ? uint64_t(x) : 0;
+}
+
+}  // namespace
+
+std::unique_ptr<OpenClBackend> create_backend(const BackendConfig& config, Status* status) {
+  BackendConfig cfg = config;
+  if (!cfg.max_alloc) cfg.max_alloc = env_u64("QUADCELL_CL_MAX_ALLOC");
+  if (cfg.accumulation == Accumulation::kAuto) {
+    if (const char* a = std::getenv("QUADCELL_CL_ACCUMULATE")) {
+      if (std::string(a) == "atomic") cfg.accumulation = Accumulation::kAtomic;
+      if (std::string(a) == "private") cfg.accumulation = Accumulation::kPrivate;
+    }
+  }
+  Runtime* rt = nullptr;
+  *status = Runtime::shared(cfg.device, &rt);
+  if (!status->ok()) return nullptr;
+  auto b = std::make_unique<Backend>(rt, cfg);
+  *status = b->init();
+  if (!status->ok()) return nullptr;
+  return b;
+}
+
+Status startup_report(const std::string& device, StartupReport* out) {
+  Runtime* rt = nullptr;
+  if (Status s = Runtime::shared(device, &rt); !s.ok()) return s;
+  *out = StartupReport{};
+  double builds = 0;
+  for (const auto& [name, t] : rt->build_timings()) {
+    out->builds.emplace_back(name, t.seconds);
+    out->cached.push_back(t.from_cache);
+    builds += t.seconds;
+  }
+  out->context_seconds = rt->setup_seconds() - builds;
+  return Status::success();
+}
+
+Status build_kernel_source(const std::string& device, const std::string& file_name, const std::string& source) {
+  Runtime* rt = nullptr;
+  if (Status s = Runtime::shared(device, &rt); !s.ok()) return s;
+  std::lock_guard<std::mutex> lock(rt->mutex());
+  Program p;
+  return rt->build(file_name, source, &p);
+}
+
+Status describe_devices(std::string* text) {
+  std::vector<DeviceInfo> devices;
+  if (Status s = list_devices(&devices); !s.ok()) return s;
+  std::string out;
+  std::string platform;
+  char buf[512];
+  for (const DeviceInfo& d : devices) {
+    if (d.platform_name != platform) {
+      platform = d.platform_name;
+      out += "platform: " + d.platform_name + " (" + d.platform_version + ")\n";
+    }
+    const std::string why = unusable_reason(d);
+    std::snprintf(buf, sizeof buf,
+                  "  device %d: %s [%s]\n"
+                  "    vendor %s, %s, driver %s, %s\n"
+                  "    compute units %u, max work-group %zu, global memory %.1f MiB, max allocation %.1f MiB, "
+                  "local memory %.1f KiB\n"
+                  "    fp64 %s, int64 atomics %s: %s\n",
+                  d.index, d.name.c_str(), d.type_name().c_str(), d.vendor.c_str(), d.version.c_str(),
+                  d.driver_version.c_str(), d.c_version.c_str(), d.compute_units, d.max_work_group,
+                  double(d.global_mem) / 1048576.0, double(d.max_alloc) / 1048576.0, double(d.local_mem) / 1024.0,
+                  d.has("cl_khr_fp64") ? "yes" : "no",
+                  d.has("cl_khr_int64_base_atomics") && d.has("cl_khr_int64_extended_atomics") ? "yes" : "no",
+                  why.empty() ? "usable" : ("unusable (" + why + ")").c_str());
+    out += buf;
+  }
+  *text = out;
+  return Status::success();
+}
+
+}  // namespace ocl
+
+std::unique_ptr<ComputeBackend> make_opencl_backend(const std::string& device, Status* status) {
+  ocl::BackendConfig cfg;
+  cfg.device = device;
+  return ocl::create_backend(cfg, status);
+}
+
+}  // namespace qc

@@ -1,0 +1,151 @@
+/* Stage 5 (mirrors host/cpu/dedupe_compact.cpp). The reference walks the
+ * triangles in order, keeping first occurrences; here:
+ *  - each triangle is rotated so its smallest cell is first (winding kept);
+ *  - a hash table of canonical triples keeps, per class, the smallest
+ *    triangle index (compare-and-swap into an empty slot, then atomic_min):
+ *    the class's first occurrence;
+ *  - a triangle is kept iff it is its class's first occurrence, except with
+ *    drop_opposite, where a class whose reversed class occurred earlier loses
+ *    all its triangles (exactly the sequential rule's outcome);
+ *  - kept triangles are compacted in order (block counts, host scan), used
+ *    cells are marked, counted per block, scanned and renumbered in cell
+ *    order, and indices are written in input corner order. */
+#pragma OPENCL FP_CONTRACT OFF
+#include "layout.h"
+#include "common.h"
+
+#define QC_EMPTY 0xffffffffu
+
+inline void qc_canonical(uint x, uint y, uint z, uint t[3]) {
+  if (x < y && x < z) {
+    t[0] = x; t[1] = y; t[2] = z;
+  } else if (y < z) {
+    t[0] = y; t[1] = z; t[2] = x;
+  } else {
+    t[0] = z; t[1] = x; t[2] = y;
+  }
+}
+
+inline ulong qc_tri_hash(uint a, uint b, uint c) {
+  ulong h = (ulong)a * 0x9E3779B97F4A7C15ul;
+  h ^= (h >> 29) + (ulong)b * 0xBF58476D1CE4E5B9ul;
+  h ^= (h >> 31) + (ulong)c * 0x94D049BB133111EBul;
+  return h ^ (h >> 32);
+}
+
+inline int qc_same_class(__global const uint* tris, uint id, const uint t[3]) {
+  uint o[3];
+  qc_canonical(tris[3 * (ulong)id], tris[3 * (ulong)id + 1], tris[3 * (ulong)id + 2], o);
+  return o[0] == t[0] && o[1] == t[1] && o[2] == t[2];
+}
+
+__kernel void insert_triangles(__global const uint* tris, uint n, __global volatile uint* table, uint mask) {
+  const uint id = get_global_id(0);
+  if (id >= n) return;
+  uint t[3];
+  qc_canonical(tris[3 * (ulong)id], tris[3 * (ulong)id + 1], tris[3 * (ulong)id + 2], t);
+  uint i = (uint)(qc_tri_hash(t[0], t[1], t[2]) & mask);
+  for (;;) {
+    uint cur = table[i];
+    if (cur == QC_EMPTY) {
+      cur = atomic_cmpxchg(&table[i], QC_EMPTY, id);
+      if (cur == QC_EMPTY) return;
+    }
+    /* A slot's class never changes once set, only its index falls. */
+    if (qc_same_class(tris, cur, t)) {
+      atomic_min(&table[i], id);
+      return;
+    }
+    i = (i + 1) & mask;
+  }
+}
+
+/* The first occurrence of the class of t, or QC_EMPTY if it never occurs. */
+inline uint qc_first_of(__global const uint* tris, __global const uint* table, uint mask, const uint t[3]) {
+  for (uint i = (uint)(qc_tri_hash(t[0], t[1], t[2]) & mask);; i = (i + 1) & mask) {
+    const uint cur = table[i];
+    if (cur == QC_EMPTY) return QC_EMPTY;
+    if (qc_same_class(tris, cur, t)) return cur;
+  }
+}
+
+/* 0 kept, 1 duplicate, 2 opposite. */
+inline int qc_fate(__global const uint* tris, __global const uint* table, uint mask, uint id, int drop_opposite) {
+  uint t[3];
+  qc_canonical(tris[3 * (ulong)id], tris[3 * (ulong)id + 1], tris[3 * (ulong)id + 2], t);
+  const uint first = qc_first_of(tris, table, mask, t);
+  if (drop_opposite) {
+    const uint r[3] = {t[0], t[2], t[1]};
+    const uint first_reversed = qc_first_of(tris, table, mask, r);
+    if (first_reversed != QC_EMPTY && first_reversed < first) return 2;
+  }
+  return id == first ? 0 : 1;
+}
+
+/* Per block: kept, duplicate and opposite counts; marks the cells of kept triangles. */
+__kernel void classify_triangles(__global const uint* tris, uint n, uint per_item, __global const uint* table,
+                                 uint mask, int drop_opposite, __global uint* block_counts,
+                                 __global uchar* used) {
+  ulong begin, end;
+  qc_range(n, per_item, &begin, &end);
+  if (begin >= n) return;
+  uint counts[3] = {0, 0, 0};
+  for (ulong id = begin; id < end; ++id) {
+    const int f = qc_fate(tris, table, mask, (uint)id, drop_opposite);
+    ++counts[f];
+    if (f == 0) {
+      used[tris[3 * id]] = 1;
+      used[tris[3 * id + 1]] = 1;
+      used[tris[3 * id + 2]] = 1;
+    }
+  }
+  const size_t g = get_global_id(0);
+  block_counts[3 * g] = counts[0];
+  block_counts[3 * g + 1] = counts[1];
+  block_counts[3 * g + 2] = counts[2];
+}
+
+/* Per block of cells: how many are used. */
+__kernel void count_used(__global const uchar* used, uint cell_count, uint per_item, __global uint* block_count) {
+  ulong begin, end;
+  qc_range(cell_count, per_item, &begin, &end);
+  if (begin >= cell_count) return;
+  uint n = 0;
+  for (ulong c = begin; c < end; ++c) n += used[c];
+  block_count[get_global_id(0)] = n;
+}
+
+/* remap[c] = output vertex of cell c (in cell order); vertex_cells[o] = c. */
+__kernel void number_used(__global const uchar* used, uint cell_count, uint per_item,
+                          __global const uint* block_offset, __global uint* remap, __global uint* vertex_cells) {
+  ulong begin, end;
+  qc_range(cell_count, per_item, &begin, &end);
+  if (begin >= cell_count) return;
+  uint o = block_offset[get_global_id(0)];
+  for (ulong c = begin; c < end; ++c) {
+    if (used[c]) {
+      remap[c] = o;
+      vertex_cells[o] = (uint)c;
+      ++o;
+    } else {
+      remap[c] = QC_NO_CELL;
+    }
+  }
+}
+
+/* Kept triangles in input order, corners renumbered, in input corner order. */
+__kernel void write_kept(__global const uint* tris, uint n, uint per_item, __global const uint* table, uint mask,
+                         int drop_opposite, __global const uint* block_offset, __global const uint* remap,
+                         __global uint* indices) {
+  ulong begin, end;
+  qc_range(n, per_item, &begin, &end);
+  if (begin >= n) return;
+  ulong o = 3 * (ulong)block_offset[get_global_id(0)];
+  for (ulong id = begin; id < end; ++id) {
+    if (qc_fate(tris, table, mask, (uint)id, drop_opposite) != 0) continue;
+    indices[o] = remap[tris[3 * id]];
+    indices[o + 1] = remap[tris[3 * id + 1]];
+    indices[o + 2] = remap[tris[3 * id + 2]];
+    o += 3;
+  }
+}

@@ -1,0 +1,263 @@
+/* Stage 3 (mirrors host/cpu/solve_representatives.cpp and host/core/quadric.cpp):
+ * per-cell position sums in 64-bit fixed point, then one representative per
+ * cell, solved in double with the reference's operation order (Jacobi eigen
+ * decomposition, pseudo-inverse about the mean, clamp to the cell), or for
+ * the vertex mode the cell's input vertex of least quadric error (ties to
+ * the lowest index: an atom_min on the error's order-preserving bits, then an
+ * atomic_min on the index among vertices at that minimum). */
+#pragma OPENCL FP_CONTRACT OFF
+#pragma OPENCL EXTENSION cl_khr_fp64 : enable
+#pragma OPENCL EXTENSION cl_khr_int64_base_atomics : enable
+#pragma OPENCL EXTENSION cl_khr_int64_extended_atomics : enable
+#include "layout.h"
+#include "common.h"
+
+#define QC_EIGEN_CUTOFF 1e-3
+
+/* Sums of vertices [begin, end) of this window; runs of vertices in one cell
+ * are added locally and flushed with one atom_add per term. */
+__kernel void position_sums(__global const float* positions, __global const uint* vertex_cell, ulong count,
+                            uint per_item, const QcGridParams g, __global volatile long* sums) {
+  ulong begin, end;
+  qc_range(count, per_item, &begin, &end);
+  uint cur = QC_NO_CELL;
+  long s0 = 0, s1 = 0, s2 = 0, n = 0;
+  const float pf = g.position_factor;
+  for (ulong v = begin; v < end; ++v) {
+    const uint c = vertex_cell[v];
+    if (c == QC_NO_CELL) continue;
+    if (c != cur) {
+      if (cur != QC_NO_CELL) {
+        atom_add(&sums[4 * (ulong)cur + 0], s0);
+        atom_add(&sums[4 * (ulong)cur + 1], s1);
+        atom_add(&sums[4 * (ulong)cur + 2], s2);
+        atom_add(&sums[4 * (ulong)cur + 3], n);
+      }
+      cur = c;
+      s0 = s1 = s2 = n = 0;
+    }
+    float u[3];
+    qc_normalize_position(g, positions + 3 * v, u);
+    s0 += (long)(u[0] * pf);
+    s1 += (long)(u[1] * pf);
+    s2 += (long)(u[2] * pf);
+    n += 1;
+  }
+  if (cur != QC_NO_CELL) {
+    atom_add(&sums[4 * (ulong)cur + 0], s0);
+    atom_add(&sums[4 * (ulong)cur + 1], s1);
+    atom_add(&sums[4 * (ulong)cur + 2], s2);
+    atom_add(&sums[4 * (ulong)cur + 3], n);
+  }
+}
+
+typedef struct {
+  double a00, a01, a02, a11, a12, a22, b0, b1, b2, c, w;
+} QcQuadricD;
+
+inline QcQuadricD qc_quadric_from_fixed(__global const long* q, double s) {
+  QcQuadricD d;
+  d.a00 = (double)q[QC_Q_A00] * s;
+  d.a01 = (double)q[QC_Q_A01] * s;
+  d.a02 = (double)q[QC_Q_A02] * s;
+  d.a11 = (double)q[QC_Q_A11] * s;
+  d.a12 = (double)q[QC_Q_A12] * s;
+  d.a22 = (double)q[QC_Q_A22] * s;
+  d.b0 = (double)q[QC_Q_B0] * s;
+  d.b1 = (double)q[QC_Q_B1] * s;
+  d.b2 = (double)q[QC_Q_B2] * s;
+  d.c = (double)q[QC_Q_C] * s;
+  d.w = (double)q[QC_Q_W] * s;
+  return d;
+}
+
+inline double qc_quadric_error(const QcQuadricD* q, const double x[3]) {
+  const double ax0 = q->a00 * x[0] + q->a01 * x[1] + q->a02 * x[2];
+  const double ax1 = q->a01 * x[0] + q->a11 * x[1] + q->a12 * x[2];
+  const double ax2 = q->a02 * x[0] + q->a12 * x[1] + q->a22 * x[2];
+  const double xax = x[0] * ax0 + x[1] * ax1 + x[2] * ax2;
+  const double bx = q->b0 * x[0] + q->b1 * x[1] + q->b2 * x[2];
+  return xax + 2.0 * bx + q->c;
+}
+
+inline void qc_symmetric_eigen3(const double a_in[3][3], double l[3], double v[3][3]) {
+  double a[3][3];
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      a[i][j] = a_in[i][j];
+      v[i][j] = i == j ? 1.0 : 0.0;
+    }
+  for (int sweep = 0; sweep < 12; ++sweep) {
+    const double off = a[0][1] * a[0][1] + a[0][2] * a[0][2] + a[1][2] * a[1][2];
+    const double diag = a[0][0] * a[0][0] + a[1][1] * a[1][1] + a[2][2] * a[2][2];
+    if (off <= 1e-300 || off <= diag * 1e-32) break;
+    for (int p = 0; p < 2; ++p) {
+      for (int r = p + 1; r < 3; ++r) {
+        const double apr = a[p][r];
+        if (apr == 0.0) continue;
+        const double theta = (a[r][r] - a[p][p]) / (2.0 * apr);
+        const double t = (theta >= 0 ? 1.0 : -1.0) / (fabs(theta) + sqrt(theta * theta + 1.0));
+        const double c = 1.0 / sqrt(t * t + 1.0);
+        const double s = t * c;
+        for (int k = 0; k < 3; ++k) {
+          const double akp = a[k][p], akr = a[k][r];
+          a[k][p] = c * akp - s * akr;
+          a[k][r] = s * akp + c * akr;
+        }
+        for (int k = 0; k < 3; ++k) {
+          const double apk = a[p][k], ark = a[r][k];
+          a[p][k] = c * apk - s * ark;
+          a[r][k] = s * apk + c * ark;
+        }
+        for (int k = 0; k < 3; ++k) {
+          const double vkp = v[k][p], vkr = v[k][r];
+          v[k][p] = c * vkp - s * vkr;
+          v[k][r] = s * vkp + c * vkr;
+        }
+      }
+    }
+  }
+  for (int i = 0; i < 3; ++i) l[i] = a[i][i];
+}
+
+/* std::min / std::max / std::clamp, with their exact comparisons. */
+inline double qc_min(double a, double b) { return b < a ? b : a; }
+inline double qc_max(double a, double b) { return a < b ? b : a; }
+inline double qc_clamp(double v, double lo, double hi) { return v < lo ? lo : hi < v ? hi : v; }
+inline float qc_clampf(float v, float lo, float hi) { return v < lo ? lo : hi < v ? hi : v; }
+
+inline void qc_solve_quadric(const QcQuadricD* q, const double mean[3], const double cell_lo[3],
+                             const double cell_hi[3], double out[3]) {
+  out[0] = mean[0];
+  out[1] = mean[1];
+  out[2] = mean[2];
+  const double a[3][3] = {{q->a00, q->a01, q->a02}, {q->a01, q->a11, q->a12}, {q->a02, q->a12, q->a22}};
+  double l[3], v[3][3];
+  qc_symmetric_eigen3(a, l, v);
+  const double lmax = qc_max(qc_max(l[0], l[1]), l[2]);
+  if (!(lmax > 0.0) || !(q->w > 0.0)) return;
+  const double r[3] = {-(q->b0 + a[0][0] * mean[0] + a[0][1] * mean[1] + a[0][2] * mean[2]),
+                       -(q->b1 + a[1][0] * mean[0] + a[1][1] * mean[1] + a[1][2] * mean[2]),
+                       -(q->b2 + a[2][0] * mean[0] + a[2][1] * mean[1] + a[2][2] * mean[2])};
+  double y[3] = {0, 0, 0};
+  for (int i = 0; i < 3; ++i) {
+    if (l[i] < QC_EIGEN_CUTOFF * lmax) continue;
+    const double proj = (v[0][i] * r[0] + v[1][i] * r[1] + v[2][i] * r[2]) / l[i];
+    y[0] += v[0][i] * proj;
+    y[1] += v[1][i] * proj;
+    y[2] += v[2][i] * proj;
+  }
+  double t = 1.0;
+  for (int k = 0; k < 3; ++k) {
+    const double target = mean[k] + y[k];
+    if (target > cell_hi[k] && y[k] > 0) t = qc_min(t, (cell_hi[k] - mean[k]) / y[k]);
+    if (target < cell_lo[k] && y[k] < 0) t = qc_min(t, (cell_lo[k] - mean[k]) / y[k]);
+  }
+  t = qc_max(t, 0.0);
+  for (int k = 0; k < 3; ++k) out[k] = qc_clamp(mean[k] + t * y[k], cell_lo[k], cell_hi[k]);
+}
+
+inline ulong qc_morton_compact(ulong v) {
+  v &= 0x1249249249249249ul;
+  v = (v ^ (v >> 2)) & 0x10c30c30c30c30c3ul;
+  v = (v ^ (v >> 4)) & 0x100f00f00f00f00ful;
+  v = (v ^ (v >> 8)) & 0x1f0000ff0000fful;
+  v = (v ^ (v >> 16)) & 0x1f00000000fffful;
+  v = (v ^ (v >> 32)) & 0x1ffffful;
+  return v;
+}
+
+/* sp: the scalars the host derives once, in the reference's own double
+ * expressions: 2^-quadric_shift, 2^-position_shift, double(resolution),
+ * 1 / double(scale), and the normalised box top per axis. box: the model
+ * box, min xyz then max xyz. mode: 0 quadric, 1 mean. */
+__kernel void solve_cells(__global const long* quadrics, __global const long* sums, __global const ulong* keys,
+                          uint cell_count, const QcGridParams g, __global const double* sp_buf,
+                          __global const float* box, int mode, __global float* representatives,
+                          __global double* errors) {
+  const uint c = get_global_id(0);
+  if (c >= cell_count) return;
+  const double quadric_unit = sp_buf[0], pos_unit = sp_buf[1], res = sp_buf[2], inv_scale = sp_buf[3];
+  const double box_hi[3] = {sp_buf[4], sp_buf[5], sp_buf[6]};
+  __global const long* s = sums + 4 * (ulong)c;
+  const double n = (double)s[3];
+  const double mean[3] = {(double)s[0] * pos_unit / n, (double)s[1] * pos_unit / n, (double)s[2] * pos_unit / n};
+  const QcQuadricD q = qc_quadric_from_fixed(quadrics + (ulong)c * QC_QUADRIC_TERMS, quadric_unit);
+  double x[3] = {mean[0], mean[1], mean[2]};
+  if (mode == 0) {
+    const ulong key = keys[c];
+    const ulong cc[3] = {qc_morton_compact(key), qc_morton_compact(key >> 1), qc_morton_compact(key >> 2)};
+    double lo[3], hi[3];
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = qc_min((double)(uint)cc[a] / res, box_hi[a]);
+      hi[a] = qc_min((double)((uint)cc[a] + 1) / res, box_hi[a]);
+    }
+    qc_solve_quadric(&q, mean, lo, hi, x);
+  }
+  for (int a = 0; a < 3; ++a) {
+    const float p = (float)((double)g.origin[a] + x[a] * inv_scale);
+    representatives[3 * (ulong)c + a] = qc_clampf(p, box[a], box[3 + a]);
+  }
+  double e = 0.0;
+  if (q.w > 0.0) {
+    const double qe = qc_quadric_error(&q, x);
+    e = qe > 0.0 ? sqrt(qe / q.w) : 0.0;
+  }
+  errors[c] = e;
+}
+
+/* Doubles to ulong with the same order (for atom_min); -0 is +0, NaN is
+ * never chosen (the reference's `e < best` never takes it). */
+inline ulong qc_order_bits(double e) {
+  if (e == 0.0) e = 0.0;
+  const ulong b = as_ulong(e);
+  return (b >> 63) ? ~b : b | 0x8000000000000000ul;
+}
+
+inline double qc_vertex_error(__global const float* p, const QcGridParams g, __global const long* quadrics,
+                              uint c, double quadric_unit) {
+  float u[3];
+  qc_normalize_position(g, p, u);
+  const double x[3] = {u[0], u[1], u[2]};
+  const QcQuadricD q = qc_quadric_from_fixed(quadrics + (ulong)c * QC_QUADRIC_TERMS, quadric_unit);
+  return qc_quadric_error(&q, x);
+}
+
+/* Pass 1: best[c] = min over the cell's vertices of the error's order bits. */
+__kernel void vertex_min_error(__global const float* positions, __global const uint* vertex_cell, ulong count,
+                               uint per_item, const QcGridParams g, __global const long* quadrics,
+                               double quadric_unit, __global volatile ulong* best) {
+  ulong begin, end;
+  qc_range(count, per_item, &begin, &end);
+  uint cur = QC_NO_CELL;
+  ulong m = QC_NO_KEY;
+  for (ulong v = begin; v < end; ++v) {
+    const uint c = vertex_cell[v];
+    if (c == QC_NO_CELL) continue;
+    if (c != cur) {
+      if (cur != QC_NO_CELL && m != QC_NO_KEY) atom_min(&best[cur], m);
+      cur = c;
+      m = QC_NO_KEY;
+    }
+    const double e = qc_vertex_error(positions + 3 * v, g, quadrics, c, quadric_unit);
+    if (isnan(e)) continue;
+    const ulong b = qc_order_bits(e);
+    if (b < m) m = b;
+  }
+  if (cur != QC_NO_CELL && m != QC_NO_KEY) atom_min(&best[cur], m);
+}
+
+/* Pass 2: best_vertex[c] = lowest index of a vertex at the cell's minimum. */
+__kernel void vertex_pick(__global const float* positions, __global const uint* vertex_cell, ulong count,
+                          uint per_item, ulong vbase, const QcGridParams g, __global const long* quadrics,
+                          double quadric_unit, __global const ulong* best, __global volatile uint* best_vertex) {
+  ulong begin, end;
+  qc_range(count, per_item, &begin, &end);
+  for (ulong v = begin; v < end; ++v) {
+    const uint c = vertex_cell[v];
+    if (c == QC_NO_CELL) continue;
+    const double e = qc_vertex_error(positions + 3 * v, g, quadrics, c, quadric_unit);
+    if (isnan(e)) continue;
+    if (qc_order_bits(e) == best[c]) atomic_min(&best_vertex[c], (uint)(vbase + v));
+  }
+}

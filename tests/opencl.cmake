@@ -1,0 +1,27 @@
+# The OpenCL backend's tests (label `opencl`), built when the backend is:
+#  - test_opencl: OpenCL against the CPU reference, stage by stage and end
+#    to end on tiny, bundled, shared and generated meshes, chunked inputs,
+#    and the failure paths;
+#  - test_pipeline_opencl: every pipeline test (pipeline_test.cpp) again on
+#    the OpenCL backend.
+# PoCL's kernel cache and quadcell's program-binary cache live in the build
+# tree, so runs are repeatable and a warm run does not depend on ~/.cache.
+# Not run under the sanitizers: PoCL's JIT in an ASan process is out of scope.
+get_property(qc_have_opencl GLOBAL PROPERTY QUADCELL_HAVE_OPENCL)
+if(qc_have_opencl AND NOT QUADCELL_SANITIZE)
+  set(QC_OPENCL_TEST_ENV
+    "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/opencl-cache/pocl"
+    "QUADCELL_CL_CACHE_DIR=${CMAKE_BINARY_DIR}/opencl-cache/quadcell")
+  function(qc_add_opencl_test name)
+    cmake_parse_arguments(T "" "PREFIX" "SOURCES;DEFINES" ${ARGN})
+    add_executable(${name} ${T_SOURCES} test_support.cpp)
+    target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/host ${PROJECT_SOURCE_DIR}/tests)
+    target_link_libraries(${name} PRIVATE quadcell_lib GTest::gtest GTest::gtest_main Eigen3::Eigen nlohmann_json::nlohmann_json)
+    target_compile_definitions(${name} PRIVATE ${QC_TEST_DEFS} ${T_DEFINES})
+    add_dependencies(${name} quadcell)
+    gtest_discover_tests(${name} TEST_PREFIX "${T_PREFIX}"
+      PROPERTIES LABELS opencl ENVIRONMENT "${QC_OPENCL_TEST_ENV}" DISCOVERY_TIMEOUT 60)
+  endfunction()
+  qc_add_opencl_test(test_opencl SOURCES opencl_test.cpp)
+  qc_add_opencl_test(test_pipeline_opencl PREFIX "opencl." SOURCES pipeline_test.cpp DEFINES QC_TEST_BACKEND_OPENCL)
+endif()

@@ -1,0 +1,407 @@
+// The OpenCL backend against the CPU reference: the same triangles in the
+// same order, positions within 1e-6 of the bbox diagonal (in practice equal),
+// the same counts; stage by stage, the same buffers (quadrics bit for bit,
+// with private tables and with atomics); chunked inputs (a forced small
+// largest allocation) equal to unchunked; and the failure paths: bad device,
+// kernel build errors, no platform.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <numeric>
+#include <random>
+#include <sys/wait.h>
+
+#include "core/backend.h"
+#include "core/grid.h"
+#include "cpu/stages.h"
+#include "opencl/opencl_backend.h"
+#include "test_support.h"
+
+namespace qc {
+namespace {
+
+// Sets an environment variable for one scope.
+class ScopedEnv {
+ public:
+  ScopedEnv(const char* name, const std::string& value) : name_(name) {
+    if (const char* old = std::getenv(name)) old_ = old, had_ = true;
+    setenv(name, value.c_str(), 1);
+  }
+  ~ScopedEnv() {
+    if (had_)
+      setenv(name_, old_.c_str(), 1);
+    else
+      unsetenv(name_);
+  }
+
+ private:
+  const char* name_;
+  std::string old_;
+  bool had_ = false;
+};
+
+// Runs the tool with `env` (NAME=value ...) before it; stdout and stderr.
+int run_tool_env(const std::string& env, const std::string& args, std::string* output) {
+  const std::string cmd = "env " + env + " \"" + QUADCELL_TOOL + "\" " + args + " 2>&1";
+  FILE* pipe = popen(cmd.c_str(), "r");
+  if (!pipe) return -1;
+  char buf[4096];
+  std::string out;
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, pipe)) > 0) out.append(buf, n);
+  const int status = pclose(pipe);
+  *output = out;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+struct Result {
+  Status status;
+  Mesh mesh;
+  SimplifyStats stats;
+};
+
+Result run(const Mesh& in, SimplifyOptions o, Backend b) {
+  o.backend = b;
+  Result r;
+  r.status = simplify(in, o, &r.mesh, &r.stats);
+  return r;
+}
+
+// Runs both backends and checks they agree. Returns the reference result.
+void expect_same(const Mesh& in, const SimplifyOptions& o, const std::string& what) {
+  const Result cpu = run(in, o, Backend::kCpu);
+  const Result cl = run(in, o, Backend::kOpenCL);
+  ASSERT_TRUE(cpu.status.ok()) << what << ": " << cpu.status.message;
+  ASSERT_TRUE(cl.status.ok()) << what << ": " << cl.status.message;
+  EXPECT_EQ(cl.stats.backend, "opencl");
+  ASSERT_EQ(cl.mesh.indices, cpu.mesh.indices) << what;
+  ASSERT_EQ(cl.mesh.positions.size(), cpu.mesh.positions.size()) << what;
+  double diag = 0;
+  for (int a = 0; a < 3; ++a) diag += std::pow(cpu.stats.bbox_max[a] - cpu.stats.bbox_min[a], 2);
+  diag = std::sqrt(diag);
+  size_t differ = 0;
+  for (size_t i = 0; i < cpu.mesh.positions.size(); ++i) {
+    differ += cl.mesh.positions[i] != cpu.mesh.positions[i];
+    ASSERT_LE(std::fabs(double(cl.mesh.positions[i]) - cpu.mesh.positions[i]), 1e-6 * diag) << what << " [" << i << "]";
+  }
+  EXPECT_EQ(differ, 0u) << what << ": positions within tolerance but not bit-identical";
+  EXPECT_EQ(cl.mesh.normals, cpu.mesh.normals) << what;
+  EXPECT_EQ(cl.stats.occupied_cells, cpu.stats.occupied_cells) << what;
+  EXPECT_EQ(cl.stats.zero_area_triangles, cpu.stats.zero_area_triangles) << what;
+  EXPECT_EQ(cl.stats.dropped_degenerate, cpu.stats.dropped_degenerate) << what;
+  EXPECT_EQ(cl.stats.dropped_duplicate, cpu.stats.dropped_duplicate) << what;
+  EXPECT_EQ(cl.stats.dropped_opposite, cpu.stats.dropped_opposite) << what;
+  EXPECT_EQ(cl.stats.output_triangles, cpu.stats.output_triangles) << what;
+  EXPECT_EQ(cl.stats.grid_searches, cpu.stats.grid_searches) << what;
+  EXPECT_EQ(cl.stats.max_cell_error, cpu.stats.max_cell_error) << what;
+  for (int a = 0; a < 3; ++a) EXPECT_EQ(cl.stats.grid[a], cpu.stats.grid[a]) << what;
+}
+
+SimplifyOptions grid(uint32_t n, Representative r = Representative::kQuadric) {
+  SimplifyOptions o;
+  o.grid = n;
+  o.representative = r;
+  return o;
+}
+
+constexpr Representative kReps[] = {Representative::kQuadric, Representative::kMean, Representative::kVertex};
+const char* rep_name(Representative r) {
+  return r == Representative::kQuadric ? "quadric" : r == Representative::kMean ? "mean" : "vertex";
+}
+
+Mesh generated(uint64_t triangles, uint32_t seed = 1) {
+  GenerateOptions g;
+  g.target_triangles = triangles;
+  g.seed = seed;
+  Mesh m;
+  EXPECT_TRUE(generate_mesh(g, &m).ok());
+  return m;
+}
+
+Mesh shuffled(const Mesh& in, uint32_t seed) {
+  Mesh out = in;
+  std::vector<size_t> order(in.triangle_count());
+  std::iota(order.begin(), order.end(), 0);
+  std::shuffle(order.begin(), order.end(), std::mt19937(seed));
+  for (size_t t = 0; t < order.size(); ++t)
+    for (int k = 0; k < 3; ++k) out.indices[3 * t + k] = in.indices[3 * order[t] + k];
+  return out;
+}
+
+// ------------------------------------------------------------------ devices
+
+TEST(OpenCL, DevicesAreListed) {
+  std::string text;
+  Status s = ocl::describe_devices(&text);
+  ASSERT_TRUE(s.ok()) << s.message;
+  EXPECT_NE(text.find("device 0:"), std::string::npos) << text;
+  EXPECT_NE(text.find("max allocation"), std::string::npos) << text;
+}
+
+TEST(OpenCL, BadDeviceIsOneClearError) {
+  Mesh in = generated(1000);
+  SimplifyOptions o = grid(8);
+  o.backend = Backend::kOpenCL;
+  o.device = "no-such-device-xyz";
+  Mesh out;
+  Status s = simplify(in, o, &out, nullptr);
+  EXPECT_EQ(s.code, StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message.find("no device matches 'no-such-device-xyz'"), std::string::npos) << s.message;
+  o.device = "99";
+  s = simplify(in, o, &out, nullptr);
+  EXPECT_EQ(s.code, StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message.find("no device 99"), std::string::npos) << s.message;
+  // By index and by name substring, the same device works.
+  o.device = "0";
+  EXPECT_TRUE(simplify(in, o, &out, nullptr).ok());
+  o.device = "pthread";
+  s = simplify(in, o, &out, nullptr);
+  EXPECT_TRUE(s.ok()) << s.message;
+}
+
+TEST(OpenCL, KernelBuildFailureNamesTheFileAndCarriesTheLog) {
+  Status s = ocl::build_kernel_source("", "broken_stage.cl",
+                                      "#include \"layout.h\"\n__kernel void k(__global int* x) {\n  x[0] = undeclared_thing;\n}\n");
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.code, StatusCode::kBackendError);
+  EXPECT_NE(s.message.find("broken_stage.cl"), std::string::npos) << s.message;
+  EXPECT_NE(s.message.find("undeclared_thing"), std::string::npos) << s.message;  // the build log
+  EXPECT_EQ(s.message.find('\n'), std::string::npos) << "one line";
+  // An include that is not an embedded file.
+  s = ocl::build_kernel_source("", "bad_include.cl", "#include \"nope.h\"\n");
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message.find("bad_include.cl:1"), std::string::npos) << s.message;
+}
+
+TEST(OpenCL, NoPlatformIsOneLineAndExitOne) {
+  const std::string empty = test::temp_dir();
+  std::string out;
+  const int rc = run_tool_env("OCL_ICD_VENDORS=" + empty, "devices", &out);
+  EXPECT_EQ(rc, 1) << out;
+  EXPECT_EQ(out, "quadcell: error: no OpenCL platform found (install an ICD such as pocl-opencl-icd)\n");
+  const std::string in = test::repo_data("cgal_cow.off"), dst = test::temp_dir() + "/o.ply";
+  const int rc2 = run_tool_env("OCL_ICD_VENDORS=" + empty, "simplify " + in + " " + dst + " --backend opencl", &out);
+  EXPECT_EQ(rc2, 1) << out;
+  EXPECT_NE(out.find("no OpenCL platform found"), std::string::npos) << out;
+  EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 1) << out;
+}
+
+TEST(OpenCL, StartupIsReported) {
+  ocl::StartupReport r;
+  Status s = ocl::startup_report("", &r);
+  ASSERT_TRUE(s.ok()) << s.message;
+  // Building a backend builds every kernel file.
+  Status st;
+  auto b = make_opencl_backend("", &st);
+  ASSERT_TRUE(b) << st.message;
+  ASSERT_TRUE(ocl::startup_report("", &r).ok());
+  EXPECT_EQ(r.builds.size(), 5u);
+  for (const auto& [name, t] : r.builds) EXPECT_GE(t, 0.0) << name;
+}
+
+// ------------------------------------------------------------------ tiny meshes
+
+TEST(OpenCLAgreement, TinyMeshes) {
+  Mesh tri;
+  tri.positions = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  tri.indices = {0, 1, 2};
+  for (uint32_t n : {1u, 2u, 3u, 64u}) expect_same(tri, grid(n), "triangle grid " + std::to_string(n));
+  // Duplicates, a rotated copy and a reversed one, with and without drop_opposite.
+  Mesh dup;
+  dup.positions = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0.01f, 0.01f, 0, 0.99f, 0.01f, 0, 0.01f, 0.99f, 0};
+  dup.indices = {0, 1, 2, 4, 5, 3, 3, 5, 4, 5, 4, 3, 0, 2, 1};
+  for (bool opp : {false, true}) {
+    SimplifyOptions o = grid(2);
+    o.drop_opposite = opp;
+    expect_same(dup, o, std::string("duplicates, drop_opposite ") + (opp ? "on" : "off"));
+  }
+  // Unreferenced vertices, repeated indices, zero-area triangles.
+  Mesh odd;
+  odd.positions = {0, 0, 0, 1, 0, 0, 2, 0, 0, 0, 1, 0, 100, 100, 100, 0.5f, 0.5f, 0.5f};
+  odd.indices = {0, 0, 1, 0, 1, 2, 3, 3, 3, 0, 1, 3, 1, 5, 3, 5, 1, 0};
+  for (auto r : kReps)
+    for (uint32_t n : {1u, 2u, 7u, 1000u}) expect_same(odd, grid(n, r), std::string("odd ") + rep_name(r));
+}
+
+// ------------------------------------------------------------------ real meshes
+
+std::vector<std::string> meshes() {
+  std::vector<std::string> files = {"cgal_cow.off",   "cgal_fandisk.off",       "cgal_dino.off",
+                                    "cgal_armadillo.off", "cgal_colored_tetra.ply", "cgal_pig.stl",
+                                    "assimp_cube_binary.ply", "assimp_2CylinderEngine.glb",
+                                    "petsc_horse.ply.bz2", "mujoco_mug.obj"};
+  for (auto& f : files) f = test::repo_data(f);
+  for (const auto& f : test::shared_meshes()) {
+    const std::string name = f.substr(f.find_last_of('/') + 1);
+    bool bundled = false;
+    for (const auto& b : files) bundled |= b.size() >= name.size() && b.compare(b.size() - name.size(), name.size(), name) == 0;
+    if (!bundled) files.push_back(f);
+  }
+  return files;
+}
+
+class OpenCLMeshes : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(OpenCLMeshes, SameResultAsTheReference) {
+  const Mesh in = test::load(GetParam());
+  if (in.triangle_count() == 0) GTEST_SKIP() << "no triangles";
+  const std::string name = GetParam().substr(GetParam().find_last_of('/') + 1);
+  for (uint32_t n : {4u, 40u, 400u})
+    for (auto r : kReps) expect_same(in, grid(n, r), name + " grid " + std::to_string(n) + " " + rep_name(r));
+  SimplifyOptions o;
+  o.ratio = 0.05;  // the target search, on both
+  expect_same(in, o, name + " ratio 0.05");
+  o = grid(64);
+  o.drop_opposite = true;
+  o.weight = Weight::kSqrtArea;
+  expect_same(in, o, name + " sqrt-area drop-opposite");
+}
+
+std::string mesh_test_name(const ::testing::TestParamInfo<std::string>& info) {
+  std::string n = info.param.substr(info.param.find_last_of('/') + 1);
+  for (char& c : n)
+    if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+  return n;
+}
+INSTANTIATE_TEST_SUITE_P(All, OpenCLMeshes, ::testing::ValuesIn(meshes()), mesh_test_name);
+
+// ------------------------------------------------------------------ generated, large
+
+TEST(OpenCLAgreement, Generated1M) {
+  const Mesh in = generated(1000000);
+  for (uint32_t n : {50u, 300u, 2000u})
+    for (auto r : kReps) expect_same(in, grid(n, r), "1M grid " + std::to_string(n) + " " + rep_name(r));
+  SimplifyOptions o;
+  o.target_triangles = in.triangle_count() / 100;
+  expect_same(in, o, "1M 1% target");
+}
+
+// 10M triangles: ~25 s for both backends on this 2-core machine.
+TEST(OpenCLAgreement, Generated10M) {
+  const Mesh in = generated(10000000);
+  for (auto r : kReps) expect_same(in, grid(400, r), std::string("10M grid 400 ") + rep_name(r));
+  SimplifyOptions o;
+  o.target_triangles = in.triangle_count() / 100;
+  expect_same(in, o, "10M 1% target");
+}
+
+// ------------------------------------------------------------------ chunked inputs
+
+TEST(OpenCLAgreement, ChunkedInputsEqualUnchunked) {
+  // A tiny largest allocation forces vertex windows and triangle chunks; the
+  // shuffled mesh's chunks span the whole vertex range, so they are gathered.
+  const Mesh base = generated(40000, 3);
+  for (const Mesh* m : {&base}) {
+    const Mesh sh = shuffled(*m, 5);
+    for (const Mesh* in : {m, &sh})
+      for (const char* limit : {"65536", "4096"}) {
+        ScopedEnv env("QUADCELL_CL_MAX_ALLOC", limit);
+        for (auto r : kReps) {
+          SimplifyOptions o = grid(30, r);
+          o.chunk_triangles = 5000;
+          expect_same(*in, o, std::string(in == m ? "ordered" : "shuffled") + " max alloc " + limit + " " + rep_name(r));
+        }
+      }
+  }
+}
+
+// ------------------------------------------------------------------ stage by stage
+
+// Every stage's buffers, on both backends, from the same inputs.
+void expect_same_stages(const Mesh& mesh, float resolution, ocl::Accumulation acc, size_t chunk) {
+  const MeshBounds b = compute_bounds(mesh, Weight::kArea);
+  const GridSpec g = make_grid(b, resolution, mesh.vertex_count(), Weight::kArea);
+  auto cpu = make_cpu_backend();
+  ocl::BackendConfig cfg;
+  cfg.accumulation = acc;
+  Status st;
+  auto cl = ocl::create_backend(cfg, &st);
+  ASSERT_TRUE(cl) << st.message;
+  CellTable a, c;
+  ASSERT_TRUE(cpu->bin_vertices(mesh, b.referenced.data(), g, &a).ok());
+  ASSERT_TRUE(cl->bin_vertices(mesh, b.referenced.data(), g, &c).ok());
+  ASSERT_EQ(a.keys, c.keys);
+  ASSERT_EQ(a.vertex_cell, c.vertex_cell);
+  a.quadrics.assign(a.cell_count(), QcCellQuadric{});
+  c.quadrics.assign(c.cell_count(), QcCellQuadric{});
+  uint64_t za = 0, zc = 0;
+  for (size_t first = 0; first < mesh.triangle_count(); first += chunk) {
+    const size_t n = std::min(chunk, mesh.triangle_count() - first);
+    ASSERT_TRUE(cpu->accumulate_quadrics(mesh, first, n, g, &a, &za).ok());
+    st = cl->accumulate_quadrics(mesh, first, n, g, &c, &zc);
+    ASSERT_TRUE(st.ok()) << st.message;
+  }
+  if (acc != ocl::Accumulation::kAuto) {
+    EXPECT_EQ(cl->last_accumulation(), acc);
+  }
+  EXPECT_EQ(za, zc);
+  for (size_t i = 0; i < a.cell_count(); ++i)
+    for (int k = 0; k < QC_QUADRIC_TERMS; ++k) ASSERT_EQ(a.quadrics[i].q[k], c.quadrics[i].q[k]) << "cell " << i;
+  for (auto r : kReps) {
+    ASSERT_TRUE(cpu->solve_representatives(mesh, g, r, &a).ok());
+    ASSERT_TRUE(cl->solve_representatives(mesh, g, r, &c).ok());
+    for (size_t i = 0; i < a.cell_count(); ++i)
+      for (int k = 0; k < 4; ++k)
+        ASSERT_EQ(k < 3 ? a.position_sums[i].sum[k] : a.position_sums[i].count,
+                  k < 3 ? c.position_sums[i].sum[k] : c.position_sums[i].count);
+    ASSERT_EQ(a.representatives, c.representatives) << rep_name(r);
+    ASSERT_EQ(a.errors, c.errors) << rep_name(r);
+  }
+  TriangleCells ta, tc;
+  for (size_t first = 0; first < mesh.triangle_count(); first += chunk) {
+    const size_t n = std::min(chunk, mesh.triangle_count() - first);
+    ASSERT_TRUE(cpu->remap_filter_triangles(mesh, first, n, a, &ta).ok());
+    ASSERT_TRUE(cl->remap_filter_triangles(mesh, first, n, c, &tc).ok());
+  }
+  ASSERT_EQ(ta.cells, tc.cells);
+  EXPECT_EQ(ta.dropped_degenerate, tc.dropped_degenerate);
+  for (bool opp : {false, true}) {
+    CompactMesh ca, cc;
+    ASSERT_TRUE(cpu->dedupe_compact(ta, a.cell_count(), opp, &ca).ok());
+    ASSERT_TRUE(cl->dedupe_compact(ta, a.cell_count(), opp, &cc).ok());
+    EXPECT_EQ(ca.indices, cc.indices);
+    EXPECT_EQ(ca.vertex_cells, cc.vertex_cells);
+    EXPECT_EQ(ca.dropped_duplicate, cc.dropped_duplicate);
+    EXPECT_EQ(ca.dropped_opposite, cc.dropped_opposite);
+  }
+}
+
+TEST(OpenCLStages, BuffersEqualTheReference) {
+  const Mesh m = generated(200000, 2);
+  for (auto acc : {ocl::Accumulation::kPrivate, ocl::Accumulation::kAtomic})
+    for (float res : {3.0f, 37.5f, 600.0f}) expect_same_stages(m, res, acc, size_t(1) << 20);
+  // Chunked accumulation (the driver's chunks) adds to the sums.
+  expect_same_stages(m, 37.5f, ocl::Accumulation::kAuto, 7777);
+  // Shuffled triangles: contention spread everywhere, same bits.
+  expect_same_stages(shuffled(m, 9), 100.0f, ocl::Accumulation::kPrivate, size_t(1) << 20);
+}
+
+TEST(OpenCLStages, DedupeWithManyDuplicatesAndOpposites) {
+  // Random triples over few cells: every class repeats in both windings.
+  std::mt19937 rng(4);
+  TriangleCells t;
+  const uint32_t cells = 12;
+  for (int i = 0; i < 20000; ++i) {
+    uint32_t a = rng() % cells, b = rng() % cells, c = rng() % cells;
+    if (a == b || b == c || a == c) continue;
+    t.cells.insert(t.cells.end(), {a, b, c});
+  }
+  auto cpu = make_cpu_backend();
+  Status st;
+  auto cl = make_opencl_backend("", &st);
+  ASSERT_TRUE(cl) << st.message;
+  for (bool opp : {false, true}) {
+    CompactMesh ca, cc;
+    ASSERT_TRUE(cpu->dedupe_compact(t, cells + 5, opp, &ca).ok());
+    ASSERT_TRUE(cl->dedupe_compact(t, cells + 5, opp, &cc).ok());
+    EXPECT_EQ(ca.indices, cc.indices);
+    EXPECT_EQ(ca.vertex_cells, cc.vertex_cells);
+    EXPECT_EQ(ca.dropped_duplicate, cc.dropped_duplicate);
+    EXPECT_EQ(ca.dropped_opposite, cc.dropped_opposite);
+  }
+}
+
+}  // namespace
+}  // namespace qc

@@ -232,3 +232,35 @@ TEST(Octree, BadOptions) {
 
 }  // namespace
 }  // namespace qc
+
+namespace qc {
+namespace {
+
+// Every backend runs the octree through the same stages; results must match.
+TEST(Octree, BackendsAgree) {
+  const Mesh m = bumpy_sphere(80, 160);
+  for (Backend b : {Backend::kOpenCL, Backend::kVulkan}) {
+    SimplifyOptions probe;
+    probe.backend = b;
+    Status st;
+    if (!make_backend(probe, &st)) continue;  // not built, or no device here
+    for (auto rep : {Representative::kQuadric, Representative::kVertex}) {
+      SimplifyOptions o;
+      o.octree = true;
+      o.representative = rep;
+      o.target_triangles = 2000;
+      Mesh ref, got;
+      ASSERT_TRUE(simplify(m, o, &ref, nullptr).ok());
+      o.backend = b;
+      Status s = simplify(m, o, &got, nullptr);
+      ASSERT_TRUE(s.ok()) << backend_name(b) << ": " << s.message;
+      EXPECT_EQ(ref.indices, got.indices) << backend_name(b);
+      ASSERT_EQ(ref.positions.size(), got.positions.size());
+      for (size_t i = 0; i < ref.positions.size(); ++i)
+        ASSERT_NEAR(ref.positions[i], got.positions[i], 1e-6 * 3.0) << backend_name(b);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace qc

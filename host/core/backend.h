@@ -79,6 +79,11 @@ class ComputeBackend {
   // in order, then keeps only cells that survivors use, renumbered in cell order.
   virtual Status dedupe_compact(const TriangleCells& triangles, size_t cell_count,
                                 bool drop_opposite, CompactMesh* out) = 0;
+
+  // The caller rewrote `cells` (its vertex_cell or keys) outside the stages,
+  // as the octree does level by level and cut by cut: any copy a backend
+  // keeps on a device is stale and must be uploaded again on next use.
+  virtual void cells_changed(const CellTable& cells) { (void)cells; }
 };
 
 std::unique_ptr<ComputeBackend> make_cpu_backend();
@@ -88,6 +93,10 @@ std::unique_ptr<ComputeBackend> make_backend(const SimplifyOptions& options, Sta
 #ifdef QUADCELL_HAVE_OPENCL
 // host/opencl: the OpenCL backend on `device` (index or name substring; "" = first GPU, else first device).
 std::unique_ptr<ComputeBackend> make_opencl_backend(const std::string& device, Status* status);
+#endif
+#ifdef QUADCELL_HAVE_VULKAN
+// host/vulkan: the Vulkan backend on `device` (index or name substring; "" = first GPU, else first usable device).
+std::unique_ptr<ComputeBackend> make_vulkan_backend(const std::string& device, Status* status);
 #endif
 
 }  // namespace qc

@@ -3,6 +3,8 @@
 // written in Clusterer::run (host/core/pipeline.cpp).
 #pragma once
 
+#include <functional>
+
 #include "core/backend.h"
 #include "core/grid.h"
 
@@ -31,31 +33,79 @@ struct StageTimes {
          remap_filter_triangles = 0, dedupe_compact = 0;
 };
 
+// Where a run's triangles come from. In-core (no TriangleChunks) they are
+// ranges of the mesh; the streaming path (host/stream) hands out one pass
+// over the file per call, so the same stages, search and order serve both:
+// "the in-core pipeline is the out-of-core pipeline fed one chunk".
+class TriangleChunks {
+ public:
+  using Visit = std::function<Status(const MeshView& chunk, size_t first, size_t count)>;
+  virtual ~TriangleChunks() = default;
+  // Calls visit for consecutive chunks covering every triangle once, in
+  // input order: triangles [first, first + count) of `chunk`, whose
+  // positions are the whole mesh's (indices are global vertex numbers).
+  virtual Status for_each(const Visit& visit) = 0;
+  // Triangles 0, stride, 2 stride, ... as a view over the mesh's positions
+  // (the count search's cheap estimate), or null when not at hand.
+  virtual const MeshView* sample(size_t /*stride*/) { return nullptr; }
+};
+
 class Clusterer {
  public:
   Clusterer(const MeshView& mesh, const SimplifyOptions& options, ComputeBackend& backend,
-            const MeshBounds& bounds)
-      : mesh_(mesh), options_(options), backend_(backend), bounds_(bounds) {}
+            const MeshBounds& bounds, TriangleChunks* chunks = nullptr)
+      : mesh_(mesh), options_(options), backend_(backend), bounds_(bounds), chunks_(chunks) {}
 
   Status run(float resolution, Need need, ClusterRun* run);
 
   // The last two stages alone, on whatever cells `run` holds (an octree cut).
   Status filter(ClusterRun* run);
+  // `run`'s cells were rewritten outside the stages (an octree cut).
+  void cells_changed(const ClusterRun& run) { backend_.cells_changed(run.cells); }
 
   const MeshBounds& bounds() const { return bounds_; }
+  // The mesh: positions always; indices only in-core (null when streaming).
   const MeshView& mesh() const { return mesh_; }
+  TriangleChunks* chunks() const { return chunks_; }
+  // The mesh for the vertex stages: when streaming, no triangles (the
+  // backends bind indices with the mesh, and there are none at hand).
+  MeshView vertices() const {
+    MeshView v = mesh_;
+    if (!v.indices) v.triangle_count = 0;
+    return v;
+  }
   const StageTimes& times() const { return times_; }
   void reset_times() { times_ = StageTimes{}; }
 
  private:
   Status bin(ClusterRun* run);
   Status solve(ClusterRun* run);
+  // Pieces of solve and filter, so a streamed run can do both in one pass.
+  void begin_accumulate(ClusterRun* run);
+  Status accumulate_chunk(const MeshView& m, size_t first, size_t count, ClusterRun* run);
+  Status finish_solve(ClusterRun* run);
+  void begin_filter(ClusterRun* run);
+  Status filter_chunk(const MeshView& m, size_t first, size_t count, ClusterRun* run);
+  Status finish_filter(ClusterRun* run);
+  Status for_chunks(const TriangleChunks::Visit& visit);
 
   const MeshView mesh_;  // a view: pointers, copied so a temporary view cannot dangle
   const SimplifyOptions& options_;
   ComputeBackend& backend_;
   const MeshBounds& bounds_;
+  TriangleChunks* chunks_;
   StageTimes times_;
 };
+
+// The driver after the bounds pass (host/core/pipeline.cpp), shared by
+// qc::simplify and the streaming path: choose the grid (or octree cut), run
+// the stages, assemble the output. `chunks` null: triangles from `input`.
+// `vertex_weights` (per vertex, the area of its triangles) when attributes
+// are carried and `input` has no indices; null computes them from input.
+Status simplify_prepared(const MeshView& input, const SimplifyOptions& options, ComputeBackend& backend,
+                         const MeshBounds& bounds, TriangleChunks* chunks, const double* vertex_weights,
+                         Mesh* output, SimplifyStats* stats);
+// The option checks qc::simplify starts with.
+Status check_simplify_options(const SimplifyOptions& options);
 
 }  // namespace qc

@@ -104,6 +104,24 @@ uint64_t sampled_count(const MeshView& mesh, const MeshBounds& b, float resoluti
   return kept * stride;
 }
 
+}  // namespace
+
+uint64_t target_count(const SimplifyOptions& o, uint64_t triangles) {
+  if (o.target_triangles > 0) return o.target_triangles;
+  if (o.ratio > 0.0) return std::max<uint64_t>(1, uint64_t(std::llround(o.ratio * double(triangles))));
+  return 0;
+}
+
+size_t count_sample_stride(uint64_t triangles, uint64_t target) {
+  // Aim for ~2000 sampled survivors (about 2% noise).
+  if (target == 0) return 0;
+  const double sample = std::max(50000.0, 2000.0 * double(triangles) / double(target));
+  if (!(sample * 4 < double(triangles))) return 0;
+  return size_t(double(triangles) / sample);
+}
+
+namespace {
+
 // Unlike meshoptimizer's search, the count that must meet the target is
 // taken after duplicate removal: it is what the user gets.
 Status search_triangles(Clusterer& clusterer, const SimplifyOptions& o, uint64_t target,
@@ -118,16 +136,23 @@ Status search_triangles(Clusterer& clusterer, const SimplifyOptions& o, uint64_t
 
   // On large inputs, refine the guess on a sample first: a full evaluation
   // bins every vertex, a sampled one touches a few hundred thousand
-  // triangles. Aim for ~2000 sampled survivors (about 2% noise).
-  const double sample = std::max(50000.0, 2000.0 * double(mesh.triangle_count) / double(target));
-  if (sample * 4 < double(mesh.triangle_count)) {
-    const size_t stride = size_t(double(mesh.triangle_count) / sample);
+  // triangles. Streamed runs have no indices at hand, only the sample
+  // their bounds pass collected (the same triangles).
+  const size_t stride = count_sample_stride(mesh.triangle_count, target);
+  const MeshView* sample_view = &mesh;
+  size_t view_stride = stride;
+  if (stride > 0 && !mesh.indices) {
+    sample_view = clusterer.chunks() ? clusterer.chunks()->sample(stride) : nullptr;
+    view_stride = 1;
+  }
+  if (stride > 0 && sample_view) {
+    const size_t scale = stride / view_stride;
     CountSearch pre;
     pre.target = target;
     pre.tolerance = 0.01;
     pre.max_evaluations = 12;
     search_count(start, &pre, [&](double n, uint64_t* f) {
-      *f = sampled_count(mesh, b, float(n), stride, o.weight);
+      *f = sampled_count(*sample_view, b, float(n), view_stride, o.weight) * scale;
       return Status::success();
     });
     start = pre.best;
@@ -222,6 +247,7 @@ Status choose_octree_cut(Clusterer& clusterer, const Octree& tree, const Simplif
     cut_octree(tree, *policy, diag, extent, &run->cells, &run->level_min, &run->level_max);
     run->binned = run->solved = true;
     run->filtered = false;
+    clusterer.cells_changed(*run);
     if (Status s = clusterer.filter(run); !s.ok()) return s;
     *f = run->output_triangles();
     return Status::success();

@@ -76,11 +76,12 @@ Status build_octree(Clusterer& clusterer, ComputeBackend& backend, const Simplif
     }
     for (uint32_t& c : level_cells.vertex_cell)
       if (c != QC_NO_CELL) c = child.parent[c];
+    backend.cells_changed(level_cells);
     // Each level is solved by the backend like any grid: same quadrics,
     // same solve, so level L is exactly the uniform grid of 2^L cells.
     const GridSpec g = make_grid(clusterer.bounds(), parent.resolution, clusterer.mesh().vertex_count,
                                  options.weight);
-    if (Status s = backend.solve_representatives(clusterer.mesh(), g, options.representative,
+    if (Status s = backend.solve_representatives(clusterer.vertices(), g, options.representative,
                                                  &level_cells);
         !s.ok())
       return s;

@@ -707,6 +707,10 @@ class Backend final : public OpenClBackend {
     return Status::success();
   }
 
+  void cells_changed(const CellTable& cells) override {
+    if (vcell_owner_ == &cells) vcell_owner_ = nullptr;
+  }
+
   void mark_resident(const CellTable& cells) {
     vcell_owner_ = &cells;
     vcell_data_ = cells.vertex_cell.data();

@@ -42,6 +42,7 @@ target_include_directories(quadcell_lib PUBLIC host/include PRIVATE host)
 target_link_libraries(quadcell_lib PUBLIC Threads::Threads PRIVATE ZLIB::ZLIB BZip2::BZip2 TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json)
 target_compile_definitions(quadcell_lib PRIVATE QUADCELL_VERSION="${PROJECT_VERSION}")
 add_subdirectory(host/opencl)
+add_subdirectory(host/vulkan)
 
 add_subdirectory(host/error)
 

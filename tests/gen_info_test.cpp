@@ -10,6 +10,8 @@
 #include <utility>
 #include <vector>
 
+#include "test_meshes.h"
+
 namespace qc::detail {
 // host/core/generate.cpp: generate_mesh with an explicit thread count, so the
 // thread-count independence of the output can be tested.
@@ -19,12 +21,7 @@ Status generate_mesh_threads(const GenerateOptions& options, unsigned threads, M
 namespace qc {
 namespace {
 
-Mesh make_mesh(std::vector<float> positions, std::vector<uint32_t> indices) {
-  Mesh m;
-  m.positions = std::move(positions);
-  m.indices = std::move(indices);
-  return m;
-}
+using test::make_mesh;
 
 // A tetrahedron with outward winding, appended to `m` (its indices offset
 // past m's vertices), shifted by `dx` along x.

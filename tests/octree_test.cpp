@@ -6,33 +6,13 @@
 #include "core/backend.h"
 #include "core/clusterer.h"
 #include "core/octree.h"
+#include "test_meshes.h"
 #include "test_support.h"
 
 namespace qc {
 namespace {
 
-Mesh bumpy_sphere(int n_lat, int n_lon) {
-  Mesh m;
-  m.positions.insert(m.positions.end(), {0, 0, 1});
-  for (int i = 1; i < n_lat; ++i)
-    for (int j = 0; j < n_lon; ++j) {
-      const double th = M_PI * i / n_lat, ph = 2 * M_PI * j / n_lon;
-      const double r = 1.0 + 0.15 * std::sin(6 * th) * std::cos(4 * ph);
-      m.positions.insert(m.positions.end(), {float(r * std::sin(th) * std::cos(ph)),
-                                             float(0.7 * r * std::sin(th) * std::sin(ph)), float(r * std::cos(th))});
-    }
-  m.positions.insert(m.positions.end(), {0, 0, -1});
-  const uint32_t south = uint32_t(m.vertex_count() - 1);
-  auto id = [&](int i, int j) { return uint32_t(1 + (i - 1) * n_lon + (j % n_lon)); };
-  for (int j = 0; j < n_lon; ++j) m.indices.insert(m.indices.end(), {0, id(1, j), id(1, j + 1)});
-  for (int i = 1; i < n_lat - 1; ++i)
-    for (int j = 0; j < n_lon; ++j) {
-      m.indices.insert(m.indices.end(), {id(i, j), id(i + 1, j), id(i + 1, j + 1)});
-      m.indices.insert(m.indices.end(), {id(i, j), id(i + 1, j + 1), id(i, j + 1)});
-    }
-  for (int j = 0; j < n_lon; ++j) m.indices.insert(m.indices.end(), {south, id(n_lat - 1, j + 1), id(n_lat - 1, j)});
-  return m;
-}
+Mesh bumpy_sphere(int n_lat, int n_lon) { return test::uv_sphere(n_lat, n_lon, {0.15, 6, 4, 0.7}); }
 
 struct Built {
   SimplifyOptions options;

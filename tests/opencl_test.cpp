@@ -178,7 +178,7 @@ TEST(OpenCL, KernelBuildFailureNamesTheFileAndCarriesTheLog) {
 TEST(OpenCL, NoPlatformIsOneLineAndExitOne) {
   const std::string empty = test::temp_dir();
   std::string out;
-  const int rc = run_tool_env("OCL_ICD_VENDORS=" + empty, "devices", &out);
+  const int rc = run_tool_env("OCL_ICD_VENDORS=" + empty, "devices --backend opencl", &out);
   EXPECT_EQ(rc, 1) << out;
   EXPECT_EQ(out, "quadcell: error: no OpenCL platform found (install an ICD such as pocl-opencl-icd)\n");
   const std::string in = test::repo_data("cgal_cow.off"), dst = test::temp_dir() + "/o.ply";
@@ -227,20 +227,7 @@ TEST(OpenCLAgreement, TinyMeshes) {
 
 // ------------------------------------------------------------------ real meshes
 
-std::vector<std::string> meshes() {
-  std::vector<std::string> files = {"cgal_cow.off",   "cgal_fandisk.off",       "cgal_dino.off",
-                                    "cgal_armadillo.off", "cgal_colored_tetra.ply", "cgal_pig.stl",
-                                    "assimp_cube_binary.ply", "assimp_2CylinderEngine.glb",
-                                    "petsc_horse.ply.bz2", "mujoco_mug.obj"};
-  for (auto& f : files) f = test::repo_data(f);
-  for (const auto& f : test::shared_meshes()) {
-    const std::string name = f.substr(f.find_last_of('/') + 1);
-    bool bundled = false;
-    for (const auto& b : files) bundled |= b.size() >= name.size() && b.compare(b.size() - name.size(), name.size(), name) == 0;
-    if (!bundled) files.push_back(f);
-  }
-  return files;
-}
+std::vector<std::string> meshes() { return test::all_meshes(); }
 
 class OpenCLMeshes : public ::testing::TestWithParam<std::string> {};
 

@@ -9,21 +9,20 @@
 #include "core/backend.h"
 #include "core/grid.h"
 #include "cpu/stages.h"
+#include "test_meshes.h"
 
 namespace qc {
 namespace {
 
-Mesh make_mesh(std::vector<float> positions, std::vector<uint32_t> indices) {
-  Mesh m;
-  m.positions = std::move(positions);
-  m.indices = std::move(indices);
-  return m;
-}
+using test::make_mesh;
+using test::plane_grid;
 
 // The backend every test here runs on: this file is built twice, as
-// test_pipeline (cpu) and as test_pipeline_opencl (tests/opencl.cmake, with
-// QC_TEST_BACKEND_OPENCL), so every pipeline test runs on both backends.
-#ifdef QC_TEST_BACKEND_OPENCL
+// test_pipeline (cpu), test_pipeline_opencl (tests/opencl.cmake) and
+// test_pipeline_vulkan (tests/vulkan.cmake), so every pipeline test runs on every backend.
+#if defined(QC_TEST_BACKEND_VULKAN)
+constexpr Backend kTestBackend = Backend::kVulkan;
+#elif defined(QC_TEST_BACKEND_OPENCL)
 constexpr Backend kTestBackend = Backend::kOpenCL;
 #else
 constexpr Backend kTestBackend = Backend::kCpu;
@@ -45,25 +44,6 @@ Mesh run(const Mesh& in, const SimplifyOptions& options, SimplifyStats* stats = 
   EXPECT_TRUE(st.ok()) << st.message;
   if (stats) *stats = s;
   return out;
-}
-
-// A regular n x n grid of unit-spaced vertices in the plane z = 0, two
-// triangles per square, counter-clockwise seen from +z.
-Mesh plane_grid(int n) {
-  Mesh m;
-  for (int y = 0; y <= n; ++y)
-    for (int x = 0; x <= n; ++x) {
-      m.positions.push_back(float(x));
-      m.positions.push_back(float(y));
-      m.positions.push_back(0.0f);
-    }
-  auto id = [n](int x, int y) { return uint32_t(y * (n + 1) + x); };
-  for (int y = 0; y < n; ++y)
-    for (int x = 0; x < n; ++x) {
-      m.indices.insert(m.indices.end(), {id(x, y), id(x + 1, y), id(x + 1, y + 1)});
-      m.indices.insert(m.indices.end(), {id(x, y), id(x + 1, y + 1), id(x, y + 1)});
-    }
-  return m;
 }
 
 TEST(Pipeline, TriangleSpanningThreeCellsIsKeptExactly) {
@@ -242,28 +222,7 @@ TEST(Pipeline, BadOptionsAreErrors) {
 }
 
 // A closed bumpy sphere: the workhorse for invariants.
-Mesh sphere(int n_lat, int n_lon) {
-  Mesh m;
-  m.positions.insert(m.positions.end(), {0, 0, 1});
-  for (int i = 1; i < n_lat; ++i)
-    for (int j = 0; j < n_lon; ++j) {
-      const double th = M_PI * i / n_lat, ph = 2 * M_PI * j / n_lon;
-      const double r = 1.0 + 0.1 * std::sin(5 * th) * std::cos(3 * ph);
-      m.positions.insert(m.positions.end(), {float(r * std::sin(th) * std::cos(ph)),
-                                             float(r * std::sin(th) * std::sin(ph)), float(r * std::cos(th))});
-    }
-  m.positions.insert(m.positions.end(), {0, 0, -1});
-  const uint32_t south = uint32_t(m.vertex_count() - 1);
-  auto id = [&](int i, int j) { return uint32_t(1 + (i - 1) * n_lon + (j % n_lon)); };
-  for (int j = 0; j < n_lon; ++j) m.indices.insert(m.indices.end(), {0, id(1, j), id(1, j + 1)});
-  for (int i = 1; i < n_lat - 1; ++i)
-    for (int j = 0; j < n_lon; ++j) {
-      m.indices.insert(m.indices.end(), {id(i, j), id(i + 1, j), id(i + 1, j + 1)});
-      m.indices.insert(m.indices.end(), {id(i, j), id(i + 1, j + 1), id(i, j + 1)});
-    }
-  for (int j = 0; j < n_lon; ++j) m.indices.insert(m.indices.end(), {south, id(n_lat - 1, j + 1), id(n_lat - 1, j)});
-  return m;
-}
+Mesh sphere(int n_lat, int n_lon) { return test::uv_sphere(n_lat, n_lon); }
 
 TEST(Pipeline, ChunkSizeDoesNotChangeTheResult) {
   const Mesh in = sphere(40, 80);

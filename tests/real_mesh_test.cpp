@@ -11,20 +11,7 @@
 namespace qc {
 namespace {
 
-std::vector<std::string> all_meshes() {
-  std::vector<std::string> files = {"cgal_cow.off",         "cgal_fandisk.off",       "cgal_dino.off",
-                                    "cgal_armadillo.off",   "cgal_colored_tetra.ply", "cgal_pig.stl",
-                                    "assimp_cube_binary.ply", "assimp_2CylinderEngine.glb",
-                                    "petsc_horse.ply.bz2",  "mujoco_mug.obj"};
-  for (auto& f : files) f = test::repo_data(f);
-  for (const auto& f : test::shared_meshes()) {
-    const std::string name = f.substr(f.find_last_of('/') + 1);
-    bool bundled = false;
-    for (const auto& b : files) bundled |= b.size() >= name.size() && b.compare(b.size() - name.size(), name.size(), name) == 0;
-    if (!bundled) files.push_back(f);
-  }
-  return files;
-}
+using test::all_meshes;
 
 void check_output(const Mesh& out, const SimplifyStats& s, const std::string& what) {
   const size_t nv = out.vertex_count();

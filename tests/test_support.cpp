@@ -36,6 +36,21 @@ std::vector<std::string> shared_meshes() {
   return out;
 }
 
+std::vector<std::string> all_meshes() {
+  std::vector<std::string> files = {"cgal_cow.off",           "cgal_fandisk.off",     "cgal_dino.off",
+                                    "cgal_armadillo.off",     "cgal_colored_tetra.ply", "cgal_pig.stl",
+                                    "assimp_cube_binary.ply", "assimp_2CylinderEngine.glb",
+                                    "petsc_horse.ply.bz2",    "mujoco_mug.obj"};
+  for (auto& f : files) f = repo_data(f);
+  for (const auto& f : shared_meshes()) {
+    const std::string name = fs::path(f).filename().string();
+    bool bundled = false;
+    for (const auto& b : files) bundled |= fs::path(b).filename().string() == name;
+    if (!bundled) files.push_back(f);
+  }
+  return files;
+}
+
 namespace {
 struct TempRoot {
   fs::path path;

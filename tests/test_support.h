@@ -18,6 +18,8 @@ std::string test_data(const std::string& name);
 std::string shared_data_dir();
 // Every mesh file in the shared set (sorted), or empty when absent.
 std::vector<std::string> shared_meshes();
+// The bundled meshes (data/) followed by the shared set's others, if present.
+std::vector<std::string> all_meshes();
 // A fresh empty folder under the system temp dir, removed at exit.
 std::string temp_dir();
 // Runs the quadcell tool with arguments (already quoted where needed);

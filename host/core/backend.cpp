@@ -22,12 +22,19 @@ std::unique_ptr<ComputeBackend> make_backend(const SimplifyOptions& options, Sta
 #else
       break;
 #endif
-    case Backend::kVulkan: break;
-  }
-#ifdef QUADCELL_HAVE_OPENCL
-  const char* available = "cpu, opencl";
+    case Backend::kVulkan:
+#ifdef QUADCELL_HAVE_VULKAN
+      return make_vulkan_backend(options.device, status);
 #else
-  const char* available = "cpu";
+      break;
+#endif
+  }
+  std::string available = "cpu";
+#ifdef QUADCELL_HAVE_OPENCL
+  available += ", opencl";
+#endif
+#ifdef QUADCELL_HAVE_VULKAN
+  available += ", vulkan";
 #endif
   *status = Status::error(StatusCode::kUnsupported,
                           std::string("backend '") + backend_name(kind) +

@@ -1,0 +1,31 @@
+/* The push constants every quadcell compute shader takes, shared by the C++
+ * host (host/vulkan) and the shaders (shaders/) through the same generated
+ * GLSL copy as host/core/layout.h: one source of truth. Plain C in the
+ * subset host/vulkan/layout_glsl.cmake understands.
+ *
+ * The shaders take no descriptors: every buffer is a buffer device address
+ * (so no binding is limited by maxStorageBufferRange), passed in buf[]; what
+ * each slot means is written at the top of each shader's pass. 128 bytes, the
+ * minimum maxPushConstantsSize every Vulkan device has. */
+#ifndef QUADCELL_VK_PUSH_H
+#define QUADCELL_VK_PUSH_H
+
+#include "core/layout.h"
+
+/* Invocations per workgroup of every quadcell shader (the scan's block). */
+#define QC_VK_GROUP 256
+/* Buffer address slots per dispatch. */
+#define QC_VK_BUFFERS 7
+/* An empty slot of the key / triangle hash tables; "no vertex" in vertex mode. */
+#define QC_VK_EMPTY 0xffffffffu
+
+typedef struct QcVkPush {
+  QcGridParams grid;          /* the stage's grid (bin, accumulate, solve) */
+  qc_u64 buf[QC_VK_BUFFERS];  /* buffer device addresses, per pass */
+  float box_max[3];           /* mesh bounding box top (solve clamps to it) */
+  qc_u32 arg;                 /* pass argument: hash mask, flags, first triangle ... */
+  qc_u32 base;                /* first element of this dispatch (host splits at 65535 groups) */
+  qc_u32 count;               /* elements in the whole pass */
+} QcVkPush;
+
+#endif /* QUADCELL_VK_PUSH_H */

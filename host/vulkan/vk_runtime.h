@@ -1,0 +1,141 @@
+// The Vulkan runtime under the backend: the loader (libvulkan.so.1, opened at
+// run time so a machine without Vulkan still runs every other backend and
+// gets one clear line), the instance (with VK_LAYER_KHRONOS_validation and a
+// debug-utils messenger that counts its messages when QUADCELL_VK_VALIDATION=1),
+// physical device selection, the device with one compute queue, and the
+// compute pipelines built from the embedded SPIR-V (with a pipeline cache on
+// disk under ~/.cache/quadcell). Process-wide per device: creating an
+// instance and a device costs ~0.1 s, and every simplify() makes a backend.
+#pragma once
+
+#define VK_NO_PROTOTYPES
+#include <vulkan/vulkan.h>
+
+#include <quadcell/quadcell.h>
+
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+namespace qc::vk {
+
+// The entry points quadcell uses, loaded from the loader at run time.
+#define QC_VK_GLOBAL_FUNCS(X) \
+  X(vkCreateInstance)         \
+  X(vkEnumerateInstanceLayerProperties) X(vkEnumerateInstanceExtensionProperties)
+#define QC_VK_INSTANCE_FUNCS(X)                                                                 \
+  X(vkDestroyInstance) X(vkEnumeratePhysicalDevices) X(vkGetPhysicalDeviceProperties)          \
+  X(vkGetPhysicalDeviceProperties2) X(vkGetPhysicalDeviceFeatures2)                             \
+  X(vkGetPhysicalDeviceQueueFamilyProperties) X(vkGetPhysicalDeviceMemoryProperties)            \
+  X(vkEnumerateDeviceExtensionProperties) X(vkCreateDevice)                                     \
+  X(vkCreateDebugUtilsMessengerEXT) X(vkDestroyDebugUtilsMessengerEXT) X(vkDestroyDevice)       \
+  X(vkGetDeviceQueue) X(vkCreateCommandPool) X(vkDestroyCommandPool) X(vkAllocateCommandBuffers) \
+  X(vkFreeCommandBuffers) X(vkBeginCommandBuffer) X(vkEndCommandBuffer) X(vkResetCommandBuffer) \
+  X(vkCreateFence) X(vkDestroyFence) X(vkResetFences) X(vkWaitForFences) X(vkQueueSubmit)       \
+  X(vkCreateBuffer) X(vkDestroyBuffer) X(vkGetBufferMemoryRequirements) X(vkAllocateMemory)     \
+  X(vkFreeMemory) X(vkBindBufferMemory) X(vkMapMemory) X(vkUnmapMemory)                         \
+  X(vkGetBufferDeviceAddress) X(vkCreateShaderModule) X(vkDestroyShaderModule)                  \
+  X(vkCreatePipelineLayout) X(vkDestroyPipelineLayout) X(vkCreateComputePipelines)              \
+  X(vkDestroyPipeline) X(vkCreatePipelineCache) X(vkDestroyPipelineCache)                       \
+  X(vkGetPipelineCacheData) X(vkCreateQueryPool) X(vkDestroyQueryPool)                          \
+  X(vkGetQueryPoolResults) X(vkCmdResetQueryPool) X(vkCmdWriteTimestamp) X(vkCmdBindPipeline)   \
+  X(vkCmdPushConstants) X(vkCmdDispatch) X(vkCmdPipelineBarrier) X(vkCmdFillBuffer)            \
+  X(vkCmdCopyBuffer)
+#define QC_VK_DECLARE(name) extern PFN_##name name;
+QC_VK_GLOBAL_FUNCS(QC_VK_DECLARE)
+QC_VK_INSTANCE_FUNCS(QC_VK_DECLARE)
+#undef QC_VK_DECLARE
+
+// "vkFoo failed: VK_ERROR_..." as a backend error.
+Status vk_error(const std::string& what, VkResult r);
+const char* result_name(VkResult r);
+
+// One compute pipeline per shader pass (the shader's PASS specialisation
+// constant), in shaders/ file order.
+enum class Pipe {
+  kBinInsert, kBinRank, kBinAssign,
+  kAccumulate,
+  kPositionSums, kSolveCells, kVertexMin, kVertexPick, kVertexWrite,
+  kRemapFlag, kRemapWrite,
+  kDedupeInsert, kDedupeClassify, kDedupeWrite, kDedupeCells,
+  kScanReduce, kScanBlocks,
+  kCount
+};
+const char* pipe_name(Pipe p);
+
+struct DeviceInfo {
+  uint32_t index = 0;          // in vkEnumeratePhysicalDevices order
+  std::string name;
+  std::string type;            // "discrete GPU", "CPU", ...
+  uint32_t api_version = 0;
+  uint64_t max_storage_buffer_range = 0;
+  uint64_t max_allocation = 0;  // maxMemoryAllocationSize
+  uint32_t max_groups_x = 0;    // maxComputeWorkGroupCount[0]
+  uint32_t subgroup_size = 0;
+  bool int64 = false, float64 = false, int64_atomics = false, device_address = false;
+  bool subgroups = false;  // vote + arithmetic in compute, on 64-bit types too
+  bool usable() const {
+    return api_version >= VK_API_VERSION_1_2 && int64 && float64 && int64_atomics && device_address && subgroups;
+  }
+};
+
+// Start-up cost of the runtime, seconds.
+struct StartupTimes {
+  double loader = 0, instance = 0, device = 0, pipelines = 0;
+  bool pipeline_cache_loaded = false;  // a cache file was found and accepted
+};
+
+class Runtime {
+ public:
+  // The process-wide runtime on `device` ("" = the first GPU, else the first
+  // usable device; digits = index; else a name substring, case-insensitive).
+  static std::shared_ptr<Runtime> get(const std::string& device, Status* status);
+  ~Runtime();
+  Runtime(const Runtime&) = delete;
+  Runtime& operator=(const Runtime&) = delete;
+
+  VkDevice device() const { return device_; }
+  VkQueue queue() const { return queue_; }
+  uint32_t queue_family() const { return queue_family_; }
+  uint32_t memory_type() const { return memory_type_; }
+  VkPipeline pipeline(Pipe p) const { return pipelines_[size_t(p)]; }
+  VkPipelineLayout layout() const { return layout_; }
+  const DeviceInfo& info() const { return info_; }
+  double timestamp_period_ns() const { return timestamp_period_; }
+  bool timestamps() const { return timestamps_; }
+  const StartupTimes& startup() const { return startup_; }
+  std::mutex& queue_mutex() { return queue_mutex_; }
+
+ private:
+  Runtime() = default;
+  Status init(const std::string& device);
+  Status create_pipelines();
+  std::shared_ptr<struct Instance> instance_;
+  VkPhysicalDevice physical_ = VK_NULL_HANDLE;
+  VkDevice device_ = VK_NULL_HANDLE;
+  VkQueue queue_ = VK_NULL_HANDLE;
+  uint32_t queue_family_ = 0;
+  uint32_t memory_type_ = 0;
+  VkPipelineLayout layout_ = VK_NULL_HANDLE;
+  VkPipelineCache cache_ = VK_NULL_HANDLE;
+  std::vector<VkPipeline> pipelines_;
+  DeviceInfo info_;
+  double timestamp_period_ = 1;
+  bool timestamps_ = false;
+  StartupTimes startup_;
+  std::mutex queue_mutex_;
+};
+
+// Validation-layer messages (warnings and errors) seen since the process
+// started, and whether the layer is on (QUADCELL_VK_VALIDATION=1 when the
+// instance was created).
+uint64_t validation_messages();
+bool validation_enabled();
+
+// Every physical device with its limits (for `quadcell devices`), or an
+// error when there is no loader, no instance or no device.
+Status enumerate_devices(std::vector<DeviceInfo>* out);
+
+}  // namespace qc::vk

@@ -1,0 +1,650 @@
+// The Vulkan backend: each stage of core/backend.h as the shader passes of
+// the file named after it in shaders/. Results equal the CPU reference
+// (host/cpu) by construction; see each shader's header for how.
+//
+// Buffers: every buffer is host-visible, coherent memory, mapped once, and
+// reached by the shaders through its device address (no descriptors, so no
+// binding is limited to maxStorageBufferRange; a buffer may be as large as
+// maxMemoryAllocationSize). The mesh's positions and indices are copied in
+// once per backend (one simplify()); per-cell and scratch buffers grow and
+// are reused across the grid search's runs. Dispatches are split at the
+// device's group-count limit (65535 on lavapipe) and every shader handles
+// one element per invocation (lavapipe stops loops at 65535 iterations).
+// Each stage call records one command buffer (bin_vertices: two, around the
+// host sort of the occupied keys), with timestamps at both ends.
+#include "vulkan/vulkan_backend.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstddef>
+#include <cstdlib>
+#include <cstring>
+#include <map>
+#include <numeric>
+
+#include "core/radix_sort.h"
+#include "vulkan/vk_push.h"
+#include "vulkan/vk_runtime.h"
+
+// The layout shared with the shaders (host/core/layout.h and vk_push.h
+// through their generated GLSL copies, std430): sizes and offsets GLSL sees.
+static_assert(sizeof(QcCellQuadric) == 8 * QC_QUADRIC_TERMS);
+static_assert(sizeof(QcCellSums) == 32 && offsetof(QcCellSums, count) == 24);
+static_assert(sizeof(QcGridParams) == 48 && offsetof(QcGridParams, dims) == 20 &&
+              offsetof(QcGridParams, quadric_factor) == 32 && offsetof(QcGridParams, weight_mode) == 40);
+static_assert(offsetof(QcVkPush, buf) == 48 && offsetof(QcVkPush, box_max) == 104 &&
+              offsetof(QcVkPush, arg) == 116 && offsetof(QcVkPush, base) == 120 &&
+              offsetof(QcVkPush, count) == 124 && sizeof(QcVkPush) == 128,
+              "QcVkPush must be the 128 bytes every device allows");
+
+namespace qc {
+namespace vk {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+uint64_t next_pow2(uint64_t v) {
+  uint64_t p = 1;
+  while (p < v) p <<= 1;
+  return p;
+}
+
+constexpr uint32_t kGroup = QC_VK_GROUP;
+
+// A mapped buffer with its device address; grows, never shrinks.
+struct Buffer {
+  VkBuffer buffer = VK_NULL_HANDLE;
+  VkDeviceMemory memory = VK_NULL_HANDLE;
+  void* map = nullptr;
+  VkDeviceAddress address = 0;
+  size_t bytes = 0;
+  template <class T>
+  T* as() const { return static_cast<T*>(map); }
+};
+
+class Backend final : public VulkanBackend {
+ public:
+  explicit Backend(std::shared_ptr<Runtime> rt) : rt_(std::move(rt)), dev_(rt_->device()) {}
+
+  ~Backend() override {
+    for (Buffer* b : all_buffers()) release(b);
+    if (fence_) vkDestroyFence(dev_, fence_, nullptr);
+    if (queries_) vkDestroyQueryPool(dev_, queries_, nullptr);
+    if (pool_) vkDestroyCommandPool(dev_, pool_, nullptr);
+  }
+
+  Status init() {
+    VkCommandPoolCreateInfo pci{VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO};
+    pci.flags = VK_COMMAND_POOL_CREATE_RESET_COMMAND_BUFFER_BIT;
+    pci.queueFamilyIndex = rt_->queue_family();
+    if (VkResult r = vkCreateCommandPool(dev_, &pci, nullptr, &pool_); r != VK_SUCCESS)
+      return vk_error("vkCreateCommandPool", r);
+    VkCommandBufferAllocateInfo ai{VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO};
+    ai.commandPool = pool_;
+    ai.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
+    ai.commandBufferCount = 1;
+    if (VkResult r = vkAllocateCommandBuffers(dev_, &ai, &cmd_); r != VK_SUCCESS)
+      return vk_error("vkAllocateCommandBuffers", r);
+    VkFenceCreateInfo fci{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
+    if (VkResult r = vkCreateFence(dev_, &fci, nullptr, &fence_); r != VK_SUCCESS) return vk_error("vkCreateFence", r);
+    if (rt_->timestamps()) {
+      VkQueryPoolCreateInfo qci{VK_STRUCTURE_TYPE_QUERY_POOL_CREATE_INFO};
+      qci.queryType = VK_QUERY_TYPE_TIMESTAMP;
+      qci.queryCount = 2;
+      if (VkResult r = vkCreateQueryPool(dev_, &qci, nullptr, &queries_); r != VK_SUCCESS)
+        return vk_error("vkCreateQueryPool", r);
+    }
+    max_groups_ = std::max<uint32_t>(1, std::min<uint32_t>(rt_->info().max_groups_x, 65535));
+    // Tests force small dispatches to exercise the split (and lavapipe's
+    // 65535-group limit) on small inputs.
+    if (const char* g = std::getenv("QUADCELL_VK_MAX_GROUPS"); g && std::atoi(g) > 0)
+      max_groups_ = std::min<uint32_t>(max_groups_, uint32_t(std::atoi(g)));
+    return Status::success();
+  }
+
+  const char* name() const override { return "vulkan"; }
+  std::string device_name() const override { return rt_->info().name; }
+  Startup startup() const override {
+    const StartupTimes& s = rt_->startup();
+    return {s.loader, s.instance, s.device, s.pipelines, s.pipeline_cache_loaded};
+  }
+  std::vector<std::pair<std::string, double>> gpu_seconds() const override { return {gpu_.begin(), gpu_.end()}; }
+  std::vector<std::pair<std::string, double>> transfer_seconds() const override {
+    return {transfer_.begin(), transfer_.end()};
+  }
+  void reset_profile() override {
+    gpu_.clear();
+    transfer_.clear();
+  }
+
+  // ------------------------------------------------------------ bin_vertices
+  Status bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSpec& grid,
+                      CellTable* cells) override {
+    stage_ = "bin_vertices";
+    const size_t nv = mesh.vertex_count;
+    cells->vertex_cell.resize(nv);
+    cells->keys.clear();
+    if (nv == 0) return Status::success();
+    if (Status s = bind_mesh(mesh); !s.ok()) return s;
+    const size_t words = (nv + 63) / 64;
+    if (Status s = upload(&referenced_, referenced, words * 8); !s.ok()) return s;
+
+    // At most one key per referenced vertex (and per grid cell): a table at
+    // most half full, so no probe sequence is long and none overflows.
+    const uint64_t bound = std::min<uint64_t>(nv, std::max<uint64_t>(1, grid.cell_count_bound()));
+    const uint64_t cap = next_pow2(std::max<uint64_t>(1024, 2 * bound));
+    if (cap > (uint64_t(1) << 31))
+      return Status::error(StatusCode::kOutOfMemory, "vulkan: too many occupied cells for the key table");
+    const uint32_t mask = uint32_t(cap - 1);
+    if (Status s = ensure(&table_, cap * 8); !s.ok()) return s;
+    if (Status s = ensure(&slot_rank_, cap * 4); !s.ok()) return s;
+    if (Status s = ensure(&key_list_, bound * 8); !s.ok()) return s;
+    if (Status s = ensure(&counters_, 16); !s.ok()) return s;
+
+    QcVkPush pc = push(grid);
+    pc.buf[0] = positions_.address;
+    pc.buf[1] = referenced_.address;
+    pc.buf[2] = table_.address;
+    pc.buf[3] = key_list_.address;
+    pc.buf[4] = counters_.address;
+    pc.arg = mask;
+    if (Status s = begin(); !s.ok()) return s;
+    fill(table_, 0, cap * 8, 0xffffffffu);  // QC_NO_KEY
+    fill(counters_, 0, 16, 0);
+    barrier();
+    dispatch(Pipe::kBinInsert, pc, uint32_t(nv));
+    if (Status s = submit(); !s.ok()) return s;
+    const uint32_t count = counters_.as<uint32_t>()[0];
+    if (counters_.as<uint32_t>()[1] != 0 || count > bound)
+      return Status::error(StatusCode::kBackendError, "vulkan: bin_vertices: the key table overflowed");
+
+    // The occupied keys, sorted on the host: they are only the occupied
+    // cells; the stage wall time includes it, host_sort_seconds_ keeps it
+    // apart but is not reported yet.
+    auto t0 = Clock::now();
+    std::vector<uint64_t>& keys = cells->keys;
+    keys.assign(key_list_.as<uint64_t>(), key_list_.as<uint64_t>() + count);
+    sort_ids_.resize(count);
+    std::iota(sort_ids_.begin(), sort_ids_.end(), 0u);
+    radix_sort_pairs(keys, sort_ids_, sort_scratch_keys_, sort_scratch_ids_);
+    host_sort_seconds_ += seconds_since(t0);
+    if (Status s = upload(&sorted_keys_, keys.data(), size_t(count) * 8); !s.ok()) return s;
+
+    pc.buf[0] = sorted_keys_.address;
+    pc.buf[5] = slot_rank_.address;
+    if (Status s = ensure(&vcell_, nv * 4); !s.ok()) return s;
+    if (Status s = begin(); !s.ok()) return s;
+    dispatch(Pipe::kBinRank, pc, count);
+    barrier();
+    pc.buf[0] = positions_.address;
+    pc.buf[6] = vcell_.address;
+    dispatch(Pipe::kBinAssign, pc, uint32_t(nv));
+    if (Status s = submit(); !s.ok()) return s;
+    download(cells->vertex_cell.data(), vcell_, nv * 4);
+    return Status::success();
+  }
+
+  // ----------------------------------------------------- accumulate_quadrics
+  Status accumulate_quadrics(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
+                             CellTable* cells, uint64_t* zero_area) override {
+    stage_ = "accumulate_quadrics";
+    const size_t nc = cells->cell_count();
+    if (count == 0) return Status::success();
+    if (cells->quadrics.size() != nc)
+      return Status::error(StatusCode::kInvalidArgument, "vulkan: accumulate_quadrics: quadrics not sized to the cells");
+    if (Status s = bind_mesh(mesh); !s.ok()) return s;
+    if (Status s = upload(&vcell_, cells->vertex_cell.data(), cells->vertex_cell.size() * 4); !s.ok()) return s;
+    if (Status s = ensure(&quadrics_, std::max<size_t>(nc, 1) * sizeof(QcCellQuadric)); !s.ok()) return s;
+    if (Status s = ensure(&counters_, 16); !s.ok()) return s;
+    QcVkPush pc = push(grid);
+    pc.buf[0] = positions_.address;
+    pc.buf[1] = indices_.address;
+    pc.buf[2] = vcell_.address;
+    pc.buf[3] = quadrics_.address;
+    pc.buf[4] = counters_.address;
+    pc.arg = uint32_t(first);
+    if (Status s = begin(); !s.ok()) return s;
+    fill(quadrics_, 0, nc * sizeof(QcCellQuadric), 0);
+    fill(counters_, 0, 16, 0);
+    barrier();
+    dispatch(Pipe::kAccumulate, pc, uint32_t(count));
+    if (Status s = submit(); !s.ok()) return s;
+    // This chunk's sums, added to the table's (integer sums: any order).
+    const auto t0 = Clock::now();
+    const int64_t* src = quadrics_.as<int64_t>();
+    int64_t* dst = cells->quadrics.data()->q;
+    for (size_t i = 0; i < nc * QC_QUADRIC_TERMS; ++i) dst[i] += src[i];
+    transfer_[stage_] += seconds_since(t0);
+    *zero_area += counters_.as<uint32_t>()[0];
+    return Status::success();
+  }
+
+  // --------------------------------------------------- solve_representatives
+  Status solve_representatives(const MeshView& mesh, const GridSpec& grid, Representative mode,
+                               CellTable* cells) override {
+    stage_ = "solve_representatives";
+    const size_t nc = cells->cell_count();
+    const size_t nv = mesh.vertex_count;
+    cells->representatives.resize(3 * nc);
+    cells->errors.resize(nc);
+    cells->position_sums.assign(nc, QcCellSums{});
+    if (nc == 0) return Status::success();
+    if (cells->quadrics.size() != nc || cells->vertex_cell.size() != nv)
+      return Status::error(StatusCode::kInvalidArgument, "vulkan: solve_representatives: cell table not filled");
+    if (Status s = bind_mesh(mesh); !s.ok()) return s;
+    if (Status s = upload(&vcell_, cells->vertex_cell.data(), nv * 4); !s.ok()) return s;
+    if (Status s = upload(&quadrics_, cells->quadrics.data(), nc * sizeof(QcCellQuadric)); !s.ok()) return s;
+    if (Status s = upload(&sorted_keys_, cells->keys.data(), nc * 8); !s.ok()) return s;
+    if (Status s = ensure(&sums_, nc * sizeof(QcCellSums)); !s.ok()) return s;
+    if (Status s = ensure(&reps_, nc * 12); !s.ok()) return s;
+    if (Status s = ensure(&errors_, nc * 8); !s.ok()) return s;
+    const bool vertex = mode == Representative::kVertex;
+    if (vertex) {
+      if (Status s = ensure(&best_key_, nc * 8); !s.ok()) return s;
+      if (Status s = ensure(&best_vertex_, nc * 4); !s.ok()) return s;
+    }
+    QcVkPush pc = push(grid);
+    pc.buf[0] = positions_.address;
+    pc.buf[2] = vcell_.address;
+    pc.buf[3] = sums_.address;
+    if (Status s = begin(); !s.ok()) return s;
+    fill(sums_, 0, nc * sizeof(QcCellSums), 0);
+    if (vertex) {
+      fill(best_key_, 0, nc * 8, 0xffffffffu);
+      fill(best_vertex_, 0, nc * 4, QC_VK_EMPTY);
+    }
+    barrier();
+    dispatch(Pipe::kPositionSums, pc, uint32_t(nv));
+    barrier();
+    pc.buf[4] = quadrics_.address;
+    if (vertex) {
+      pc.buf[5] = best_key_.address;
+      pc.buf[6] = best_vertex_.address;
+      dispatch(Pipe::kVertexMin, pc, uint32_t(nv));
+      barrier();
+      dispatch(Pipe::kVertexPick, pc, uint32_t(nv));
+      barrier();
+      pc.buf[1] = reps_.address;
+      pc.buf[3] = errors_.address;
+      dispatch(Pipe::kVertexWrite, pc, uint32_t(nc));
+    } else {
+      pc.buf[1] = reps_.address;
+      pc.buf[5] = sorted_keys_.address;
+      pc.buf[6] = errors_.address;
+      pc.arg = mode == Representative::kQuadric ? 0u : 1u;
+      dispatch(Pipe::kSolveCells, pc, uint32_t(nc));
+    }
+    if (Status s = submit(); !s.ok()) return s;
+    download(cells->position_sums.data(), sums_, nc * sizeof(QcCellSums));
+    download(cells->representatives.data(), reps_, nc * 12);
+    download(cells->errors.data(), errors_, nc * 8);
+    return Status::success();
+  }
+
+  // -------------------------------------------------- remap_filter_triangles
+  Status remap_filter_triangles(const MeshView& mesh, size_t first, size_t count, const CellTable& cells,
+                                TriangleCells* out) override {
+    stage_ = "remap_filter_triangles";
+    if (count == 0) return Status::success();
+    if (cells.vertex_cell.size() != mesh.vertex_count)
+      return Status::error(StatusCode::kInvalidArgument, "vulkan: remap_filter_triangles: no vertex cells");
+    if (Status s = bind_mesh(mesh); !s.ok()) return s;
+    if (Status s = upload(&vcell_, cells.vertex_cell.data(), cells.vertex_cell.size() * 4); !s.ok()) return s;
+    if (Status s = ensure(&flags_, (count + 1) * 4); !s.ok()) return s;
+    if (Status s = ensure(&scan_scratch_, scan_scratch_bytes(count + 1)); !s.ok()) return s;
+    if (Status s = ensure(&out_cells_, count * 12); !s.ok()) return s;
+    QcVkPush pc = push();
+    pc.buf[1] = indices_.address;
+    pc.buf[2] = vcell_.address;
+    pc.buf[3] = flags_.address;
+    pc.buf[4] = out_cells_.address;
+    pc.arg = uint32_t(first);
+    if (Status s = begin(); !s.ok()) return s;
+    fill(flags_, count * 4, 4, 0);
+    barrier();
+    dispatch(Pipe::kRemapFlag, pc, uint32_t(count));
+    barrier();
+    scan(flags_.address, uint32_t(count + 1), scan_scratch_.address);
+    dispatch(Pipe::kRemapWrite, pc, uint32_t(count));
+    if (Status s = submit(); !s.ok()) return s;
+    const uint32_t kept = flags_.as<uint32_t>()[count];
+    const size_t old = out->cells.size();
+    out->cells.resize(old + 3 * size_t(kept));
+    download(out->cells.data() + old, out_cells_, size_t(kept) * 12);
+    out->dropped_degenerate += count - kept;
+    return Status::success();
+  }
+
+  // ---------------------------------------------------------- dedupe_compact
+  Status dedupe_compact(const TriangleCells& triangles, size_t cell_count, bool drop_opposite,
+                        CompactMesh* out) override {
+    stage_ = "dedupe_compact";
+    const size_t n = triangles.cells.size() / 3;
+    out->dropped_duplicate = 0;
+    out->dropped_opposite = 0;
+    out->indices.clear();
+    out->vertex_cells.clear();
+    if (n == 0) return Status::success();
+    if (n >= QC_VK_EMPTY || cell_count >= QC_VK_EMPTY)
+      return Status::error(StatusCode::kInvalidArgument, "vulkan: dedupe_compact: more than 2^32-1 triangles or cells");
+    const uint64_t cap = next_pow2(std::max<uint64_t>(1024, 2 * uint64_t(n)));
+    if (cap > (uint64_t(1) << 31))
+      return Status::error(StatusCode::kOutOfMemory, "vulkan: too many triangles for the dedupe table");
+    if (Status s = upload(&tris_, triangles.cells.data(), n * 12); !s.ok()) return s;
+    if (Status s = ensure(&tri_table_, cap * 4); !s.ok()) return s;
+    if (Status s = ensure(&flags_, (n + 1) * 4); !s.ok()) return s;
+    if (Status s = ensure(&used_, (cell_count + 1) * 4); !s.ok()) return s;
+    if (Status s = ensure(&counters_, 16); !s.ok()) return s;
+    if (Status s = ensure(&out_idx_, n * 12); !s.ok()) return s;
+    if (Status s = ensure(&out_vcells_, std::max<size_t>(cell_count, 1) * 4); !s.ok()) return s;
+    if (Status s = ensure(&scan_scratch_, std::max(scan_scratch_bytes(n + 1), scan_scratch_bytes(cell_count + 1))); !s.ok())
+      return s;
+    QcVkPush pc = push();
+    pc.buf[0] = tris_.address;
+    pc.buf[1] = tri_table_.address;
+    pc.buf[2] = flags_.address;
+    pc.buf[3] = used_.address;
+    pc.buf[4] = out_idx_.address;
+    pc.buf[5] = counters_.address;
+    pc.buf[6] = drop_opposite ? 1 : 0;
+    pc.arg = uint32_t(cap - 1);
+    if (Status s = begin(); !s.ok()) return s;
+    fill(tri_table_, 0, cap * 4, QC_VK_EMPTY);
+    fill(counters_, 0, 16, 0);
+    fill(used_, 0, (cell_count + 1) * 4, 0);
+    fill(flags_, n * 4, 4, 0);
+    barrier();
+    dispatch(Pipe::kDedupeInsert, pc, uint32_t(n));
+    barrier();
+    dispatch(Pipe::kDedupeClassify, pc, uint32_t(n));
+    barrier();
+    scan(flags_.address, uint32_t(n + 1), scan_scratch_.address);
+    scan(used_.address, uint32_t(cell_count + 1), scan_scratch_.address);
+    dispatch(Pipe::kDedupeWrite, pc, uint32_t(n));
+    pc.buf[4] = out_vcells_.address;
+    dispatch(Pipe::kDedupeCells, pc, uint32_t(cell_count));
+    if (Status s = submit(); !s.ok()) return s;
+    const uint32_t* counters = counters_.as<uint32_t>();
+    if (counters[2] != 0) return Status::error(StatusCode::kBackendError, "vulkan: dedupe_compact: the triangle table overflowed");
+    const uint32_t kept = flags_.as<uint32_t>()[n];
+    const uint32_t used = used_.as<uint32_t>()[cell_count];
+    out->dropped_duplicate = counters[0];
+    out->dropped_opposite = counters[1];
+    out->indices.resize(3 * size_t(kept));
+    out->vertex_cells.resize(used);
+    download(out->indices.data(), out_idx_, size_t(kept) * 12);
+    download(out->vertex_cells.data(), out_vcells_, size_t(used) * 4);
+    return Status::success();
+  }
+
+ private:
+  std::vector<Buffer*> all_buffers() {
+    return {&positions_, &indices_, &referenced_, &vcell_, &table_, &slot_rank_, &key_list_, &counters_,
+            &sorted_keys_, &quadrics_, &sums_, &reps_, &errors_, &best_key_, &best_vertex_, &flags_,
+            &scan_scratch_, &out_cells_, &tris_, &tri_table_, &used_, &out_idx_, &out_vcells_};
+  }
+
+  QcVkPush push(const GridSpec& grid) {
+    QcVkPush pc = push();
+    pc.grid = grid.params;
+    for (int a = 0; a < 3; ++a) pc.box_max[a] = grid.box.max[a];
+    return pc;
+  }
+  static QcVkPush push() {
+    QcVkPush pc;
+    std::memset(&pc, 0, sizeof pc);
+    return pc;
+  }
+
+  // --- buffers
+  void release(Buffer* b) {
+    if (b->buffer) vkDestroyBuffer(dev_, b->buffer, nullptr);
+    if (b->memory) vkFreeMemory(dev_, b->memory, nullptr);  // unmaps
+    *b = Buffer{};
+  }
+
+  // At least `bytes` (contents not kept when it grows).
+  Status ensure(Buffer* b, size_t bytes) {
+    bytes = std::max<size_t>(bytes, 16);
+    if (b->buffer && b->bytes >= bytes) return Status::success();
+    release(b);
+    bytes = (bytes + 255) / 256 * 256;
+    const DeviceInfo& info = rt_->info();
+    if (info.max_allocation && bytes > info.max_allocation)
+      return Status::error(StatusCode::kOutOfMemory,
+                           std::string("vulkan: ") + stage_ + " needs a buffer of " + std::to_string(bytes >> 20) +
+                               " MiB, above the device's largest allocation (" +
+                               std::to_string(info.max_allocation >> 20) + " MiB)");
+    VkBufferCreateInfo bci{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
+    bci.size = bytes;
+    bci.usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_SHADER_DEVICE_ADDRESS_BIT |
+                VK_BUFFER_USAGE_TRANSFER_SRC_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
+    bci.sharingMode = VK_SHARING_MODE_EXCLUSIVE;
+    if (VkResult r = vkCreateBuffer(dev_, &bci, nullptr, &b->buffer); r != VK_SUCCESS) {
+      b->buffer = VK_NULL_HANDLE;
+      return vk_error(std::string("vkCreateBuffer in ") + stage_, r);
+    }
+    VkMemoryRequirements req;
+    vkGetBufferMemoryRequirements(dev_, b->buffer, &req);
+    if (!(req.memoryTypeBits & (1u << rt_->memory_type()))) {
+      release(b);
+      return Status::error(StatusCode::kBackendError, "vulkan: buffers cannot live in host-visible memory");
+    }
+    VkMemoryAllocateFlagsInfo flags{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_FLAGS_INFO};
+    flags.flags = VK_MEMORY_ALLOCATE_DEVICE_ADDRESS_BIT;
+    VkMemoryAllocateInfo mai{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
+    mai.pNext = &flags;
+    mai.allocationSize = req.size;
+    mai.memoryTypeIndex = rt_->memory_type();
+    if (VkResult r = vkAllocateMemory(dev_, &mai, nullptr, &b->memory); r != VK_SUCCESS) {
+      b->memory = VK_NULL_HANDLE;
+      release(b);
+      return vk_error(std::string("vkAllocateMemory(") + std::to_string(bytes >> 20) + " MiB) in " + stage_, r);
+    }
+    if (VkResult r = vkBindBufferMemory(dev_, b->buffer, b->memory, 0); r != VK_SUCCESS) {
+      release(b);
+      return vk_error("vkBindBufferMemory", r);
+    }
+    if (VkResult r = vkMapMemory(dev_, b->memory, 0, VK_WHOLE_SIZE, 0, &b->map); r != VK_SUCCESS) {
+      release(b);
+      return vk_error("vkMapMemory", r);
+    }
+    VkBufferDeviceAddressInfo dai{VK_STRUCTURE_TYPE_BUFFER_DEVICE_ADDRESS_INFO};
+    dai.buffer = b->buffer;
+    b->address = vkGetBufferDeviceAddress(dev_, &dai);
+    b->bytes = bytes;
+    return Status::success();
+  }
+
+  Status upload(Buffer* b, const void* src, size_t bytes) {
+    if (Status s = ensure(b, bytes); !s.ok()) return s;
+    const auto t0 = Clock::now();
+    if (bytes) std::memcpy(b->map, src, bytes);
+    transfer_[stage_] += seconds_since(t0);
+    return Status::success();
+  }
+  void download(void* dst, const Buffer& b, size_t bytes) {
+    const auto t0 = Clock::now();
+    if (bytes) std::memcpy(dst, b.map, bytes);
+    transfer_[stage_] += seconds_since(t0);
+  }
+
+  // The mesh's positions and indices, copied in once per mesh.
+  Status bind_mesh(const MeshView& mesh) {
+    if (mesh.positions == mesh_pos_ && mesh.vertex_count == mesh_nv_ && mesh.indices == mesh_idx_ &&
+        mesh.triangle_count == mesh_nt_ && positions_.buffer)
+      return Status::success();
+    if (mesh.vertex_count >= QC_VK_EMPTY / 3 || mesh.triangle_count >= QC_VK_EMPTY / 3)
+      return Status::error(StatusCode::kInvalidArgument, "vulkan: more than 2^32/3 vertices or triangles");
+    mesh_pos_ = nullptr;
+    if (Status s = upload(&positions_, mesh.positions, mesh.vertex_count * 12); !s.ok()) return s;
+    if (Status s = upload(&indices_, mesh.indices, mesh.triangle_count * 12); !s.ok()) return s;
+    mesh_pos_ = mesh.positions;
+    mesh_nv_ = mesh.vertex_count;
+    mesh_idx_ = mesh.indices;
+    mesh_nt_ = mesh.triangle_count;
+    return Status::success();
+  }
+
+  // --- commands
+  Status begin() {
+    vkResetCommandBuffer(cmd_, 0);
+    VkCommandBufferBeginInfo bi{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
+    bi.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
+    if (VkResult r = vkBeginCommandBuffer(cmd_, &bi); r != VK_SUCCESS) return vk_error("vkBeginCommandBuffer", r);
+    if (queries_) {
+      vkCmdResetQueryPool(cmd_, queries_, 0, 2);
+      vkCmdWriteTimestamp(cmd_, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, queries_, 0);
+    }
+    return Status::success();
+  }
+
+  // Runs `count` invocations of `p`, split into dispatches of at most
+  // max_groups_ groups (push constant `base` says where each starts).
+  void dispatch(Pipe p, QcVkPush pc, uint32_t count) {
+    if (count == 0) return;
+    vkCmdBindPipeline(cmd_, VK_PIPELINE_BIND_POINT_COMPUTE, rt_->pipeline(p));
+    pc.count = count;
+    const uint64_t groups = (uint64_t(count) + kGroup - 1) / kGroup;
+    for (uint64_t g = 0; g < groups; g += max_groups_) {
+      pc.base = uint32_t(g * kGroup);
+      vkCmdPushConstants(cmd_, rt_->layout(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof pc, &pc);
+      vkCmdDispatch(cmd_, uint32_t(std::min<uint64_t>(max_groups_, groups - g)), 1, 1);
+    }
+  }
+
+  void barrier() {
+    VkMemoryBarrier mb{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
+    mb.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
+    mb.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_READ_BIT |
+                       VK_ACCESS_TRANSFER_WRITE_BIT;
+    const VkPipelineStageFlags stages = VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT;
+    vkCmdPipelineBarrier(cmd_, stages, stages, 0, 1, &mb, 0, nullptr, 0, nullptr);
+  }
+
+  void fill(const Buffer& b, size_t offset, size_t bytes, uint32_t value) {
+    if (bytes == 0) return;
+    vkCmdFillBuffer(cmd_, b.buffer, offset, (bytes + 3) / 4 * 4, value);
+  }
+
+  // An exclusive scan's runs (scan.comp): values per invocation.
+  static constexpr uint32_t kScanRun = 64;
+  // Bytes of run sums an exclusive scan of n values needs, all levels.
+  static size_t scan_scratch_bytes(size_t n) {
+    size_t bytes = 0;
+    while (n > kScanRun) {
+      n = (n + kScanRun - 1) / kScanRun;
+      bytes += n * 4;
+    }
+    return bytes;
+  }
+  // Records an in-place exclusive scan of n u32 at `data` (scan.comp), run
+  // sums recursing into `scratch`; ends with a barrier.
+  void scan(VkDeviceAddress data, uint32_t n, VkDeviceAddress scratch) {
+    QcVkPush pc = push();
+    pc.buf[0] = data;
+    pc.arg = n;
+    const uint32_t runs = (n + kScanRun - 1) / kScanRun;
+    if (runs > 1) {
+      pc.buf[1] = scratch;
+      dispatch(Pipe::kScanReduce, pc, runs);
+      barrier();
+      scan(scratch, runs, scratch + uint64_t(runs) * 4);
+    }
+    dispatch(Pipe::kScanBlocks, pc, runs);
+    barrier();
+  }
+
+  // Ends, submits and waits; adds the GPU time to the stage.
+  Status submit() {
+    VkMemoryBarrier mb{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
+    mb.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
+    mb.dstAccessMask = VK_ACCESS_HOST_READ_BIT;
+    vkCmdPipelineBarrier(cmd_, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
+                         VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &mb, 0, nullptr, 0, nullptr);
+    if (queries_) vkCmdWriteTimestamp(cmd_, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, queries_, 1);
+    if (VkResult r = vkEndCommandBuffer(cmd_); r != VK_SUCCESS) return vk_error("vkEndCommandBuffer", r);
+    VkSubmitInfo si{VK_STRUCTURE_TYPE_SUBMIT_INFO};
+    si.commandBufferCount = 1;
+    si.pCommandBuffers = &cmd_;
+    vkResetFences(dev_, 1, &fence_);
+    {
+      std::lock_guard<std::mutex> lock(rt_->queue_mutex());
+      if (VkResult r = vkQueueSubmit(rt_->queue(), 1, &si, fence_); r != VK_SUCCESS)
+        return vk_error(std::string("vkQueueSubmit in ") + stage_, r);
+    }
+    if (VkResult r = vkWaitForFences(dev_, 1, &fence_, VK_TRUE, UINT64_MAX); r != VK_SUCCESS)
+      return vk_error(std::string("vkWaitForFences in ") + stage_, r);
+    if (queries_) {
+      uint64_t ts[2] = {0, 0};
+      if (vkGetQueryPoolResults(dev_, queries_, 0, 2, sizeof ts, ts, 8, VK_QUERY_RESULT_64_BIT | VK_QUERY_RESULT_WAIT_BIT) ==
+          VK_SUCCESS)
+        gpu_[stage_] += double(ts[1] - ts[0]) * rt_->timestamp_period_ns() * 1e-9;
+    }
+    return Status::success();
+  }
+
+  std::shared_ptr<Runtime> rt_;
+  VkDevice dev_;
+  VkCommandPool pool_ = VK_NULL_HANDLE;
+  VkCommandBuffer cmd_ = VK_NULL_HANDLE;
+  VkFence fence_ = VK_NULL_HANDLE;
+  VkQueryPool queries_ = VK_NULL_HANDLE;
+  uint32_t max_groups_ = 65535;
+  const char* stage_ = "";
+  std::map<std::string, double> gpu_, transfer_;
+  double host_sort_seconds_ = 0;
+
+  const float* mesh_pos_ = nullptr;
+  const uint32_t* mesh_idx_ = nullptr;
+  size_t mesh_nv_ = 0, mesh_nt_ = 0;
+
+  Buffer positions_, indices_, referenced_, vcell_, table_, slot_rank_, key_list_, counters_, sorted_keys_;
+  Buffer quadrics_, sums_, reps_, errors_, best_key_, best_vertex_, flags_, scan_scratch_, out_cells_;
+  Buffer tris_, tri_table_, used_, out_idx_, out_vcells_;
+  std::vector<uint32_t> sort_ids_, sort_scratch_ids_;
+  std::vector<uint64_t> sort_scratch_keys_;
+};
+
+}  // namespace
+
+std::unique_ptr<VulkanBackend> create_backend(const std::string& device, Status* status) {
+  std::shared_ptr<Runtime> rt = Runtime::get(device, status);
+  if (!rt) return nullptr;
+  auto b = std::make_unique<Backend>(std::move(rt));
+  *status = b->init();
+  if (!status->ok()) return nullptr;
+  return b;
+}
+
+Status describe_devices(std::string* text) {
+  std::vector<DeviceInfo> devices;
+  if (Status s = enumerate_devices(&devices); !s.ok()) return s;
+  std::string out = "Vulkan devices:\n";
+  for (const DeviceInfo& d : devices) {
+    char line[512];
+    std::snprintf(line, sizeof line,
+                  "  [%u] %s (%s, Vulkan %u.%u.%u)%s\n"
+                  "      max storage buffer range %llu MiB, largest allocation %llu MiB, %u groups per dispatch, "
+                  "subgroup %u\n"
+                  "      int64 %s, float64 %s, int64 buffer atomics %s, buffer device address %s, 64-bit subgroup ops %s\n",
+                  d.index, d.name.c_str(), d.type.c_str(), VK_API_VERSION_MAJOR(d.api_version),
+                  VK_API_VERSION_MINOR(d.api_version), VK_API_VERSION_PATCH(d.api_version),
+                  d.usable() ? "" : " [not usable by quadcell]",
+                  (unsigned long long)(d.max_storage_buffer_range >> 20), (unsigned long long)(d.max_allocation >> 20),
+                  d.max_groups_x, d.subgroup_size, d.int64 ? "yes" : "no", d.float64 ? "yes" : "no",
+                  d.int64_atomics ? "yes" : "no", d.device_address ? "yes" : "no", d.subgroups ? "yes" : "no");
+    out += line;
+  }
+  *text = out;
+  return Status::success();
+}
+
+}  // namespace vk
+
+std::unique_ptr<ComputeBackend> make_vulkan_backend(const std::string& device, Status* status) {
+  return vk::create_backend(device, status);
+}
+
+}  // namespace qc

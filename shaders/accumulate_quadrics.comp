@@ -1,0 +1,93 @@
+// Stage 2 (mirrors host/cpu/accumulate_quadrics.cpp and
+// host/core/quadric.h triangle_quadric / quadric_to_fixed): one triangle per
+// invocation; its plane quadric in float, in the reference's operation order
+// with every result `precise` (no fusing), converted to 64-bit fixed point by
+// truncation (int64_t(), like the C++ cast) and added to its corners' cells
+// with atomicAdd on int64. Integer sums are associative, so the cells' bits
+// equal the reference's in any order. When a whole subgroup's triangles lie
+// inside one cell (most of them at coarse grids on coherent meshes), the
+// subgroup adds its sums first (subgroupAdd on int64, exact) and one
+// invocation does the 11 atomics: atomics are what is slow on lavapipe,
+// which runs them lane by lane.
+//  buf: 0 positions, 1 indices, 2 vertex cell, 3 cell quadrics (i64, 11 per
+//  cell), 4 counters (u32: [0] zero-area triangles); arg = first triangle;
+//  count = triangles in this chunk.
+#version 460
+#extension GL_GOOGLE_include_directive : require
+#extension GL_KHR_shader_subgroup_basic : require
+#extension GL_KHR_shader_subgroup_vote : require
+#extension GL_KHR_shader_subgroup_arithmetic : require
+#extension GL_EXT_shader_subgroup_extended_types_int64 : require
+#include "common.glsl"
+
+void main() {
+  const uint e = qc_element();
+  if (e >= pc.count) return;
+  const uint t = pc.arg + e;
+  U32s idx = U32s(pc.buf[1]);
+  F32s pos = F32s(pc.buf[0]);
+  const uint v0 = idx.v[3u * t], v1 = idx.v[3u * t + 1u], v2 = idx.v[3u * t + 2u];
+  float u0[3], u1[3], u2[3];
+  qc_normalize_position(pos, v0, u0);
+  qc_normalize_position(pos, v1, u1);
+  qc_normalize_position(pos, v2, u2);
+
+  precise float e1x = u1[0] - u0[0], e1y = u1[1] - u0[1], e1z = u1[2] - u0[2];
+  precise float e2x = u2[0] - u0[0], e2y = u2[1] - u0[1], e2z = u2[2] - u0[2];
+  precise float nx = e1y * e2z - e1z * e2y;
+  precise float ny = e1z * e2x - e1x * e2z;
+  precise float nz = e1x * e2y - e1y * e2x;
+  precise float len2 = (nx * nx + ny * ny) + nz * nz;
+  if (!(len2 > 0.0)) {
+    atomicAdd(U32s(pc.buf[4]).v[0], 1u);
+    return;
+  }
+  precise float len = sqrt(len2);
+  nx = nx / len;
+  ny = ny / len;
+  nz = nz / len;
+  precise float area = 0.5 * len;
+  precise float w = pc.grid.weight_mode == 0u ? area : sqrt(area);
+  precise float d = -((nx * u0[0] + ny * u0[1]) + nz * u0[2]);
+  precise float wnx = w * nx, wny = w * ny, wnz = w * nz, wd = w * d;
+  precise float q[QC_QUADRIC_TERMS];
+  q[QC_Q_A00] = wnx * nx;
+  q[QC_Q_A01] = wnx * ny;
+  q[QC_Q_A02] = wnx * nz;
+  q[QC_Q_A11] = wny * ny;
+  q[QC_Q_A12] = wny * nz;
+  q[QC_Q_A22] = wnz * nz;
+  q[QC_Q_B0] = wd * nx;
+  q[QC_Q_B1] = wd * ny;
+  q[QC_Q_B2] = wd * nz;
+  q[QC_Q_C] = wd * d;
+  q[QC_Q_W] = w;
+
+  int64_t fx[QC_QUADRIC_TERMS];
+  for (int k = 0; k < QC_QUADRIC_TERMS; ++k) {
+    precise float scaled = q[k] * pc.grid.quadric_factor;
+    fx[k] = int64_t(scaled);
+  }
+  U32s vcell = U32s(pc.buf[2]);
+  I64s quadrics = I64s(pc.buf[3]);
+  const uint c0 = vcell.v[v0], c1 = vcell.v[v1], c2 = vcell.v[v2];
+  const bool inside = c0 == c1 && c1 == c2;
+  if (subgroupAll(inside) && subgroupAllEqual(c0)) {
+    for (int k = 0; k < QC_QUADRIC_TERMS; ++k) {
+      const int64_t sum = subgroupAdd(3l * fx[k]);
+      if (subgroupElect()) atomicAdd(quadrics.v[c0 * uint(QC_QUADRIC_TERMS) + uint(k)], sum);
+    }
+    return;
+  }
+  if (inside) {
+    // A triangle inside one cell adds there once, three times over.
+    for (int k = 0; k < QC_QUADRIC_TERMS; ++k)
+      atomicAdd(quadrics.v[c0 * uint(QC_QUADRIC_TERMS) + uint(k)], 3l * fx[k]);
+    return;
+  }
+  for (int k = 0; k < QC_QUADRIC_TERMS; ++k) {
+    atomicAdd(quadrics.v[c0 * uint(QC_QUADRIC_TERMS) + uint(k)], fx[k]);
+    atomicAdd(quadrics.v[c1 * uint(QC_QUADRIC_TERMS) + uint(k)], fx[k]);
+    atomicAdd(quadrics.v[c2 * uint(QC_QUADRIC_TERMS) + uint(k)], fx[k]);
+  }
+}

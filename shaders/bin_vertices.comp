@@ -1,0 +1,74 @@
+// Stage 1 (mirrors host/cpu/bin_vertices.cpp): every referenced vertex gets
+// the index of its cell among the occupied cells in ascending key order.
+//  PASS 0 insert_keys: each referenced vertex's key goes into an
+//    open-addressing table (compare-and-swap on the 64-bit slot); the vertex
+//    that fills a slot appends its key to the occupied-key list.
+//    buf: 0 positions, 1 referenced bits, 2 table (u64, mask + 1 slots, all
+//    QC_NO_KEY), 3 key list (u64), 4 counters (u32: [0] keys, [1] overflow);
+//    arg = mask; count = vertices.
+//  (the host sorts the occupied keys: they are only the occupied cells)
+//  PASS 1 rank_keys: sorted key i writes i into its slot's rank.
+//    buf: 0 sorted keys, 2 table, 5 slot rank (u32); count = keys.
+//  PASS 2 assign_cells: vertex -> rank of its key's slot, or QC_NO_CELL.
+//    buf: 0 positions, 1 referenced bits, 2 table, 5 slot rank,
+//    6 vertex cell (u32); count = vertices.
+// Probing stops after 60000 slots (lavapipe's loop limit is 65535): the
+// table is at most half full, so that never happens; if it did, PASS 0
+// raises the overflow flag and the host fails the stage.
+#version 460
+#extension GL_GOOGLE_include_directive : require
+#include "common.glsl"
+
+layout(constant_id = 0) const int PASS = 0;
+
+const uint kMaxProbes = 60000u;
+
+// The slot holding `key` (which is in the table), or QC_VK_EMPTY.
+uint find_slot(U64s table, uint64_t key, uint mask) {
+  uint i = qc_key_slot(key, mask);
+  for (uint probe = 0u; probe <= mask && probe < kMaxProbes; ++probe) {
+    const uint64_t cur = table.v[i];
+    if (cur == key) return i;
+    if (cur == QC_NO_KEY) return QC_VK_EMPTY;
+    i = (i + 1u) & mask;
+  }
+  return QC_VK_EMPTY;
+}
+
+void main() {
+  const uint e = qc_element();
+  if (e >= pc.count) return;
+  U64s table = U64s(pc.buf[2]);
+  const uint mask = pc.arg;
+
+  if (PASS == 0) {
+    if (!qc_is_referenced(U64s(pc.buf[1]), e)) return;
+    const uint64_t key = qc_vertex_key(F32s(pc.buf[0]), e);
+    U32s counters = U32s(pc.buf[4]);
+    uint i = qc_key_slot(key, mask);
+    for (uint probe = 0u; probe <= mask && probe < kMaxProbes; ++probe) {
+      uint64_t cur = table.v[i];
+      if (cur == QC_NO_KEY) {
+        cur = atomicCompSwap(table.v[i], QC_NO_KEY, key);
+        if (cur == QC_NO_KEY) {
+          const uint id = atomicAdd(counters.v[0], 1u);
+          U64s(pc.buf[3]).v[id] = key;
+          return;
+        }
+      }
+      if (cur == key) return;  // a slot's key never changes once set
+      i = (i + 1u) & mask;
+    }
+    atomicOr(counters.v[1], 1u);
+  } else if (PASS == 1) {
+    const uint slot = find_slot(table, U64s(pc.buf[0]).v[e], mask);
+    if (slot != QC_VK_EMPTY) U32s(pc.buf[5]).v[slot] = e;
+  } else {
+    uint cell = QC_NO_CELL;
+    if (qc_is_referenced(U64s(pc.buf[1]), e)) {
+      const uint slot = find_slot(table, qc_vertex_key(F32s(pc.buf[0]), e), mask);
+      if (slot != QC_VK_EMPTY) cell = U32s(pc.buf[5]).v[slot];
+    }
+    U32s(pc.buf[6]).v[e] = cell;
+  }
+}

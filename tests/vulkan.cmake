@@ -1,0 +1,41 @@
+# The Vulkan backend's tests (label `vulkan`), built when the backend is, run
+# on lavapipe with VK_LAYER_KHRONOS_validation on; any validation message
+# fails the test that caused it (vulkan_guard.cpp):
+#  - test_vulkan: Vulkan against the CPU reference, stage by stage and end to
+#    end on tiny, bundled, shared and generated meshes (1M at several grids
+#    and every representative; a mesh whose buffers pass lavapipe's 128 MiB
+#    maxStorageBufferRange), and the failure paths;
+#  - test_pipeline_vulkan: every pipeline test (pipeline_test.cpp) again on
+#    the Vulkan backend.
+# Mesa's shader cache and quadcell's pipeline cache live in the build tree,
+# so runs are repeatable and a warm run does not depend on ~/.cache.
+get_property(qc_have_vulkan GLOBAL PROPERTY QUADCELL_HAVE_VULKAN)
+if(qc_have_vulkan AND NOT QUADCELL_SANITIZE)
+  file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/vulkan-cache/mesa ${CMAKE_BINARY_DIR}/vulkan-cache/quadcell)
+  set(QC_VULKAN_TEST_ENV
+    "QUADCELL_VK_VALIDATION=1"
+    "MESA_SHADER_CACHE_DIR=${CMAKE_BINARY_DIR}/vulkan-cache/mesa"
+    "QUADCELL_VK_CACHE_DIR=${CMAKE_BINARY_DIR}/vulkan-cache/quadcell")
+  function(qc_add_vulkan_test name)
+    cmake_parse_arguments(T "" "PREFIX" "SOURCES;DEFINES" ${ARGN})
+    add_executable(${name} ${T_SOURCES} vulkan_guard.cpp test_support.cpp)
+    target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/host ${PROJECT_SOURCE_DIR}/tests)
+    target_link_libraries(${name} PRIVATE quadcell_lib GTest::gtest GTest::gtest_main Eigen3::Eigen nlohmann_json::nlohmann_json)
+    target_compile_definitions(${name} PRIVATE ${QC_TEST_DEFS} ${T_DEFINES})
+    add_dependencies(${name} quadcell)
+    gtest_discover_tests(${name} TEST_PREFIX "${T_PREFIX}"
+      PROPERTIES LABELS vulkan ENVIRONMENT "${QC_VULKAN_TEST_ENV}" DISCOVERY_TIMEOUT 60)
+  endfunction()
+  qc_add_vulkan_test(test_vulkan SOURCES vulkan_test.cpp)
+
+  # pipeline_test.cpp again, on this backend (QC_TEST_BACKEND_VULKAN).
+  set(qc_pipeline_src ${CMAKE_CURRENT_SOURCE_DIR}/pipeline_test.cpp)
+  qc_add_vulkan_test(test_pipeline_vulkan PREFIX "vulkan." SOURCES ${qc_pipeline_src} DEFINES QC_TEST_BACKEND_VULKAN)
+
+  # 10M triangles on both backends: minutes, so `slow`.
+  foreach(t VulkanAgreement.Generated10M)
+    add_test(NAME ${t}.slow COMMAND test_vulkan --gtest_filter=${t})
+    set_tests_properties(${t}.slow PROPERTIES LABELS "vulkan;slow"
+                         ENVIRONMENT "${QC_VULKAN_TEST_ENV};QUADCELL_SLOW=1")
+  endforeach()
+endif()

@@ -1,0 +1,414 @@
+// The Vulkan backend against the CPU reference: the same triangles in the
+// same order, positions within 1e-6 of the bbox diagonal (in practice
+// equal), the same counts; stage by stage, the same buffers (cell quadrics
+// bit for bit); a mesh whose buffers exceed lavapipe's 128 MiB
+// maxStorageBufferRange; and the failure paths (bad device, no driver).
+// Every test runs with the validation layer on (vulkan_guard.cpp).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <numeric>
+#include <random>
+#include <sys/wait.h>
+
+#include "core/backend.h"
+#include "core/grid.h"
+#include "test_support.h"
+#include "vulkan/vulkan_backend.h"
+
+namespace qc {
+namespace {
+
+// Runs the tool with `env` (NAME=value ...) before it; stdout and stderr.
+int run_tool_env(const std::string& env, const std::string& args, std::string* output) {
+  const std::string cmd = "env " + env + " \"" + QUADCELL_TOOL + "\" " + args + " 2>&1";
+  FILE* pipe = popen(cmd.c_str(), "r");
+  if (!pipe) return -1;
+  char buf[4096];
+  std::string out;
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, pipe)) > 0) out.append(buf, n);
+  const int status = pclose(pipe);
+  *output = out;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+// Sets an environment variable for one scope.
+class ScopedEnv {
+ public:
+  ScopedEnv(const char* name, const std::string& value) : name_(name) {
+    if (const char* old = std::getenv(name)) old_ = old, had_ = true;
+    setenv(name, value.c_str(), 1);
+  }
+  ~ScopedEnv() {
+    if (had_)
+      setenv(name_, old_.c_str(), 1);
+    else
+      unsetenv(name_);
+  }
+
+ private:
+  const char* name_;
+  std::string old_;
+  bool had_ = false;
+};
+
+bool slow_enabled() {
+  const char* v = std::getenv("QUADCELL_SLOW");
+  return v && *v && std::string(v) != "0";
+}
+
+struct Result {
+  Status status;
+  Mesh mesh;
+  SimplifyStats stats;
+};
+
+Result run(const Mesh& in, SimplifyOptions o, Backend b) {
+  o.backend = b;
+  Result r;
+  r.status = simplify(in, o, &r.mesh, &r.stats);
+  return r;
+}
+
+// Runs both backends and checks they agree; returns the reference's stats.
+SimplifyStats expect_same(const Mesh& in, const SimplifyOptions& o, const std::string& what) {
+  const Result cpu = run(in, o, Backend::kCpu);
+  const Result vk = run(in, o, Backend::kVulkan);
+  EXPECT_TRUE(cpu.status.ok()) << what << ": " << cpu.status.message;
+  EXPECT_TRUE(vk.status.ok()) << what << ": " << vk.status.message;
+  if (!cpu.status.ok() || !vk.status.ok()) return cpu.stats;
+  EXPECT_EQ(vk.stats.backend, "vulkan");
+  EXPECT_EQ(vk.mesh.indices, cpu.mesh.indices) << what;
+  EXPECT_EQ(vk.mesh.positions.size(), cpu.mesh.positions.size()) << what;
+  if (vk.mesh.positions.size() != cpu.mesh.positions.size()) return cpu.stats;
+  double diag = 0;
+  for (int a = 0; a < 3; ++a) diag += std::pow(cpu.stats.bbox_max[a] - cpu.stats.bbox_min[a], 2);
+  diag = std::sqrt(diag);
+  size_t differ = 0;
+  for (size_t i = 0; i < cpu.mesh.positions.size(); ++i) {
+    differ += vk.mesh.positions[i] != cpu.mesh.positions[i];
+    EXPECT_LE(std::fabs(double(vk.mesh.positions[i]) - cpu.mesh.positions[i]), 1e-6 * diag) << what << " [" << i << "]";
+  }
+  EXPECT_EQ(differ, 0u) << what << ": positions within tolerance but not bit-identical";
+  EXPECT_EQ(vk.mesh.normals, cpu.mesh.normals) << what;
+  EXPECT_EQ(vk.stats.occupied_cells, cpu.stats.occupied_cells) << what;
+  EXPECT_EQ(vk.stats.zero_area_triangles, cpu.stats.zero_area_triangles) << what;
+  EXPECT_EQ(vk.stats.dropped_degenerate, cpu.stats.dropped_degenerate) << what;
+  EXPECT_EQ(vk.stats.dropped_duplicate, cpu.stats.dropped_duplicate) << what;
+  EXPECT_EQ(vk.stats.dropped_opposite, cpu.stats.dropped_opposite) << what;
+  EXPECT_EQ(vk.stats.output_triangles, cpu.stats.output_triangles) << what;
+  EXPECT_EQ(vk.stats.grid_searches, cpu.stats.grid_searches) << what;
+  EXPECT_EQ(vk.stats.max_cell_error, cpu.stats.max_cell_error) << what;
+  for (int a = 0; a < 3; ++a) EXPECT_EQ(vk.stats.grid[a], cpu.stats.grid[a]) << what;
+  return cpu.stats;
+}
+
+SimplifyOptions grid(uint32_t n, Representative r = Representative::kQuadric) {
+  SimplifyOptions o;
+  o.grid = n;
+  o.representative = r;
+  return o;
+}
+
+constexpr Representative kReps[] = {Representative::kQuadric, Representative::kMean, Representative::kVertex};
+const char* rep_name(Representative r) {
+  return r == Representative::kQuadric ? "quadric" : r == Representative::kMean ? "mean" : "vertex";
+}
+
+Mesh generated(uint64_t triangles, uint32_t seed = 1) {
+  GenerateOptions g;
+  g.target_triangles = triangles;
+  g.seed = seed;
+  Mesh m;
+  EXPECT_TRUE(generate_mesh(g, &m).ok());
+  return m;
+}
+
+Mesh shuffled(const Mesh& in, uint32_t seed) {
+  Mesh out = in;
+  std::vector<size_t> order(in.triangle_count());
+  std::iota(order.begin(), order.end(), 0);
+  std::shuffle(order.begin(), order.end(), std::mt19937(seed));
+  for (size_t t = 0; t < order.size(); ++t)
+    for (int k = 0; k < 3; ++k) out.indices[3 * t + k] = in.indices[3 * order[t] + k];
+  return out;
+}
+
+// ------------------------------------------------------------------ devices and failures
+
+TEST(Vulkan, ValidationLayerIsOn) {
+  Status st;
+  auto b = vk::create_backend("", &st);
+  ASSERT_TRUE(b) << st.message;
+  EXPECT_TRUE(vk::validation_enabled());
+  EXPECT_FALSE(b->device_name().empty());
+}
+
+TEST(Vulkan, DevicesAreListed) {
+  std::string text;
+  Status s = vk::describe_devices(&text);
+  ASSERT_TRUE(s.ok()) << s.message;
+  EXPECT_NE(text.find("[0] "), std::string::npos) << text;
+  EXPECT_NE(text.find("max storage buffer range"), std::string::npos) << text;
+}
+
+TEST(Vulkan, BadDeviceIsOneClearError) {
+  Mesh in = generated(1000);
+  SimplifyOptions o = grid(8);
+  o.backend = Backend::kVulkan;
+  o.device = "no-such-device-xyz";
+  Mesh out;
+  Status s = simplify(in, o, &out, nullptr);
+  EXPECT_EQ(s.code, StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message.find("no device matches 'no-such-device-xyz'"), std::string::npos) << s.message;
+  o.device = "99";
+  s = simplify(in, o, &out, nullptr);
+  EXPECT_EQ(s.code, StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message.find("no device 99"), std::string::npos) << s.message;
+  // By index and by name substring, the same device works.
+  o.device = "0";
+  s = simplify(in, o, &out, nullptr);
+  EXPECT_TRUE(s.ok()) << s.message;
+  std::string text;
+  ASSERT_TRUE(vk::describe_devices(&text).ok());
+  const size_t at = text.find("[0] ") + 4;
+  o.device = text.substr(at, std::min<size_t>(6, text.find(' ', at) - at));  // e.g. "llvmpi"
+  s = simplify(in, o, &out, nullptr);
+  EXPECT_TRUE(s.ok()) << o.device << ": " << s.message;
+  // The tool: one line, exit 1.
+  const std::string src = test::repo_data("cgal_cow.off"), dst = test::temp_dir() + "/o.ply";
+  std::string msg;
+  const int rc = run_tool_env("QUADCELL_VK_VALIDATION=0", "simplify " + src + " " + dst + " --backend vulkan --device nope-xyz", &msg);
+  EXPECT_EQ(rc, 1) << msg;
+  EXPECT_NE(msg.find("no device matches 'nope-xyz'"), std::string::npos) << msg;
+  EXPECT_EQ(std::count(msg.begin(), msg.end(), '\n'), 1) << msg;
+}
+
+TEST(Vulkan, NoDriverIsOneLineAndExitOne) {
+  // No ICD: the loader finds no driver.
+  const std::string src = test::repo_data("cgal_cow.off"), dst = test::temp_dir() + "/o.ply";
+  std::string out;
+  const int rc = run_tool_env("QUADCELL_VK_VALIDATION=0 VK_ICD_FILENAMES=/nonexistent.json VK_DRIVER_FILES=/nonexistent.json",
+                              "simplify " + src + " " + dst + " --backend vulkan", &out);
+  EXPECT_EQ(rc, 1) << out;
+  EXPECT_NE(out.find("vulkan"), std::string::npos) << out;
+  EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 1) << out;
+}
+
+TEST(Vulkan, StartupIsReported) {
+  Status st;
+  auto b = vk::create_backend("", &st);
+  ASSERT_TRUE(b) << st.message;
+  const vk::Startup s = b->startup();
+  EXPECT_GE(s.instance, 0.0);
+  EXPECT_GT(s.device + s.pipelines, 0.0);
+}
+
+// ------------------------------------------------------------------ tiny meshes
+
+TEST(VulkanAgreement, TinyMeshes) {
+  Mesh tri;
+  tri.positions = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  tri.indices = {0, 1, 2};
+  for (uint32_t n : {1u, 2u, 3u, 64u}) expect_same(tri, grid(n), "triangle grid " + std::to_string(n));
+  // Duplicates, a rotated copy and a reversed one, with and without drop_opposite.
+  Mesh dup;
+  dup.positions = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0.01f, 0.01f, 0, 0.99f, 0.01f, 0, 0.01f, 0.99f, 0};
+  dup.indices = {0, 1, 2, 4, 5, 3, 3, 5, 4, 5, 4, 3, 0, 2, 1};
+  for (bool opp : {false, true}) {
+    SimplifyOptions o = grid(2);
+    o.drop_opposite = opp;
+    expect_same(dup, o, std::string("duplicates, drop_opposite ") + (opp ? "on" : "off"));
+  }
+  // Unreferenced vertices, repeated indices, zero-area triangles.
+  Mesh odd;
+  odd.positions = {0, 0, 0, 1, 0, 0, 2, 0, 0, 0, 1, 0, 100, 100, 100, 0.5f, 0.5f, 0.5f};
+  odd.indices = {0, 0, 1, 0, 1, 2, 3, 3, 3, 0, 1, 3, 1, 5, 3, 5, 1, 0};
+  for (auto r : kReps)
+    for (uint32_t n : {1u, 2u, 7u, 1000u}) expect_same(odd, grid(n, r), std::string("odd ") + rep_name(r));
+}
+
+// ------------------------------------------------------------------ real meshes
+
+std::vector<std::string> meshes() { return test::all_meshes(); }
+
+class VulkanMeshes : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(VulkanMeshes, SameResultAsTheReference) {
+  const Mesh in = test::load(GetParam());
+  if (in.triangle_count() == 0) GTEST_SKIP() << "no triangles";
+  const std::string name = GetParam().substr(GetParam().find_last_of('/') + 1);
+  for (uint32_t n : {4u, 40u, 400u})
+    for (auto r : kReps) expect_same(in, grid(n, r), name + " grid " + std::to_string(n) + " " + rep_name(r));
+  SimplifyOptions o;
+  o.ratio = 0.05;  // the target search, on both
+  expect_same(in, o, name + " ratio 0.05");
+  o = grid(64);
+  o.drop_opposite = true;
+  o.weight = Weight::kSqrtArea;
+  expect_same(in, o, name + " sqrt-area drop-opposite");
+  // The octree: solve on coarser levels' host-summed tables, remap on cuts.
+  o = SimplifyOptions{};
+  o.octree = true;
+  o.ratio = 0.05;
+  expect_same(in, o, name + " octree ratio 0.05");
+}
+
+std::string mesh_test_name(const ::testing::TestParamInfo<std::string>& info) {
+  std::string n = info.param.substr(info.param.find_last_of('/') + 1);
+  for (char& c : n)
+    if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+  return n;
+}
+INSTANTIATE_TEST_SUITE_P(All, VulkanMeshes, ::testing::ValuesIn(meshes()), mesh_test_name);
+
+// ------------------------------------------------------------------ generated, large
+
+TEST(VulkanAgreement, Generated1M) {
+  const Mesh in = generated(1000000);
+  for (uint32_t n : {50u, 300u, 2000u})
+    for (auto r : kReps) expect_same(in, grid(n, r), "1M grid " + std::to_string(n) + " " + rep_name(r));
+  SimplifyOptions o;
+  o.target_triangles = in.triangle_count() / 100;
+  expect_same(in, o, "1M 1% target");
+  // Small chunks: many accumulate / remap calls, shuffled triangles.
+  o = grid(300);
+  o.chunk_triangles = 77777;
+  expect_same(shuffled(in, 3), o, "1M shuffled, chunks of 77777");
+}
+
+// Buffers beyond lavapipe's maxStorageBufferRange (128 MiB): the cell
+// quadrics of a fine grid on 4M triangles (and the dedupe input) are bigger
+// than one binding may be; buffer device addresses reach all of them.
+// ~35 s with the validation layer on this 2-core machine.
+TEST(VulkanAgreement, Above128MiB) {
+  const Mesh in = generated(4000000);
+  const SimplifyStats s = expect_same(in, grid(4000), "4M grid 4000");
+  const double quadric_mib = double(s.occupied_cells) * sizeof(QcCellQuadric) / (1 << 20);
+  EXPECT_GT(quadric_mib, 128.0) << s.occupied_cells << " cells";
+  std::printf("4M triangles, grid 4000: %llu cells, cell quadrics %.0f MiB\n",
+              (unsigned long long)s.occupied_cells, quadric_mib);
+}
+
+TEST(VulkanAgreement, Generated10M) {
+  if (!slow_enabled()) GTEST_SKIP() << "slow: runs as VulkanAgreement.Generated10M.slow (QUADCELL_SLOW=1)";
+  const Mesh in = generated(10000000);
+  for (auto r : kReps) expect_same(in, grid(400, r), std::string("10M grid 400 ") + rep_name(r));
+  SimplifyOptions o;
+  o.target_triangles = in.triangle_count() / 100;
+  expect_same(in, o, "10M 1% target");
+}
+
+// ------------------------------------------------------------------ stage by stage
+
+// Every stage's buffers, on both backends, from the same inputs.
+void expect_same_stages(const Mesh& mesh, float resolution, size_t chunk) {
+  const MeshBounds b = compute_bounds(mesh, Weight::kArea);
+  const GridSpec g = make_grid(b, resolution, mesh.vertex_count(), Weight::kArea);
+  auto cpu = make_cpu_backend();
+  Status st;
+  auto vk = vk::create_backend("", &st);
+  ASSERT_TRUE(vk) << st.message;
+  CellTable a, c;
+  ASSERT_TRUE(cpu->bin_vertices(mesh, b.referenced.data(), g, &a).ok());
+  st = vk->bin_vertices(mesh, b.referenced.data(), g, &c);
+  ASSERT_TRUE(st.ok()) << st.message;
+  ASSERT_EQ(a.keys, c.keys);
+  ASSERT_EQ(a.vertex_cell, c.vertex_cell);
+  a.quadrics.assign(a.cell_count(), QcCellQuadric{});
+  c.quadrics.assign(c.cell_count(), QcCellQuadric{});
+  uint64_t za = 0, zc = 0;
+  for (size_t first = 0; first < mesh.triangle_count(); first += chunk) {
+    const size_t n = std::min(chunk, mesh.triangle_count() - first);
+    ASSERT_TRUE(cpu->accumulate_quadrics(mesh, first, n, g, &a, &za).ok());
+    st = vk->accumulate_quadrics(mesh, first, n, g, &c, &zc);
+    ASSERT_TRUE(st.ok()) << st.message;
+  }
+  EXPECT_EQ(za, zc);
+  for (size_t i = 0; i < a.cell_count(); ++i)
+    for (int k = 0; k < QC_QUADRIC_TERMS; ++k) ASSERT_EQ(a.quadrics[i].q[k], c.quadrics[i].q[k]) << "cell " << i;
+  for (auto r : kReps) {
+    ASSERT_TRUE(cpu->solve_representatives(mesh, g, r, &a).ok());
+    st = vk->solve_representatives(mesh, g, r, &c);
+    ASSERT_TRUE(st.ok()) << st.message;
+    for (size_t i = 0; i < a.cell_count(); ++i)
+      for (int k = 0; k < 4; ++k)
+        ASSERT_EQ(k < 3 ? a.position_sums[i].sum[k] : a.position_sums[i].count,
+                  k < 3 ? c.position_sums[i].sum[k] : c.position_sums[i].count);
+    ASSERT_EQ(a.representatives, c.representatives) << rep_name(r);
+    ASSERT_EQ(a.errors, c.errors) << rep_name(r);
+  }
+  TriangleCells ta, tc;
+  for (size_t first = 0; first < mesh.triangle_count(); first += chunk) {
+    const size_t n = std::min(chunk, mesh.triangle_count() - first);
+    ASSERT_TRUE(cpu->remap_filter_triangles(mesh, first, n, a, &ta).ok());
+    ASSERT_TRUE(vk->remap_filter_triangles(mesh, first, n, c, &tc).ok());
+  }
+  ASSERT_EQ(ta.cells, tc.cells);
+  EXPECT_EQ(ta.dropped_degenerate, tc.dropped_degenerate);
+  for (bool opp : {false, true}) {
+    CompactMesh ca, cc;
+    ASSERT_TRUE(cpu->dedupe_compact(ta, a.cell_count(), opp, &ca).ok());
+    ASSERT_TRUE(vk->dedupe_compact(ta, a.cell_count(), opp, &cc).ok());
+    EXPECT_EQ(ca.indices, cc.indices);
+    EXPECT_EQ(ca.vertex_cells, cc.vertex_cells);
+    EXPECT_EQ(ca.dropped_duplicate, cc.dropped_duplicate);
+    EXPECT_EQ(ca.dropped_opposite, cc.dropped_opposite);
+  }
+  // Every stage was timed on the GPU.
+  const auto gpu = vk->gpu_seconds();
+  EXPECT_EQ(gpu.size(), 5u);
+}
+
+TEST(VulkanStages, BuffersEqualTheReference) {
+  const Mesh m = generated(200000, 2);
+  for (float res : {3.0f, 37.5f, 600.0f}) expect_same_stages(m, res, size_t(1) << 20);
+  // Chunked accumulation (the driver's chunks) adds to the sums.
+  expect_same_stages(m, 37.5f, 7777);
+  // Shuffled triangles: contention spread everywhere, same bits.
+  expect_same_stages(shuffled(m, 9), 100.0f, size_t(1) << 20);
+}
+
+TEST(VulkanStages, DedupeWithManyDuplicatesAndOpposites) {
+  // Random triples over few cells: every class repeats in both windings.
+  std::mt19937 rng(4);
+  TriangleCells t;
+  const uint32_t cells = 12;
+  for (int i = 0; i < 20000; ++i) {
+    uint32_t a = rng() % cells, b = rng() % cells, c = rng() % cells;
+    if (a == b || b == c || a == c) continue;
+    t.cells.insert(t.cells.end(), {a, b, c});
+  }
+  auto cpu = make_cpu_backend();
+  Status st;
+  auto vk = make_vulkan_backend("", &st);
+  ASSERT_TRUE(vk) << st.message;
+  for (bool opp : {false, true}) {
+    CompactMesh ca, cc;
+    ASSERT_TRUE(cpu->dedupe_compact(t, cells + 5, opp, &ca).ok());
+    ASSERT_TRUE(vk->dedupe_compact(t, cells + 5, opp, &cc).ok());
+    EXPECT_EQ(ca.indices, cc.indices);
+    EXPECT_EQ(ca.vertex_cells, cc.vertex_cells);
+    EXPECT_EQ(ca.dropped_duplicate, cc.dropped_duplicate);
+    EXPECT_EQ(ca.dropped_opposite, cc.dropped_opposite);
+  }
+}
+
+// Dispatches split at the group limit (forced down to 3 groups, so every
+// pass is several dispatches, as passes above 65535 x 256 elements are on
+// lavapipe) and scans of three levels (200k triangles: 200k / 256 / 256).
+TEST(VulkanStages, SplitDispatchesAndDeepScans) {
+  ScopedEnv env("QUADCELL_VK_MAX_GROUPS", "3");
+  const Mesh m = generated(200000, 5);
+  for (auto r : kReps) expect_same(m, grid(150, r), std::string("max 3 groups, grid 150 ") + rep_name(r));
+  SimplifyOptions o;
+  o.ratio = 0.02;
+  o.drop_opposite = true;
+  expect_same(m, o, "max 3 groups, ratio 0.02");
+}
+
+}  // namespace
+}  // namespace qc

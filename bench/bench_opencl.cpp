@@ -12,6 +12,7 @@
 #include <string>
 
 #include "bench_common.h"
+#include "reference_stages.h"
 #include "core/grid.h"
 #include "cpu/stages.h"
 
@@ -59,16 +60,8 @@ void BM_simplify_opencl(benchmark::State& state) {
 BENCHMARK(BM_simplify_opencl)->Arg(kSmall)->Arg(kLarge)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // Stage inputs at the grid of the 1% target, made once per size on the CPU.
-struct StageInput {
-  const Mesh* mesh = nullptr;
-  MeshView view;
-  MeshBounds bounds;
-  GridSpec grid;
-  CellTable cells;
-  TriangleCells triangles;
-  CompactMesh compact;
+struct StageInput : ReferenceStages {
   std::unique_ptr<ocl::OpenClBackend> backend;
-  std::string error;
 };
 
 StageInput* stage_input(benchmark::State& state) {
@@ -77,30 +70,10 @@ StageInput* stage_input(benchmark::State& state) {
   if (!slot) {
     slot = std::make_unique<StageInput>();
     StageInput& in = *slot;
-    in.mesh = blob(state.range(0), &in.error);
-    if (in.mesh) {
-      in.view = MeshView(*in.mesh);
-      SimplifyOptions options;
-      options.target_triangles = target_triangles(*in.mesh);
-      Mesh output;
-      SimplifyStats stats;
-      const Status s = simplify(in.view, options, &output, &stats);
-      if (!s.ok() || !(stats.cell_size > 0.0)) {
-        in.error = "simplify (to choose the grid): " + s.message;
-      } else {
-        in.bounds = compute_bounds(in.view, options.weight);
-        const float resolution = float(in.bounds.box.longest_extent() / stats.cell_size);
-        in.grid = make_grid(in.bounds, resolution, in.view.vertex_count, options.weight);
-        cpu::bin_vertices(in.view, in.bounds.referenced.data(), in.grid, &in.cells);
-        in.cells.quadrics.assign(in.cells.cell_count(), QcCellQuadric{});
-        cpu::accumulate_quadrics(in.view, 0, in.view.triangle_count, in.grid, &in.cells);
-        cpu::solve_representatives(in.view, in.grid, options.representative, &in.cells);
-        cpu::remap_filter_triangles(in.view, 0, in.view.triangle_count, in.cells, &in.triangles);
-        cpu::dedupe_compact(in.triangles, in.cells.cell_count(), false, &in.compact);
-        Status bs;
-        in.backend = ocl::create_backend(ocl::BackendConfig{}, &bs);
-        if (!in.backend) in.error = "opencl backend: " + bs.message;
-      }
+    if (build_reference_stages(state.range(0), &in)) {
+      Status bs;
+      in.backend = ocl::create_backend(ocl::BackendConfig{}, &bs);
+      if (!in.backend) in.error = "opencl backend: " + bs.message;
     }
   }
   if (!slot->error.empty()) {

@@ -13,6 +13,7 @@
 #include <string>
 
 #include "bench_common.h"
+#include "reference_stages.h"
 #include "core/grid.h"
 #include "cpu/stages.h"
 
@@ -20,15 +21,7 @@ namespace qc::bench {
 namespace {
 
 // Everything the stages consume, built once per input size.
-struct StageInput {
-  const Mesh* mesh = nullptr;
-  MeshView view;
-  MeshBounds bounds;
-  GridSpec grid;
-  CellTable cells;          // binned, accumulated and solved
-  TriangleCells triangles;  // remapped and filtered
-  std::string error;
-};
+using StageInput = ReferenceStages;
 
 const StageInput* stage_input(benchmark::State& state) {
   static std::map<int64_t, std::unique_ptr<StageInput>> cache;
@@ -36,28 +29,7 @@ const StageInput* stage_input(benchmark::State& state) {
   if (!slot) {
     slot = std::make_unique<StageInput>();
     StageInput& in = *slot;
-    in.mesh = blob(state.range(0), &in.error);
-    if (in.mesh) {
-      in.view = MeshView(*in.mesh);
-      // The grid the end-to-end search settles on for the 1% target.
-      SimplifyOptions options;
-      options.target_triangles = target_triangles(*in.mesh);
-      Mesh output;
-      SimplifyStats stats;
-      const Status s = simplify(in.view, options, &output, &stats);
-      if (!s.ok() || !(stats.cell_size > 0.0)) {
-        in.error = "simplify (to choose the grid): " + s.message;
-      } else {
-        in.bounds = compute_bounds(in.view, options.weight);
-        const float resolution = float(in.bounds.box.longest_extent() / stats.cell_size);
-        in.grid = make_grid(in.bounds, resolution, in.view.vertex_count, options.weight);
-        cpu::bin_vertices(in.view, in.bounds.referenced.data(), in.grid, &in.cells);
-        in.cells.quadrics.assign(in.cells.cell_count(), QcCellQuadric{});
-        cpu::accumulate_quadrics(in.view, 0, in.view.triangle_count, in.grid, &in.cells);
-        cpu::solve_representatives(in.view, in.grid, options.representative, &in.cells);
-        cpu::remap_filter_triangles(in.view, 0, in.view.triangle_count, in.cells, &in.triangles);
-      }
-    }
+    build_reference_stages(state.range(0), &in);
   }
   if (!slot->error.empty()) {
     state.SkipWithError(slot->error.c_str());

@@ -14,6 +14,7 @@
 #include "app/error_commands.h"
 #include "app/lod_command.h"
 #include "app/devices_command.h"
+#include "app/stream_command.h"
 
 namespace {
 
@@ -87,6 +88,12 @@ json stats_json(const qc::SimplifyStats& s, const qc::SimplifyOptions& o, const 
       {"weight", o.weight == qc::Weight::kArea ? "area" : "sqrt-area"},
       {"seconds", {{"stages", stages}, {"simplify", s.total_seconds}}},
   };
+  if (s.input_passes > 0)
+    j["stream"] = {{"input_passes", s.input_passes},
+                   {"input_file_reads", s.input_file_reads},
+                   {"peak_chunk_bytes", s.peak_chunk_bytes},
+                   {"staged_vertex_bytes", s.staged_vertex_bytes},
+                   {"mode", s.input_mode}};
   if (s.octree_depth > 0)
     j["octree"] = {{"depth", s.octree_depth},
                    {"levels_used", {s.octree_level_min, s.octree_level_max}},
@@ -100,16 +107,25 @@ double since(std::chrono::steady_clock::time_point t0) {
 }
 
 int cmd_simplify(const std::string& in, const std::string& out, qc::SimplifyOptions o,
-                 const std::string& stats_path, bool ascii, bool quiet, bool measure) {
+                 const std::string& stats_path, bool ascii, bool quiet, bool measure,
+                 const qc::StreamOptions* stream = nullptr) {
   auto t0 = std::chrono::steady_clock::now();
   qc::Mesh mesh;
-  if (qc::Status s = qc::read_mesh(in, &mesh); !s.ok()) return fail(s.message);
-  const double read_s = since(t0);
-  if (mesh.triangle_count() == 0) return fail(in + ": mesh has no triangles");
-
   qc::Mesh result;
   qc::SimplifyStats stats;
-  if (qc::Status s = qc::simplify(mesh, o, &result, &stats); !s.ok()) return fail(in + ": " + s.message);
+  double read_s = 0.0;
+  if (stream) {  // reading is part of every pass: its time is in the stage times
+    if (qc::Status s = qc::simplify_stream(in, o, *stream, &result, &stats); !s.ok()) {
+      const bool named = s.message.rfind(in + ":", 0) == 0 || s.message.rfind("<stdin>:", 0) == 0;
+      return fail(named ? s.message : in + ": " + s.message);
+    }
+    if (stats.input_triangles == 0) return fail(in + ": mesh has no triangles");
+  } else {
+    if (qc::Status s = qc::read_mesh(in, &mesh); !s.ok()) return fail(s.message);
+    read_s = since(t0);
+    if (mesh.triangle_count() == 0) return fail(in + ": mesh has no triangles");
+    if (qc::Status s = qc::simplify(mesh, o, &result, &stats); !s.ok()) return fail(in + ": " + s.message);
+  }
   qc::MeasureReport error;  // --measure: the result against the input
   if (qc::Status s; measure && !(s = qc::app::measure_simplified(mesh, result, &error)).ok()) {
     std::fprintf(stderr, "quadcell: warning: %s: cannot measure the result: %s\n", in.c_str(), s.message.c_str());
@@ -273,6 +289,8 @@ int main(int argc, char** argv) {
                    "OUT .gltf/.glb holds all levels (MSFT_lod), other formats get OUT.lod0.ext, ...");
   bool measure = false;
   simp->add_flag("--measure", measure, "measure the result against the input (as `quadcell measure`)");
+  qc::app::StreamCli stream_cli;
+  qc::app::add_stream_options(simp, &stream_cli);
   auto error_commands = qc::app::add_error_commands(app);  // measure, render, compare
   auto* devices = qc::app::add_devices_command(app);
 
@@ -316,12 +334,19 @@ int main(int argc, char** argv) {
       for (int a = 0; a < 3; ++a) o.focus[a] = focus[a];
       if (!o.octree) return fail("--focus needs --octree");
     }
+    if (!lods_spec.empty() && (stream_cli.stream || !stream_cli.bounds.empty()))
+      return fail("--lods reads the input in-core: drop --stream / --bounds");
     if (!lods_spec.empty()) {
       o.octree = true;
       return qc::app::run_lods(in, out, o, lods_spec, stats_path, ascii, quiet, measure);
     }
     if (o.octree && o.grid > 0) return fail("--grid is a uniform-grid size; with --octree use --max-depth");
-    return cmd_simplify(in, out, o, stats_path, ascii, quiet, measure);
+    bool streaming = false;
+    qc::StreamOptions stream;
+    if (std::string why; !qc::app::decide_streaming(in, stream_cli, o, quiet, &streaming, &stream, &why))
+      return fail(why);
+    if (streaming && measure) return fail("--measure needs the input in memory: drop --stream (or use --in-core)");
+    return cmd_simplify(in, out, o, stats_path, ascii, quiet, measure, streaming ? &stream : nullptr);
   }
   if (int rc = 0; qc::app::run_error_commands(*error_commands, &rc)) return rc;
   if (*devices) return qc::app::run_devices_command();

@@ -4,17 +4,8 @@
 
 namespace qc {
 
-void average_attributes(const MeshView& input, const CellTable& cells, const CompactMesh& compact,
-                        Mesh* output) {
-  const bool any = input.normals || input.uvs || input.colors;
-  if (!any) return;
-  const size_t nv = input.vertex_count;
-  const size_t no = compact.vertex_cells.size();
-
-  // A vertex weighs the area of the triangles around it, so a sliver's
-  // corner does not pull a cell's normal as hard as a broad face's.
-  std::vector<double> weight(nv, 0.0);
-  for (size_t t = 0; t < input.triangle_count; ++t) {
+void add_vertex_weights(const MeshView& input, size_t first, size_t count, double* weight) {
+  for (size_t t = first; t < first + count; ++t) {
     const uint32_t* tri = input.indices + 3 * t;
     const float* p0 = input.positions + 3 * size_t(tri[0]);
     const float* p1 = input.positions + 3 * size_t(tri[1]);
@@ -25,6 +16,24 @@ void average_attributes(const MeshView& input, const CellTable& cells, const Com
                          e1[0] * e2[1] - e1[1] * e2[0]};
     const double area = 0.5 * std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
     for (int k = 0; k < 3; ++k) weight[tri[k]] += area;
+  }
+}
+
+void average_attributes(const MeshView& input, const CellTable& cells, const CompactMesh& compact,
+                        Mesh* output, const double* vertex_weights) {
+  const bool any = input.normals || input.uvs || input.colors;
+  if (!any) return;
+  const size_t nv = input.vertex_count;
+  const size_t no = compact.vertex_cells.size();
+
+  // A vertex weighs the area of the triangles around it, so a sliver's
+  // corner does not pull a cell's normal as hard as a broad face's.
+  std::vector<double> own_weight;
+  const double* weight = vertex_weights;
+  if (!weight) {
+    own_weight.assign(nv, 0.0);
+    add_vertex_weights(input, 0, input.triangle_count, own_weight.data());
+    weight = own_weight.data();
   }
 
   std::vector<uint32_t> cell_to_out(cells.cell_count(), QC_NO_CELL);

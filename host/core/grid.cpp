@@ -20,21 +20,26 @@ double Bounds::longest_extent() const {
   return e;
 }
 
-MeshBounds compute_bounds(const MeshView& mesh, Weight weight) {
-  MeshBounds out;
-  const size_t nv = mesh.vertex_count;
+void BoundsPass::begin(size_t vertex_count) {
+  bounds = MeshBounds{};
+  vertex_count_ = vertex_count;
   // Only referenced vertices count: a stray unreferenced vertex must not
-  // stretch the grid. A byte per vertex is cheap next to the positions.
-  out.referenced.assign((nv + 63) / 64, 0);
-  uint64_t* used = out.referenced.data();
+  // stretch the grid.
+  bounds.referenced.assign((vertex_count + 63) / 64, 0);
+  wsum_ = area_sum_ = 0.0;
+}
+
+bool BoundsPass::add(const MeshView& mesh, size_t first, size_t count, size_t global_first, Weight weight) {
+  const size_t nv = vertex_count_;
+  uint64_t* used = bounds.referenced.data();
   const uint32_t* idx = mesh.indices;
   const float* pos = mesh.positions;
-  double wsum = 0.0, area_sum = 0.0;
-  for (size_t t = 0; t < mesh.triangle_count; ++t) {
+  double wsum = wsum_, area_sum = area_sum_;
+  for (size_t t = first; t < first + count; ++t) {
     const uint32_t a = idx[3 * t], b = idx[3 * t + 1], c = idx[3 * t + 2];
     if (a >= nv || b >= nv || c >= nv) {
-      out.bad_triangle = t;
-      return out;
+      bounds.bad_triangle = global_first + (t - first);
+      return false;
     }
     used[a >> 6] |= uint64_t(1) << (a & 63);
     used[b >> 6] |= uint64_t(1) << (b & 63);
@@ -50,6 +55,14 @@ MeshBounds compute_bounds(const MeshView& mesh, Weight weight) {
     area_sum += area;
     wsum += weight == Weight::kArea ? area : std::sqrt(area);
   }
+  wsum_ = wsum;
+  area_sum_ = area_sum;
+  return true;
+}
+
+void BoundsPass::finish(const float* pos) {
+  const size_t nv = vertex_count_;
+  const uint64_t* used = bounds.referenced.data();
   float lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
   uint64_t referenced = 0;
   for (size_t v = 0; v < nv; ++v) {
@@ -64,13 +77,20 @@ MeshBounds compute_bounds(const MeshView& mesh, Weight weight) {
     for (int a = 0; a < 3; ++a) lo[a] = hi[a] = 0.0f;
   }
   for (int a = 0; a < 3; ++a) {
-    out.box.min[a] = lo[a];
-    out.box.max[a] = hi[a];
+    bounds.box.min[a] = lo[a];
+    bounds.box.max[a] = hi[a];
   }
-  out.weight_sum_model = wsum;
-  out.area_sum_model = area_sum;
-  out.referenced_vertices = referenced;
-  return out;
+  bounds.weight_sum_model = wsum_;
+  bounds.area_sum_model = area_sum_;
+  bounds.referenced_vertices = referenced;
+}
+
+MeshBounds compute_bounds(const MeshView& mesh, Weight weight) {
+  BoundsPass pass;
+  pass.begin(mesh.vertex_count);
+  if (!pass.add(mesh, 0, mesh.triangle_count, 0, weight)) return std::move(pass.bounds);
+  pass.finish(mesh.positions);
+  return std::move(pass.bounds);
 }
 
 GridSpec make_grid(const MeshBounds& bounds, float resolution, uint64_t vertex_count,

@@ -36,6 +36,23 @@ struct MeshBounds {
 };
 MeshBounds compute_bounds(const MeshView& mesh, Weight weight);
 
+// compute_bounds a chunk at a time (the streaming path): begin, add every
+// triangle in input order (the weight sums are doubles added in that order,
+// so any chunking gives compute_bounds' bits), then finish with all
+// positions. add() returns false at the first bad index (bounds.bad_triangle
+// is its number: global_first counts the triangles of earlier chunks).
+class BoundsPass {
+ public:
+  void begin(size_t vertex_count);
+  bool add(const MeshView& mesh, size_t first, size_t count, size_t global_first, Weight weight);
+  void finish(const float* positions);
+  MeshBounds bounds;
+
+ private:
+  size_t vertex_count_ = 0;
+  double wsum_ = 0.0, area_sum_ = 0.0;
+};
+
 // Everything a stage needs to map positions to cells and sums to fixed point.
 struct GridSpec {
   QcGridParams params{};

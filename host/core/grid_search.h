@@ -22,6 +22,14 @@ struct SearchResult {
 Status choose_resolution(Clusterer& clusterer, const SimplifyOptions& options, ClusterRun* run,
                          SearchResult* result);
 
+// The target count a size option asks for on `triangles` input triangles
+// (target_triangles, or ratio x triangles), 0 when neither is set.
+uint64_t target_count(const SimplifyOptions& options, uint64_t triangles);
+// The stride of the triangle sample the count search estimates from (every
+// stride-th triangle, from 0), or 0 when the input is too small to sample.
+// A streamed run collects exactly these triangles during its bounds pass.
+size_t count_sample_stride(uint64_t triangles, uint64_t target);
+
 struct Octree;
 struct CutPolicy;
 // The octree's cut for the options' target_error (directly) or

@@ -63,50 +63,82 @@ size_t first_non_finite(const MeshView& m) {
 
 Status Clusterer::bin(ClusterRun* run) {
   const auto t0 = Clock::now();
-  Status s = backend_.bin_vertices(mesh_, bounds_.referenced.data(), run->grid, &run->cells);
+  Status s = backend_.bin_vertices(vertices(), bounds_.referenced.data(), run->grid, &run->cells);
   times_.bin_vertices += seconds_since(t0);
   run->binned = s.ok();
+  return s;
+}
+
+Status Clusterer::for_chunks(const TriangleChunks::Visit& visit) {
+  if (chunks_) return chunks_->for_each(visit);
+  for (size_t first = 0; first < mesh_.triangle_count; first += options_.chunk_triangles) {
+    const size_t count = std::min(options_.chunk_triangles, mesh_.triangle_count - first);
+    if (Status s = visit(mesh_, first, count); !s.ok()) return s;
+  }
+  return Status::success();
+}
+
+void Clusterer::begin_accumulate(ClusterRun* run) {
+  run->cells.quadrics.assign(run->cells.cell_count(), QcCellQuadric{});
+  run->zero_area = 0;
+}
+
+Status Clusterer::accumulate_chunk(const MeshView& m, size_t first, size_t count, ClusterRun* run) {
+  const auto t0 = Clock::now();
+  Status s = backend_.accumulate_quadrics(m, first, count, run->grid, &run->cells, &run->zero_area);
+  times_.accumulate_quadrics += seconds_since(t0);
+  return s;
+}
+
+Status Clusterer::finish_solve(ClusterRun* run) {
+  const auto t0 = Clock::now();
+  Status s = backend_.solve_representatives(vertices(), run->grid, options_.representative, &run->cells);
+  times_.solve_representatives += seconds_since(t0);
+  run->solved = s.ok();
+  return s;
+}
+
+void Clusterer::begin_filter(ClusterRun* run) {
+  run->triangles.cells.clear();
+  run->triangles.dropped_degenerate = 0;
+}
+
+Status Clusterer::filter_chunk(const MeshView& m, size_t first, size_t count, ClusterRun* run) {
+  const auto t0 = Clock::now();
+  Status s = backend_.remap_filter_triangles(m, first, count, run->cells, &run->triangles);
+  times_.remap_filter_triangles += seconds_since(t0);
+  return s;
+}
+
+Status Clusterer::finish_filter(ClusterRun* run) {
+  const auto t0 = Clock::now();
+  Status s = backend_.dedupe_compact(run->triangles, run->cells.cell_count(),
+                                     options_.drop_opposite, &run->compact);
+  times_.dedupe_compact += seconds_since(t0);
+  run->filtered = s.ok();
   return s;
 }
 
 Status Clusterer::solve(ClusterRun* run) {
   // accumulate_quadrics consumes triangles chunk by chunk, as the streaming
   // path does, so both paths run the same code.
-  auto t0 = Clock::now();
-  run->cells.quadrics.assign(run->cells.cell_count(), QcCellQuadric{});
-  run->zero_area = 0;
-  for (size_t first = 0; first < mesh_.triangle_count; first += options_.chunk_triangles) {
-    const size_t count = std::min(options_.chunk_triangles, mesh_.triangle_count - first);
-    Status s = backend_.accumulate_quadrics(mesh_, first, count, run->grid, &run->cells,
-                                            &run->zero_area);
-    if (!s.ok()) return s;
-  }
-  times_.accumulate_quadrics += seconds_since(t0);
-
-  t0 = Clock::now();
-  Status s = backend_.solve_representatives(mesh_, run->grid, options_.representative, &run->cells);
-  times_.solve_representatives += seconds_since(t0);
-  run->solved = s.ok();
-  return s;
+  begin_accumulate(run);
+  if (Status s = for_chunks([&](const MeshView& m, size_t first, size_t count) {
+        return accumulate_chunk(m, first, count, run);
+      });
+      !s.ok())
+    return s;
+  return finish_solve(run);
 }
 
 Status Clusterer::filter(ClusterRun* run) {
-  auto t0 = Clock::now();
-  run->triangles.cells.clear();
-  run->triangles.dropped_degenerate = 0;
-  for (size_t first = 0; first < mesh_.triangle_count; first += options_.chunk_triangles) {
-    const size_t count = std::min(options_.chunk_triangles, mesh_.triangle_count - first);
-    Status s = backend_.remap_filter_triangles(mesh_, first, count, run->cells, &run->triangles);
-    if (!s.ok()) return s;
-  }
-  times_.remap_filter_triangles += seconds_since(t0);
-
-  t0 = Clock::now();
-  Status s = backend_.dedupe_compact(run->triangles, run->cells.cell_count(),
-                                     options_.drop_opposite, &run->compact);
-  times_.dedupe_compact += seconds_since(t0);
-  run->filtered = s.ok();
-  return s;
+  begin_filter(run);
+  if (Status s = for_chunks([&](const MeshView& m, size_t first, size_t count) {
+        return filter_chunk(m, first, count, run);
+      });
+      !s.ok())
+    return s;
+  return finish_filter(run);
 }
 
 // The stage order, written once. A run is filled as far as `need` asks;
@@ -116,6 +148,21 @@ Status Clusterer::run(float resolution, Need need, ClusterRun* run) {
     run->reset();
     run->grid = make_grid(bounds_, resolution, mesh_.vertex_count, options_.weight);
     if (Status s = bin(run); !s.ok()) return s;
+  }
+  if (chunks_ && need == Need::kAll && !run->solved && !run->filtered) {
+    // Streaming: every pass reads the file, so accumulation and filtering
+    // share one (they are independent: one writes quadrics, the other reads
+    // only the vertex cells). The results are those of the two loops.
+    begin_accumulate(run);
+    begin_filter(run);
+    if (Status s = for_chunks([&](const MeshView& m, size_t first, size_t count) {
+          if (Status st = accumulate_chunk(m, first, count, run); !st.ok()) return st;
+          return filter_chunk(m, first, count, run);
+        });
+        !s.ok())
+      return s;
+    if (Status s = finish_solve(run); !s.ok()) return s;
+    return finish_filter(run);
   }
   if ((need == Need::kQuadrics || need == Need::kAll) && !run->solved)
     if (Status s = solve(run); !s.ok()) return s;
@@ -209,7 +256,7 @@ void push_stage_times(const StageTimes& st, SimplifyStats* stats) {
 // Output: one vertex per surviving cell, at its representative, with the
 // cell means of the attributes.
 void assemble(const MeshView& input, const SimplifyOptions& options, const ClusterRun& run,
-              Mesh* output, SimplifyStats* stats) {
+              Mesh* output, SimplifyStats* stats, const double* vertex_weights = nullptr) {
   const auto t0 = Clock::now();
   *output = Mesh{};
   const CompactMesh& compact = run.compact;
@@ -221,7 +268,7 @@ void assemble(const MeshView& input, const SimplifyOptions& options, const Clust
     for (int a = 0; a < 3; ++a) output->positions[3 * o + a] = run.cells.representatives[3 * c + a];
     max_error = std::max(max_error, run.cells.errors[c]);
   }
-  if (options.keep_attributes) average_attributes(input, run.cells, compact, output);
+  if (options.keep_attributes) average_attributes(input, run.cells, compact, output, vertex_weights);
   stats->stage_times.push_back({"output", seconds_since(t0)});
 
   for (int a = 0; a < 3; ++a) stats->grid[a] = run.grid.params.dims[a];
@@ -267,20 +314,19 @@ Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend, const Simp
 
 }  // namespace
 
-Status simplify(const MeshView& input, const SimplifyOptions& options, Mesh* output,
-                SimplifyStats* stats_out) {
-  const auto t_start = Clock::now();
-  if (!output) return Status::error(StatusCode::kInvalidArgument, "no output mesh given");
-  SimplifyStats stats;
-  Prepared prep;
-  if (Status s = prepare(input, options, &prep, &stats); !s.ok()) return s;
+Status check_simplify_options(const SimplifyOptions& options) { return check_options(options); }
+
+Status simplify_prepared(const MeshView& input, const SimplifyOptions& options, ComputeBackend& backend,
+                         const MeshBounds& bounds, TriangleChunks* chunks, const double* vertex_weights,
+                         Mesh* output, SimplifyStats* stats_io) {
+  SimplifyStats& stats = *stats_io;
   *output = Mesh{};
   if (input.triangle_count > 0) {
-    Clusterer clusterer(input, options, *prep.backend, prep.bounds);
+    Clusterer clusterer(input, options, backend, bounds, chunks);
     ClusterRun run;
     if (options.octree) {
       Octree tree;
-      if (Status s = octree_simplify(clusterer, *prep.backend, options, &tree, &run, &stats); !s.ok())
+      if (Status s = octree_simplify(clusterer, backend, options, &tree, &run, &stats); !s.ok())
         return s;
     } else {
       auto t0 = Clock::now();
@@ -295,8 +341,21 @@ Status simplify(const MeshView& input, const SimplifyOptions& options, Mesh* out
       if (Status s = clusterer.run(chosen.resolution, Need::kAll, &run); !s.ok()) return s;
       push_stage_times(clusterer.times(), &stats);
     }
-    assemble(input, options, run, output, &stats);
+    assemble(input, options, run, output, &stats, vertex_weights);
   }
+  return Status::success();
+}
+
+Status simplify(const MeshView& input, const SimplifyOptions& options, Mesh* output,
+                SimplifyStats* stats_out) {
+  const auto t_start = Clock::now();
+  if (!output) return Status::error(StatusCode::kInvalidArgument, "no output mesh given");
+  SimplifyStats stats;
+  Prepared prep;
+  if (Status s = prepare(input, options, &prep, &stats); !s.ok()) return s;
+  if (Status s = simplify_prepared(input, options, *prep.backend, prep.bounds, nullptr, nullptr, output, &stats);
+      !s.ok())
+    return s;
   stats.total_seconds = seconds_since(t_start);
   if (stats_out) *stats_out = stats;
   return Status::success();

@@ -8,15 +8,14 @@
 #include <string>
 #include <vector>
 
+#include "io/ply_reader.h"
+
 #include "io/mesh_io.h"
 #include "io/text_scan.h"
 
 namespace qc::io {
 
 namespace {
-
-enum class PlyType : uint8_t { kInvalid, kInt8, kUint8, kInt16, kUint16, kInt32, kUint32, kFloat32, kFloat64 };
-enum class PlyEncoding { kAscii, kBinaryLittle, kBinaryBig };
 
 PlyType parse_type(std::string_view s) {
   if (s == "char" || s == "int8") return PlyType::kInt8;
@@ -45,6 +44,12 @@ size_t type_size(PlyType t) {
   return 0;
 }
 
+}  // namespace
+
+size_t ply_type_size(PlyType t) { return type_size(t); }
+
+namespace {
+
 bool is_integer(PlyType t) { return t != PlyType::kFloat32 && t != PlyType::kFloat64 && t != PlyType::kInvalid; }
 bool is_signed(PlyType t) {
   return t == PlyType::kInt8 || t == PlyType::kInt16 || t == PlyType::kInt32;
@@ -60,19 +65,6 @@ float colour_scale(PlyType t) {
     default: return 1.0f / 255.0f;  // 8 bits, and 32-bit ints holding 0..255
   }
 }
-
-struct PlyProperty {
-  std::string name;
-  PlyType type = PlyType::kInvalid;  // item type for lists
-  PlyType count_type = PlyType::kInvalid;
-  bool is_list = false;
-};
-
-struct PlyElement {
-  std::string name;
-  uint64_t count = 0;
-  std::vector<PlyProperty> props;
-};
 
 template <bool kSwap>
 inline double load_value(const uint8_t* p, PlyType t) {
@@ -163,53 +155,7 @@ int target_of(const std::string& n) {
 
 std::string plural(uint64_t n, const std::string& what) { return std::to_string(n) + " " + what; }
 
-class PlyReader {
- public:
-  PlyReader(ByteSource* source, const std::string& name) : name_(name), r_(source) {}
-
-  Status open();
-  const std::vector<PlyElement>& elements() const { return elements_; }
-  Status read_vertices(const PlyElement& e, Mesh* mesh);
-  Status read_faces(const PlyElement& e, uint64_t vertex_count, Mesh* mesh);
-  Status skip_element(const PlyElement& e);
-
- private:
-  Status error_at(std::string_view what) const {
-    if (encoding_ == PlyEncoding::kAscii) return parse_error(name_, "line " + std::to_string(tokens_.line()) + ": " + std::string(what));
-    return parse_error(name_, what);
-  }
-  Status ascii_end(const PlyElement& e, uint64_t i) const {
-    return truncated_error(name_, r_,
-                           "line " + std::to_string(tokens_.line()) + ": unexpected end of file in " + e.name + " " +
-                               std::to_string(i) + " (the header declares " + plural(e.count, e.name) + ")");
-  }
-  Status binary_end(const PlyElement& e, uint64_t i, uint64_t start) const {
-    return truncated_error(name_, r_,
-                           "truncated: " + e.name + " " + std::to_string(i) + " of " + std::to_string(e.count) +
-                               " is incomplete (file ends after " + std::to_string(r_.offset() + r_.available() - start) +
-                               " bytes of " + e.name + " data)");
-  }
-  // The next ascii token, as a number of type t.
-  Status ascii_value(const PlyElement& e, uint64_t i, PlyType t, double* out);
-  Status ascii_count(const PlyElement& e, uint64_t i, int64_t* out);
-
-  template <bool kSwap>
-  Status read_vertices_binary(const PlyElement& e, const std::vector<int>& targets, Mesh* mesh);
-  template <bool kSwap>
-  Status read_faces_binary(const PlyElement& e, size_t list_prop, uint64_t vertex_count, Mesh* mesh);
-  template <bool kSwap>
-  Status read_face(const PlyElement& e, size_t list_prop, uint64_t i, uint64_t vertex_count, uint64_t start,
-                   std::vector<uint32_t>* out);
-  template <bool kSwap>
-  Status skip_binary(const PlyElement& e);
-
-  const std::string& name_;
-  BufferedReader r_;
-  TokenScanner tokens_{&r_};
-  PlyEncoding encoding_ = PlyEncoding::kAscii;
-  std::vector<PlyElement> elements_;
-  uint64_t header_lines_ = 0;
-};
+}  // namespace
 
 constexpr size_t kMaxHeaderBytes = size_t(1) << 20;
 
@@ -330,6 +276,19 @@ Status PlyReader::open() {
   return Status::success();
 }
 
+Status PlyReader::ascii_end(const PlyElement& e, uint64_t i) const {
+  return truncated_error(name_, r_,
+                         "line " + std::to_string(tokens_.line()) + ": unexpected end of file in " + e.name + " " +
+                             std::to_string(i) + " (the header declares " + plural(e.count, e.name) + ")");
+}
+
+Status PlyReader::binary_end(const PlyElement& e, uint64_t i, uint64_t start) const {
+  return truncated_error(name_, r_,
+                         "truncated: " + e.name + " " + std::to_string(i) + " of " + std::to_string(e.count) +
+                             " is incomplete (file ends after " + std::to_string(r_.offset() + r_.available() - start) +
+                             " bytes of " + e.name + " data)");
+}
+
 Status PlyReader::ascii_value(const PlyElement& e, uint64_t i, PlyType t, double* out) {
   std::string_view tok;
   if (!tokens_.next(&tok)) {
@@ -364,6 +323,8 @@ Status PlyReader::ascii_count(const PlyElement& e, uint64_t i, int64_t* out) {
     return error_at(e.name + " " + std::to_string(i) + ": '" + printable(tok) + "' is not an integer");
   return Status::success();
 }
+
+namespace {
 
 // Vertex attribute arrays that grow with the data when the file's size is
 // unknown (compressed), and are sized once otherwise.
@@ -407,6 +368,8 @@ struct VertexArrays {
     }
   }
 };
+
+}  // namespace
 
 Status PlyReader::read_vertices(const PlyElement& e, Mesh* mesh) {
   if (e.count > uint64_t(UINT32_MAX))
@@ -566,7 +529,7 @@ Status PlyReader::read_vertices_binary(const PlyElement& e, const std::vector<in
   return Status::success();
 }
 
-Status PlyReader::read_faces(const PlyElement& e, uint64_t vertex_count, Mesh* mesh) {
+Status PlyReader::face_list(const PlyElement& e, size_t* out) {
   size_t list_prop = SIZE_MAX;
   for (size_t k = 0; k < e.props.size(); ++k) {
     const PlyProperty& p = e.props[k];
@@ -575,20 +538,45 @@ Status PlyReader::read_faces(const PlyElement& e, uint64_t vertex_count, Mesh* m
       break;
     }
   }
+  *out = list_prop;
   if (list_prop == SIZE_MAX) {
-    if (e.count == 0) return skip_element(e);
+    if (e.count == 0) return Status::success();
     return parse_error(name_, "face element has no vertex_indices list");
   }
   if (!is_integer(e.props[list_prop].type))
     return parse_error(name_, "face list '" + e.props[list_prop].name + "' has non-integer item type");
+  return Status::success();
+}
+
+Status PlyReader::read_faces(const PlyElement& e, uint64_t vertex_count, Mesh* mesh) {
+  size_t list_prop = SIZE_MAX;
+  if (Status s = face_list(e, &list_prop); !s.ok()) return s;
+  if (list_prop == SIZE_MAX) return skip_element(e);  // no faces
   const size_t min_bytes = encoding_ == PlyEncoding::kAscii ? 8 : 1 + 3 * type_size(e.props[list_prop].type);
   reserve_huge(&mesh->indices, 3 * safe_reserve(e.count, min_bytes, r_.max_remaining()));
 
-  if (encoding_ == PlyEncoding::kBinaryLittle) return read_faces_binary<false>(e, list_prop, vertex_count, mesh);
-  if (encoding_ == PlyEncoding::kBinaryBig) return read_faces_binary<true>(e, list_prop, vertex_count, mesh);
+  face_start_ = r_.offset();
+  if (encoding_ == PlyEncoding::kBinaryLittle) return read_faces_binary<false>(e, list_prop, vertex_count, 0, e.count, &mesh->indices);
+  if (encoding_ == PlyEncoding::kBinaryBig) return read_faces_binary<true>(e, list_prop, vertex_count, 0, e.count, &mesh->indices);
+  return read_faces_ascii(e, list_prop, vertex_count, 0, e.count, &mesh->indices);
+}
 
+Status PlyReader::read_faces_range(const PlyElement& e, uint64_t vertex_count, uint64_t first, uint64_t count,
+                                   std::vector<uint32_t>* out) {
+  size_t list_prop = SIZE_MAX;
+  if (Status s = face_list(e, &list_prop); !s.ok()) return s;
+  if (list_prop == SIZE_MAX) return skip_element(e);
+  if (first == 0) face_start_ = r_.offset();
+  const uint64_t end = std::min(e.count, first + count);
+  if (encoding_ == PlyEncoding::kBinaryLittle) return read_faces_binary<false>(e, list_prop, vertex_count, first, end, out);
+  if (encoding_ == PlyEncoding::kBinaryBig) return read_faces_binary<true>(e, list_prop, vertex_count, first, end, out);
+  return read_faces_ascii(e, list_prop, vertex_count, first, end, out);
+}
+
+Status PlyReader::read_faces_ascii(const PlyElement& e, size_t list_prop, uint64_t vertex_count, uint64_t first_face,
+                                   uint64_t end, std::vector<uint32_t>* out) {
   Status s;
-  for (uint64_t i = 0; i < e.count; ++i) {
+  for (uint64_t i = first_face; i < end; ++i) {
     for (size_t k = 0; k < e.props.size(); ++k) {
       const PlyProperty& p = e.props[k];
       if (!p.is_list) {
@@ -617,7 +605,7 @@ Status PlyReader::read_faces(const PlyElement& e, uint64_t vertex_count, Mesh* m
                           plural(vertex_count, "vertices"));
         const uint32_t cur = uint32_t(v);
         if (j == 0) first = cur;
-        else if (j >= 2) mesh->indices.insert(mesh->indices.end(), {first, prev, cur});
+        else if (j >= 2) out->insert(out->end(), {first, prev, cur});
         prev = cur;
       }
     }
@@ -626,22 +614,23 @@ Status PlyReader::read_faces(const PlyElement& e, uint64_t vertex_count, Mesh* m
 }
 
 template <bool kSwap>
-Status PlyReader::read_faces_binary(const PlyElement& e, size_t list_prop, uint64_t vertex_count, Mesh* mesh) {
-  const uint64_t start = r_.offset();
+Status PlyReader::read_faces_binary(const PlyElement& e, size_t list_prop, uint64_t vertex_count, uint64_t first,
+                                    uint64_t end, std::vector<uint32_t>* out_indices) {
+  const uint64_t start = face_start_;
   const PlyType item = e.props[list_prop].type;
   const size_t is = type_size(item);
   const bool item_signed = is_signed(item);
-  std::vector<uint32_t>& out = mesh->indices;
+  std::vector<uint32_t>& out = *out_indices;
   // Triangles as "uchar 3, three 4-byte indices" and nothing else: checked
   // and copied a window at a time. Anything else (a polygon, other
   // properties) goes through the general loop below, face by face.
   const bool simple = e.props.size() == 1 && type_size(e.props[0].count_type) == 1 && is == 4;
-  uint64_t i = 0;
-  while (i < e.count) {
+  uint64_t i = first;
+  while (i < end) {
     if (simple) {
       if (r_.available() < 13) r_.fill(13);
       const uint8_t* p = r_.data();
-      const uint64_t fit = std::min<uint64_t>(r_.available() / 13, e.count - i);
+      const uint64_t fit = std::min<uint64_t>(r_.available() / 13, end - i);
       uint64_t k = 0;
       while (k < fit && p[13 * k] == 3) ++k;
       if (k > 0) {
@@ -780,8 +769,6 @@ Status PlyReader::skip_binary(const PlyElement& e) {
   }
   return Status::success();
 }
-
-}  // namespace
 
 Status read_ply(ByteSource* source, const std::string& name, Mesh* mesh) {
   PlyReader reader(source, name);

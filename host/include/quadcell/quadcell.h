@@ -183,6 +183,16 @@ struct SimplifyStats {
   std::string backend;
   std::vector<StageTime> stage_times;    // in pipeline order
   double total_seconds = 0.0;
+  // Streamed runs (simplify_stream): passes over the triangles (the bounds
+  // pass, one per grid the search evaluated, the final one), complete reads
+  // of the input file among them (the others read a spool of indices), the
+  // largest chunk buffer, the vertex data held in memory, and how the input
+  // was read.
+  uint32_t input_passes = 0;
+  uint32_t input_file_reads = 0;
+  uint64_t peak_chunk_bytes = 0;
+  uint64_t staged_vertex_bytes = 0;
+  std::string input_mode;
 };
 
 // ---------------------------------------------------------------- entry points
@@ -197,6 +207,32 @@ Status simplify(const MeshView& input, const SimplifyOptions& options, Mesh* out
 Status simplify_lods(const MeshView& input, const SimplifyOptions& options,
                      const std::vector<uint64_t>& targets, std::vector<Mesh>* lods,
                      std::vector<SimplifyStats>* stats);
+
+// ---------------------------------------------------------------- streaming
+//
+// Out-of-core simplification (Lindstrom 2000): the input file is read a
+// bounded chunk of triangles at a time, pass after pass; memory grows with
+// the vertices (positions 12 B and a cell index 4 B each, or a memory map
+// of the file's vertex block) and the output, never with the triangles.
+// The result is the in-core result at the same options, bit for bit.
+// Formats: PLY (any encoding), OBJ, STL, each plain or .gz/.bz2; "-" is
+// standard input (format sniffed). See host/stream/triangle_stream.h.
+
+struct StreamOptions {
+  size_t chunk_triangles = size_t(1) << 20;  // triangles per chunk, >= 1 (a polygon's fan is never split)
+  bool progress = false;                     // a progress line on stderr
+  // The grid's box instead of the referenced vertices' box (every
+  // referenced vertex must lie inside it). The grid then differs from the
+  // in-core run's unless the box equals the mesh's bounding box.
+  bool have_bounds = false;
+  float bounds_min[3] = {0, 0, 0}, bounds_max[3] = {0, 0, 0};
+};
+
+// Simplifies the mesh file at `path` by streaming it; options as simplify()
+// (grid, target_triangles, ratio, target_error, octree: each extra grid a
+// search evaluates is one more pass over the triangles).
+Status simplify_stream(const std::string& path, const SimplifyOptions& options, const StreamOptions& stream,
+                       Mesh* output, SimplifyStats* stats);
 
 // Reads a mesh; the format follows the extension (.ply .obj .off .stl .gltf
 // .glb, and .ply/.obj/.off/.stl with .gz or .bz2). Errors name the file.

@@ -1,0 +1,1082 @@
+#include "stream/triangle_stream.h"
+
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+
+#include "io/byte_source.h"
+#include "io/mesh_io.h"
+#include "io/ply_reader.h"
+#include "io/text_scan.h"
+
+namespace qc::stream {
+
+using io::BufferedReader;
+using io::ByteSource;
+using io::kUnknownSize;
+
+uint64_t TriangleStream::staged_bytes() const {
+  return sizeof(float) * (staged_.positions.capacity() + staged_.normals.capacity() + staged_.uvs.capacity() +
+                          staged_.colors.capacity());
+}
+
+namespace {
+
+// ------------------------------------------------------------------ sources
+
+// A file descriptor read with read(2) from its current offset. `size` is
+// the bytes that follow (kUnknownSize for a pipe).
+class FdSource final : public ByteSource {
+ public:
+  FdSource(int fd, bool owned, uint64_t size) : fd_(fd), owned_(owned), size_(size) {}
+  ~FdSource() override {
+    if (owned_) ::close(fd_);
+  }
+  size_t read(void* dst, size_t n) override {
+    size_t got = 0;
+    auto* out = static_cast<uint8_t*>(dst);
+    while (got < n) {
+      const ssize_t r = ::read(fd_, out + got, n - got);
+      if (r < 0) {
+        if (errno == EINTR) continue;
+        error_ = std::string("read failed: ") + std::strerror(errno);
+        break;
+      }
+      if (r == 0) break;
+      got += size_t(r);
+    }
+    done_ += got;
+    return got;
+  }
+  uint64_t max_remaining() const override {
+    return size_ == kUnknownSize ? kUnknownSize : (done_ >= size_ ? 0 : size_ - done_);
+  }
+  uint64_t exact_size() const override { return size_; }
+  uint64_t done() const { return done_; }
+
+ private:
+  int fd_;
+  bool owned_;
+  uint64_t size_;
+  uint64_t done_ = 0;
+};
+
+// Bytes already read (a sniffed prefix), then the rest of another source.
+class PrefixSource final : public ByteSource {
+ public:
+  PrefixSource(std::vector<uint8_t> prefix, std::unique_ptr<ByteSource> rest)
+      : prefix_(std::move(prefix)), rest_(std::move(rest)) {}
+  size_t read(void* dst, size_t n) override {
+    auto* out = static_cast<uint8_t*>(dst);
+    size_t got = 0;
+    if (pos_ < prefix_.size()) {
+      got = std::min(n, prefix_.size() - pos_);
+      std::memcpy(out, prefix_.data() + pos_, got);
+      pos_ += got;
+    }
+    if (got < n) got += rest_->read(out + got, n - got);
+    if (rest_->failed()) error_ = rest_->error();
+    return got;
+  }
+  uint64_t max_remaining() const override { return kUnknownSize; }
+
+ private:
+  std::vector<uint8_t> prefix_;
+  size_t pos_ = 0;
+  std::unique_ptr<ByteSource> rest_;
+};
+
+// The header of a PLY file, then its face block: the vertex block (and any
+// fixed-size element before the faces) is skipped with a seek. Its size is
+// not announced, so PlyReader::open does not check counts against it (the
+// first open of the file did).
+class SplicedFileSource final : public ByteSource {
+ public:
+  SplicedFileSource(int fd, uint64_t header_end, uint64_t face_start)
+      : fd_(fd), header_end_(header_end), face_start_(face_start) {}
+  ~SplicedFileSource() override { ::close(fd_); }
+  size_t read(void* dst, size_t n) override {
+    auto* out = static_cast<uint8_t*>(dst);
+    size_t got = 0;
+    while (got < n) {
+      if (pos_ == header_end_ && !jumped_) {
+        if (::lseek(fd_, off_t(face_start_), SEEK_SET) < 0) {
+          error_ = std::string("seek failed: ") + std::strerror(errno);
+          return got;
+        }
+        jumped_ = true;
+      }
+      size_t want = n - got;
+      if (!jumped_) want = std::min<uint64_t>(want, header_end_ - pos_);
+      const ssize_t r = ::read(fd_, out + got, want);
+      if (r < 0) {
+        if (errno == EINTR) continue;
+        error_ = std::string("read failed: ") + std::strerror(errno);
+        break;
+      }
+      if (r == 0) break;
+      got += size_t(r);
+      pos_ += uint64_t(r);
+    }
+    return got;
+  }
+  uint64_t max_remaining() const override { return kUnknownSize; }
+  // Where the next byte comes from in the file.
+  uint64_t file_offset() const { return jumped_ ? face_start_ + (pos_ - header_end_) : pos_; }
+
+ private:
+  int fd_;
+  uint64_t header_end_, face_start_;
+  uint64_t pos_ = 0;
+  bool jumped_ = false;
+};
+
+// Counts the bytes a (compressed) source hands out, for progress.
+class CountingSource final : public ByteSource {
+ public:
+  explicit CountingSource(std::unique_ptr<ByteSource> inner) : inner_(std::move(inner)) {}
+  size_t read(void* dst, size_t n) override {
+    const size_t got = inner_->read(dst, n);
+    count_ += got;
+    if (inner_->failed()) error_ = inner_->error();
+    return got;
+  }
+  uint64_t max_remaining() const override { return inner_->max_remaining(); }
+  uint64_t exact_size() const override { return inner_->exact_size(); }
+  uint64_t count() const { return count_; }
+
+ private:
+  std::unique_ptr<ByteSource> inner_;
+  uint64_t count_ = 0;
+};
+
+Status errno_error(const std::string& name, const std::string& what) {
+  return io::io_error(name, what + ": " + std::strerror(errno));
+}
+
+// ------------------------------------------------------------------ spool
+
+// Triangle indices written once and read back each later pass, from an
+// unlinked temporary file: disk, not memory, grows with the input.
+class Spool {
+ public:
+  ~Spool() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  Status create(const std::string& name) {
+    const char* dir = std::getenv("TMPDIR");
+    std::string tmpl = std::string(dir && *dir ? dir : "/tmp") + "/quadcell-spool-XXXXXX";
+    fd_ = ::mkstemp(tmpl.data());
+    if (fd_ < 0) return errno_error(name, "cannot create a spool file in " + std::string(dir && *dir ? dir : "/tmp"));
+    ::unlink(tmpl.c_str());
+    return Status::success();
+  }
+  Status write(const std::string& name, const uint32_t* p, size_t n) {
+    buf_.insert(buf_.end(), p, p + n);
+    if (buf_.size() >= (size_t(1) << 20)) return flush(name);
+    return Status::success();
+  }
+  Status flush(const std::string& name) {
+    const auto* b = reinterpret_cast<const uint8_t*>(buf_.data());
+    size_t left = buf_.size() * 4;
+    while (left > 0) {
+      const ssize_t w = ::write(fd_, b, left);
+      if (w < 0) {
+        if (errno == EINTR) continue;
+        return errno_error(name, "cannot write the spool file");
+      }
+      b += w;
+      left -= size_t(w);
+    }
+    bytes_ += buf_.size() * 4;
+    buf_.clear();
+    return Status::success();
+  }
+  Status begin_read(const std::string& name) {
+    if (Status s = flush(name); !s.ok()) return s;
+    if (::lseek(fd_, 0, SEEK_SET) < 0) return errno_error(name, "cannot rewind the spool file");
+    read_ = 0;
+    return Status::success();
+  }
+  // Up to max_triangles triangles into *out (replaced).
+  Status read(const std::string& name, size_t max_triangles, std::vector<uint32_t>* out) {
+    const uint64_t left = (bytes_ - read_) / 12;
+    const size_t n = size_t(std::min<uint64_t>(left, max_triangles));
+    out->resize(3 * n);
+    auto* b = reinterpret_cast<uint8_t*>(out->data());
+    size_t want = 12 * n;
+    while (want > 0) {
+      const ssize_t r = ::read(fd_, b, want);
+      if (r < 0 && errno == EINTR) continue;
+      if (r <= 0) return errno_error(name, "cannot read the spool file back");
+      b += r;
+      want -= size_t(r);
+    }
+    read_ += 12 * n;
+    return Status::success();
+  }
+  uint64_t bytes() const { return bytes_; }
+  uint64_t read_bytes() const { return read_; }
+
+ private:
+  int fd_ = -1;
+  std::vector<uint32_t> buf_;
+  uint64_t bytes_ = 0, read_ = 0;
+};
+
+// ------------------------------------------------------------------ opening
+
+struct Input {
+  std::unique_ptr<ByteSource> source;  // decompressed
+  CountingSource* raw = nullptr;       // the file's bytes, counted
+  uint64_t raw_size = 0;               // 0 unknown
+  bool plain_file = false;             // seekable, uncompressed
+};
+
+Status open_input(const std::string& path, const std::string& name, io::Compression compression, Input* in) {
+  int fd;
+  bool owned = true;
+  if (path == "-") {
+    fd = 0;
+    owned = false;
+  } else {
+    fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) return errno_error(name, "cannot open");
+  }
+  struct stat st {};
+  uint64_t size = kUnknownSize;
+  if (::fstat(fd, &st) == 0 && S_ISREG(st.st_mode)) size = uint64_t(st.st_size);
+  auto counting = std::make_unique<CountingSource>(std::make_unique<FdSource>(fd, owned, size));
+  in->raw = counting.get();
+  in->raw_size = size == kUnknownSize ? 0 : size;
+  in->plain_file = compression == io::Compression::kNone && size != kUnknownSize && path != "-";
+  in->source = io::decompressing_source(std::move(counting), compression);
+  return Status::success();
+}
+
+// ------------------------------------------------------------------ PLY
+
+const char* nonfinite(float v) { return std::isnan(v) ? "NaN" : "infinite"; }
+
+class PlyStream final : public TriangleStream {
+ public:
+  PlyStream(std::string path, io::Compression compression, std::unique_ptr<ByteSource> preopened = nullptr)
+      : path_(std::move(path)), name_(path_ == "-" ? "<stdin>" : path_), compression_(compression),
+        preopened_(std::move(preopened)) {}
+  ~PlyStream() override {
+    if (map_) ::munmap(map_, map_bytes_);
+  }
+
+  Status open() override;
+  Status rewind() override;
+  Status next_chunk(size_t max_triangles, std::vector<uint32_t>* indices) override;
+
+ private:
+  Status open_spliced();
+  Status finish_first_pass();
+  void update_position();
+
+  std::string path_, name_;
+  io::Compression compression_;
+  std::unique_ptr<ByteSource> preopened_;  // standard input, already sniffed
+  Input in_;
+  std::unique_ptr<ByteSource> spliced_source_;
+  std::unique_ptr<io::PlyReader> reader_;
+  io::PlyReader* face_reader_ = nullptr;
+  std::unique_ptr<io::PlyReader> spliced_reader_;
+  size_t face_index_ = SIZE_MAX;  // in the reader's elements
+  uint64_t face_count_ = 0;
+  uint64_t next_face_ = 0;
+  uint64_t header_bytes_ = 0, face_start_ = 0;
+  bool reread_ = false;     // plain binary file: passes re-read the face block
+  bool first_pass_ = true;
+  uint32_t passes_ = 0;
+  bool spooling_ = false;
+  Spool spool_;
+  void* map_ = nullptr;
+  size_t map_bytes_ = 0;
+  uint64_t since_trim_ = 0;
+};
+
+bool is_xyz_float_only(const io::PlyElement& e) {
+  if (e.props.size() != 3) return false;
+  static const char* const kNames[] = {"x", "y", "z"};
+  for (int k = 0; k < 3; ++k)
+    if (e.props[k].is_list || e.props[k].type != io::PlyType::kFloat32 || e.props[k].name != kNames[k]) return false;
+  return true;
+}
+
+uint64_t fixed_record_bytes(const io::PlyElement& e) {  // 0: has lists
+  uint64_t b = 0;
+  for (const io::PlyProperty& p : e.props) {
+    if (p.is_list) return 0;
+    b += io::ply_type_size(p.type);
+  }
+  return b;
+}
+
+Status PlyStream::open() {
+  if (preopened_) {
+    in_.source = std::move(preopened_);
+  } else if (Status s = open_input(path_, name_, compression_, &in_); !s.ok()) {
+    return s;
+  }
+  reader_ = std::make_unique<io::PlyReader>(in_.source.get(), name_);
+  if (Status s = reader_->open(); !s.ok()) return s;
+  header_bytes_ = reader_->offset();
+  const auto& elements = reader_->elements();
+  size_t vertex_index = SIZE_MAX;
+  for (size_t i = 0; i < elements.size(); ++i) {
+    if (vertex_index == SIZE_MAX && elements[i].name == "vertex") vertex_index = i;
+    if (face_index_ == SIZE_MAX && elements[i].name == "face") face_index_ = i;
+  }
+  if (vertex_index == SIZE_MAX) return io::parse_error(name_, "header has no vertex element");
+  if (face_index_ != SIZE_MAX && face_index_ < vertex_index)
+    return Status::error(StatusCode::kUnsupported,
+                         name_ + ": the face element comes before the vertex element, which streaming cannot "
+                                 "read (read it in-core, without --stream)");
+  const io::PlyElement& ve = elements[vertex_index];
+  if (ve.count > uint64_t(UINT32_MAX) - 1)
+    return io::parse_error(name_, "header declares " + std::to_string(ve.count) + " vertices, more than 4294967294");
+  vertex_count_ = size_t(ve.count);
+  face_count_ = face_index_ == SIZE_MAX ? 0 : elements[face_index_].count;
+  triangle_count_ = face_count_;  // exact for triangle meshes; polygons add more (known after pass 1)
+
+  // Where the face block starts, when every element before it has
+  // fixed-size records: then each pass seeks there.
+  const bool binary = reader_->encoding() != io::PlyEncoding::kAscii;
+  bool fixed = binary && in_.plain_file;
+  uint64_t offset = header_bytes_, vertex_offset = 0;
+  for (size_t i = 0; fixed && i < std::min(face_index_, elements.size()); ++i) {
+    const uint64_t rec = fixed_record_bytes(elements[i]);
+    if (rec == 0 && elements[i].count > 0 && !elements[i].props.empty()) fixed = false;
+    if (i == vertex_index) vertex_offset = offset;
+    offset += rec * elements[i].count;
+  }
+  reread_ = fixed && face_index_ != SIZE_MAX;
+  face_start_ = offset;
+  const bool mappable = reread_ && reader_->encoding() == io::PlyEncoding::kBinaryLittle && is_xyz_float_only(ve) &&
+                        vertex_offset % alignof(float) == 0 && vertex_count_ > 0;
+  if (mappable) {
+    // The vertex block stays in the file: map it read-only, no copy and no
+    // fresh anonymous memory to fault in (decoding 600 MB costs ~1.3 s more
+    // here). Its pages are the page cache's; the process's share is dropped
+    // between passes and every 192 MB of faces (the stages that scan every
+    // vertex, binning and solving, still touch it all once, so the peak holds
+    // it: 12 B a vertex, as staging would).
+    const int fd = ::open(path_.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) return errno_error(name_, "cannot open");
+    const uint64_t page = uint64_t(::sysconf(_SC_PAGESIZE));
+    const uint64_t map_from = vertex_offset / page * page;
+    map_bytes_ = size_t(vertex_offset - map_from + 12 * uint64_t(vertex_count_));
+    map_ = ::mmap(nullptr, map_bytes_, PROT_READ, MAP_PRIVATE, fd, off_t(map_from));
+    ::close(fd);
+    if (map_ == MAP_FAILED) {
+      map_ = nullptr;
+      return errno_error(name_, "cannot map the vertex block");
+    }
+    positions_ = reinterpret_cast<const float*>(static_cast<const uint8_t*>(map_) + (vertex_offset - map_from));
+    // The check the in-core reader makes (finish_mesh): finite coordinates.
+    const uint32_t* bits = reinterpret_cast<const uint32_t*>(positions_);
+    const size_t nf = 3 * vertex_count_;
+    for (size_t i0 = 0; i0 < nf; i0 += 4096) {
+      const size_t i1 = std::min(nf, i0 + 4096);
+      uint32_t bad = 0;
+      for (size_t i = i0; i < i1; ++i) bad |= uint32_t((bits[i] & 0x7f800000u) == 0x7f800000u);
+      if (bad)
+        for (size_t i = i0; i < i1; ++i)
+          if (!std::isfinite(positions_[i]))
+            return io::parse_error(name_, "vertex " + std::to_string(i / 3) + ": coordinate is " + nonfinite(positions_[i]));
+    }
+    ::madvise(map_, map_bytes_, MADV_DONTNEED);
+    description_ = "binary PLY, vertex block memory-mapped, faces re-read from the file each pass";
+    ++input_reads_;
+    return open_spliced();
+  }
+  // Decode the vertex block (and skip what comes before the faces).
+  for (size_t i = 0; i < std::min(face_index_, elements.size()); ++i) {
+    Status s = i == vertex_index ? reader_->read_vertices(elements[i], &staged_) : reader_->skip_element(elements[i]);
+    if (!s.ok()) return s;
+  }
+  if (face_index_ == SIZE_MAX) {  // no faces: check the rest as the in-core reader does
+    for (size_t i = vertex_index + 1; i < elements.size(); ++i)
+      if (Status s = reader_->skip_element(elements[i]); !s.ok()) return s;
+  }
+  if (Status s = io::finish_mesh(name_, &staged_); !s.ok()) return s;
+  positions_ = staged_.positions.data();
+  face_reader_ = reader_.get();
+  ++input_reads_;
+  if (reread_) {
+    description_ = std::string(reader_->encoding() == io::PlyEncoding::kBinaryLittle ? "binary little-endian" : "binary big-endian") +
+                   " PLY, vertices decoded into memory, faces re-read from the file each pass";
+  } else {
+    spooling_ = true;
+    description_ = std::string(reader_->encoding() == io::PlyEncoding::kAscii ? "ascii PLY" : "binary PLY") +
+                   (compression_ != io::Compression::kNone ? " (compressed)" : "") + (path_ == "-" ? " from standard input" : "") +
+                   ", vertices decoded into memory, faces parsed once and spooled to a temporary file";
+    if (Status s = spool_.create(name_); !s.ok()) return s;
+  }
+  return Status::success();
+}
+
+Status PlyStream::open_spliced() {
+  const int fd = ::open(path_.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return errno_error(name_, "cannot open");
+  spliced_reader_.reset();
+  spliced_source_ = std::make_unique<SplicedFileSource>(fd, header_bytes_, face_start_);
+  spliced_reader_ = std::make_unique<io::PlyReader>(spliced_source_.get(), name_);
+  if (Status s = spliced_reader_->open(); !s.ok()) return s;
+  face_reader_ = spliced_reader_.get();
+  return Status::success();
+}
+
+Status PlyStream::rewind() {
+  if (map_) ::madvise(map_, map_bytes_, MADV_DONTNEED);
+  since_trim_ = 0;
+  position_ = StreamPosition{};
+  if (passes_++ == 0) return Status::success();  // the first pass reads on from open()
+  first_pass_ = false;
+  next_face_ = 0;
+  if (spooling_) return spool_.begin_read(name_);
+  if (reread_) {
+    ++input_reads_;
+    return open_spliced();
+  }
+  return Status::success();
+}
+
+void PlyStream::update_position() {
+  if (spooling_ && !first_pass_) {
+    position_.bytes = spool_.read_bytes();
+    position_.bytes_total = spool_.bytes();
+  } else if (spliced_reader_ && face_reader_ == spliced_reader_.get()) {
+    position_.bytes = static_cast<SplicedFileSource*>(spliced_source_.get())->file_offset();
+    position_.bytes_total = in_.raw_size;
+  } else {
+    position_.bytes = in_.raw ? in_.raw->count() : 0;
+    position_.bytes_total = in_.raw_size;
+  }
+  position_.triangles_total = triangle_count_;
+}
+
+Status PlyStream::finish_first_pass() {
+  // The elements after the faces, checked as the in-core reader does.
+  const auto& elements = reader_->elements();
+  if (face_reader_ == reader_.get())
+    for (size_t i = face_index_ + 1; i < elements.size(); ++i)
+      if (Status s = reader_->skip_element(elements[i]); !s.ok()) return s;
+  triangle_count_ = position_.triangles;
+  if (spooling_) return spool_.flush(name_);
+  return Status::success();
+}
+
+Status PlyStream::next_chunk(size_t max_triangles, std::vector<uint32_t>* indices) {
+  indices->clear();
+  if (spooling_ && !first_pass_) {
+    if (Status s = spool_.read(name_, max_triangles, indices); !s.ok()) return s;
+    position_.triangles += indices->size() / 3;
+    update_position();
+    return Status::success();
+  }
+  if (face_index_ == SIZE_MAX || next_face_ >= face_count_) {
+    update_position();
+    return Status::success();
+  }
+  const io::PlyElement& fe = face_reader_->elements()[face_index_];
+  const uint64_t n = std::min<uint64_t>(std::max<size_t>(max_triangles, 1), face_count_ - next_face_);
+  if (Status s = face_reader_->read_faces_range(fe, vertex_count_, next_face_, n, indices); !s.ok()) return s;
+  next_face_ += n;
+  position_.triangles += indices->size() / 3;
+  if (spooling_ && first_pass_)
+    if (Status s = spool_.write(name_, indices->data(), indices->size()); !s.ok()) return s;
+  if (map_) {
+    // Bound the map's resident pages: faces are read in file order, which
+    // for scans and generated meshes walks the vertices in order too, so
+    // the pages dropped are mostly behind the pass.
+    since_trim_ += 13 * n;
+    if (since_trim_ >= (uint64_t(192) << 20)) {
+      ::madvise(map_, map_bytes_, MADV_DONTNEED);
+      since_trim_ = 0;
+    }
+  }
+  if (next_face_ >= face_count_ && first_pass_) {
+    if (Status s = finish_first_pass(); !s.ok()) return s;
+  }
+  update_position();
+  return Status::success();
+}
+
+// ------------------------------------------------------------------ spooled formats
+
+// Formats parsed whole in open(): vertices staged, indices spooled.
+class SpooledStream : public TriangleStream {
+ public:
+  SpooledStream(std::string path, io::Compression compression, std::unique_ptr<ByteSource> preopened)
+      : path_(std::move(path)), name_(path_ == "-" ? "<stdin>" : path_), compression_(compression),
+        preopened_(std::move(preopened)) {}
+
+  Status open() override {
+    if (preopened_) {
+      in_.source = std::move(preopened_);
+    } else if (Status s = open_input(path_, name_, compression_, &in_); !s.ok()) {
+      return s;
+    }
+    if (Status s = spool_->create(name_); !s.ok()) return s;
+    if (Status s = parse(); !s.ok()) return s;
+    if (Status s = spool_->flush(name_); !s.ok()) return s;
+    if (Status s = io::finish_mesh(name_, &staged_); !s.ok()) return s;
+    ++input_reads_;
+    positions_ = staged_.positions.data();
+    vertex_count_ = staged_.vertex_count();
+    triangle_count_ = spool_->bytes() / 12;
+    return Status::success();
+  }
+  Status rewind() override {
+    position_ = StreamPosition{};
+    return spool_->begin_read(name_);
+  }
+  Status next_chunk(size_t max_triangles, std::vector<uint32_t>* indices) override {
+    if (Status s = spool_->read(name_, std::max<size_t>(max_triangles, 1), indices); !s.ok()) return s;
+    position_.triangles += indices->size() / 3;
+    position_.triangles_total = triangle_count_;
+    position_.bytes = spool_->read_bytes();
+    position_.bytes_total = spool_->bytes();
+    return Status::success();
+  }
+
+ protected:
+  virtual Status parse() = 0;
+  Status emit(const uint32_t* idx, size_t n) { return spool_->write(name_, idx, n); }
+  void report(uint64_t triangles) {  // progress of the parse (no callback: the parse is one call)
+    position_.triangles = triangles;
+    position_.bytes = in_.raw ? in_.raw->count() : 0;
+    position_.bytes_total = in_.raw_size;
+  }
+
+  std::string path_, name_;
+  io::Compression compression_;
+  std::unique_ptr<ByteSource> preopened_;
+  Input in_;
+  std::unique_ptr<Spool> spool_ = std::make_unique<Spool>();
+};
+
+bool starts_with_solid(const uint8_t* p, size_t n) {
+  size_t i = 0;
+  while (i < n && io::is_space(p[i])) ++i;
+  return n - i >= 5 && io::iequals(std::string_view(reinterpret_cast<const char*>(p + i), 5), "solid");
+}
+
+// STL: the same checks, messages and welding as host/io/stl_reader.cpp, a
+// window of triangles at a time. Binary or ascii is decided by the size
+// (84 + 50 n bytes) where it is known; from a pipe or a compressed file, by
+// whether the first bytes are "solid" followed by text with "facet".
+class StlStream final : public SpooledStream {
+ public:
+  using SpooledStream::SpooledStream;
+
+ private:
+  Status parse() override {
+    BufferedReader r(in_.source.get());
+    r.fill(1024);
+    if (r.failed()) return io::truncated_error(name_, r, "");
+    if (r.available() == 0) return io::parse_error(name_, "file is empty");
+    const uint64_t size = in_.source->exact_size();
+    const bool solid = starts_with_solid(r.data(), r.available());
+    bool binary;
+    if (size != kUnknownSize) {
+      binary = false;
+      if (size >= 84) {
+        uint32_t n;
+        std::memcpy(&n, r.data() + 80, 4);
+        binary = size == 84 + 50 * uint64_t(n);
+        if (!binary && !solid)
+          return io::parse_error(name_, "binary STL header declares " + std::to_string(n) + " triangles (" +
+                                            std::to_string(84 + 50 * uint64_t(n)) + " bytes) but the file has " +
+                                            std::to_string(size) + " bytes");
+      } else if (!solid) {
+        return io::parse_error(name_, "file of " + std::to_string(size) +
+                                          " bytes is neither ascii STL nor binary STL (which needs at least 84 bytes)");
+      }
+    } else {
+      const std::string_view head(reinterpret_cast<const char*>(r.data()), std::min<size_t>(r.available(), 1024));
+      binary = !(solid && head.find("facet") != std::string_view::npos);
+      if (binary && r.available() < 84) return io::parse_error(name_, "binary STL needs at least 84 bytes");
+    }
+    description_ = std::string(binary ? "binary" : "ascii") + " STL" +
+                   (compression_ != io::Compression::kNone ? " (compressed)" : "") + (path_ == "-" ? " from standard input" : "") +
+                   ", welded as read (vertices in memory), indices spooled to a temporary file";
+    return binary ? parse_binary(r) : parse_ascii(r);
+  }
+
+  Status parse_binary(BufferedReader& r) {
+    uint32_t n;
+    std::memcpy(&n, r.data() + 80, 4);
+    r.consume(84);
+    io::Welder welder(&staged_, std::min<size_t>(n, size_t(1) << 24));
+    std::vector<float> soup;
+    std::vector<uint32_t> idx;
+    uint64_t i = 0;
+    while (i < n) {
+      if (r.available() < 50 && !r.fill(50))
+        return io::truncated_error(name_, r, "truncated: triangle " + std::to_string(i) + " of " + std::to_string(n));
+      const uint64_t here = std::min<uint64_t>(std::min<uint64_t>(r.available() / 50, n - i), 1 << 16);
+      soup.resize(size_t(9 * here));
+      const uint8_t* p = r.data();
+      for (uint64_t j = 0; j < here; ++j, p += 50, ++i) {
+        float v[9];
+        std::memcpy(v, p + 12, 36);
+        for (int c = 0; c < 9; ++c)
+          if (!std::isfinite(v[c]))
+            return io::parse_error(name_, "triangle " + std::to_string(i) + ": vertex coordinate is " + nonfinite(v[c]));
+        std::memcpy(&soup[9 * j], v, sizeof v);
+      }
+      idx.resize(size_t(3 * here));
+      welder.add(soup.data(), size_t(3 * here), idx.data());
+      if (Status s = emit(idx.data(), idx.size()); !s.ok()) return s;
+      r.consume(size_t(here * 50));
+      report(i);
+    }
+    if (in_.source->exact_size() == kUnknownSize) {  // a pipe: the size check comes at the end
+      if (r.available() > 0 || r.fill_more())
+        return io::parse_error(name_, "binary STL header declares " + std::to_string(n) +
+                                          " triangles, but more data follows them");
+      if (r.failed()) return io::truncated_error(name_, r, "");
+    }
+    return Status::success();
+  }
+
+  Status parse_ascii(BufferedReader& r) {
+    io::TokenScanner tokens(&r);
+    io::Welder welder(&staged_, 1 << 16);
+    auto at = [&](std::string_view what) {
+      return io::parse_error(name_, "line " + std::to_string(tokens.line()) + ": " + std::string(what));
+    };
+    auto expect = [&](const char* word) -> Status {
+      std::string_view tok;
+      if (!tokens.next(&tok))
+        return io::truncated_error(name_, r, "line " + std::to_string(tokens.line()) + ": unexpected end of file, expected '" + word + "'");
+      if (!io::iequals(tok, word)) return at("expected '" + std::string(word) + "', found '" + io::printable(tok) + "'");
+      return Status::success();
+    };
+    auto number = [&](float* out) -> Status {
+      std::string_view tok;
+      if (!tokens.next(&tok))
+        return io::truncated_error(name_, r, "line " + std::to_string(tokens.line()) + ": unexpected end of file, expected a number");
+      if (!io::parse_float(tok, out)) return at(io::quoted(tok) + " is not a number");
+      return Status::success();
+    };
+    std::string_view tok;
+    if (!tokens.next(&tok) || !io::iequals(tok, "solid")) return at("ascii STL does not start with 'solid'");
+    tokens.skip_line();
+    uint64_t facets = 0;
+    std::vector<uint32_t> idx;
+    Status s;
+    for (;;) {
+      if (!tokens.next(&tok)) {
+        if (tokens.too_long()) return at("token is too long");
+        if (r.failed()) return io::truncated_error(name_, r, "");
+        return Status::success();
+      }
+      if (io::iequals(tok, "endsolid")) {
+        tokens.skip_line();
+        if (!tokens.next(&tok)) {
+          if (r.failed()) return io::truncated_error(name_, r, "");
+          return Status::success();
+        }
+        if (!io::iequals(tok, "solid"))
+          return at("expected 'solid' or the end of the file after 'endsolid', found '" + io::printable(tok) + "'");
+        tokens.skip_line();
+        continue;
+      }
+      if (!io::iequals(tok, "facet")) return at("expected 'facet' or 'endsolid', found '" + io::printable(tok) + "'");
+      // facet
+      if (!tokens.next(&tok))
+        return io::truncated_error(name_, r, "line " + std::to_string(tokens.line()) + ": unexpected end of file in a facet");
+      bool have_outer = false;
+      if (io::iequals(tok, "normal")) {
+        float nrm;
+        for (int c = 0; c < 3; ++c)
+          if (!(s = number(&nrm)).ok()) return s;
+      } else if (io::iequals(tok, "outer")) {
+        have_outer = true;
+      } else {
+        return at("expected 'normal' or 'outer', found '" + io::printable(tok) + "'");
+      }
+      if (!have_outer && !(s = expect("outer")).ok()) return s;
+      if (!(s = expect("loop")).ok()) return s;
+      uint32_t first = 0, prev = 0;
+      int k = 0;
+      idx.clear();
+      for (;;) {
+        if (!tokens.next(&tok))
+          return io::truncated_error(name_, r, "line " + std::to_string(tokens.line()) + ": unexpected end of file in a facet");
+        if (io::iequals(tok, "endloop")) break;
+        if (!io::iequals(tok, "vertex")) return at("expected 'vertex' or 'endloop', found '" + io::printable(tok) + "'");
+        float v[3];
+        for (int c = 0; c < 3; ++c) {
+          if (!(s = number(&v[c])).ok()) return s;
+          if (!std::isfinite(v[c])) return at("triangle " + std::to_string(facets) + ": vertex coordinate is " + nonfinite(v[c]));
+        }
+        uint32_t cur;
+        welder.add(v, 1, &cur);
+        if (k == 0) first = cur;
+        else if (k >= 2) idx.insert(idx.end(), {first, prev, cur});
+        prev = cur;
+        ++k;
+      }
+      if (k < 3) return at("facet has " + std::to_string(k) + " vertices (a facet needs 3 or more)");
+      if (!(s = expect("endfacet")).ok()) return s;
+      if (!(s = emit(idx.data(), idx.size())).ok()) return s;
+      ++facets;
+      if ((facets & 0xffff) == 0) report(facets);
+    }
+  }
+};
+
+// OBJ: the statements, checks and messages of host/io/obj_reader.cpp; faces
+// are spooled as position indices, and vt / vn kept when they are aligned
+// with the positions (then the in-core reader keeps vertices as written too).
+class ObjStream final : public SpooledStream {
+ public:
+  using SpooledStream::SpooledStream;
+
+ private:
+  struct ForwardRef {
+    uint64_t line, index;
+    uint8_t kind;
+  };
+  static constexpr uint32_t kNone = UINT32_MAX;
+
+  Status parse() override {
+    BufferedReader r(in_.source.get());
+    io::LineScanner lines(&r);
+    if (!r.fill(1)) return io::truncated_error(name_, r, "file is empty");
+    description_ = std::string("OBJ") + (compression_ != io::Compression::kNone ? " (compressed)" : "") +
+                   (path_ == "-" ? " from standard input" : "") +
+                   ", parsed once: vertices in memory, indices spooled to a temporary file";
+    static const char* const kKind[] = {"vertex", "texture coordinate", "normal"};
+    auto at = [&](std::string_view what) {
+      return io::parse_error(name_, "line " + std::to_string(lines.line()) + ": " + std::string(what));
+    };
+    std::vector<float> tex, nrm, col;
+    size_t colored = 0;
+    std::vector<ForwardRef> forward;
+    uint64_t corners = 0;
+    bool every_t = true, every_n = true, t_aligned = true, n_aligned = true;
+    std::vector<uint32_t> idx, tn;
+    Spool tn_spool;  // (vt, vn) per corner, for an OBJ that turns out not aligned
+    if (Status s = tn_spool.create(name_); !s.ok()) return s;
+    Mesh& m = staged_;
+    auto read_floats = [&](io::FieldSplitter* f, float* out, size_t max, size_t* count, const char* what) -> Status {
+      std::string_view tok;
+      size_t n = 0;
+      while (f->next(&tok)) {
+        if (tok[0] == '#') break;
+        if (n == max) return at("too many values (a " + std::string(what) + " has at most " + std::to_string(max) + ")");
+        if (!io::parse_float(tok, &out[n])) return at(io::quoted(tok) + " is not a number");
+        if (!std::isfinite(out[n])) return at(std::string(what) + " is " + (std::isnan(out[n]) ? "NaN" : "infinite"));
+        ++n;
+      }
+      *count = n;
+      return Status::success();
+    };
+    auto resolve = [&](std::string_view text, uint8_t kind, uint32_t* out) -> Status {
+      int64_t v;
+      if (!io::parse_int(text, &v)) return at(io::quoted(text) + " is not a " + kKind[kind] + " index");
+      const size_t have = kind == 0 ? m.positions.size() / 3 : kind == 1 ? tex.size() / 2 : nrm.size() / 3;
+      if (v == 0) return at(std::string(kKind[kind]) + " index 0 is invalid (OBJ indices start at 1)");
+      if (v < 0) {
+        if (uint64_t(-(v + 1)) >= have)
+          return at("relative " + std::string(kKind[kind]) + " index " + std::to_string(v) + " refers before the first " +
+                    kKind[kind] + " (only " + std::to_string(have) + " so far)");
+        *out = uint32_t(int64_t(have) + v);
+        return Status::success();
+      }
+      if (uint64_t(v) > uint64_t(UINT32_MAX))
+        return at(std::string(kKind[kind]) + " index " + std::to_string(v) + " is too large");
+      if (uint64_t(v) > have) forward.push_back({lines.line(), uint64_t(v), kind});
+      *out = uint32_t(v - 1);
+      return Status::success();
+    };
+    std::string_view line;
+    Status s;
+    uint64_t triangles = 0;
+    while (lines.next(&line)) {
+      io::FieldSplitter f(line);
+      std::string_view kw;
+      if (!f.next(&kw) || kw[0] == '#') continue;
+      if (kw == "v") {
+        float v[7];
+        size_t n;
+        if (!(s = read_floats(&f, v, 7, &n, "vertex coordinate")).ok()) return s;
+        if (n < 3) return at("vertex needs 3 coordinates, found " + std::to_string(n));
+        m.positions.insert(m.positions.end(), v, v + 3);
+        if (n >= 6) {
+          col.insert(col.end(), {v[3], v[4], v[5], n == 7 ? v[6] : 1.0f});
+          ++colored;
+        } else if (colored > 0) {
+          col.insert(col.end(), {0.0f, 0.0f, 0.0f, 1.0f});
+        }
+      } else if (kw == "vt") {
+        float v[3];
+        size_t n;
+        if (!(s = read_floats(&f, v, 3, &n, "texture coordinate")).ok()) return s;
+        if (n < 1) return at("texture coordinate has no values");
+        tex.insert(tex.end(), {v[0], n > 1 ? v[1] : 0.0f});
+      } else if (kw == "vn") {
+        float v[3];
+        size_t n;
+        if (!(s = read_floats(&f, v, 3, &n, "normal")).ok()) return s;
+        if (n != 3) return at("normal needs 3 values, found " + std::to_string(n));
+        nrm.insert(nrm.end(), v, v + 3);
+      } else if (kw == "f" || kw == "fo") {
+        std::string_view tok;
+        size_t k = 0;
+        uint32_t first = 0, prev = 0, first_t = kNone, first_n = kNone, prev_t = kNone, prev_n = kNone;
+        idx.clear();
+        tn.clear();
+        while (f.next(&tok)) {
+          if (tok[0] == '#') break;
+          uint32_t cv = kNone, ct = kNone, cn = kNone;
+          const size_t s1 = tok.find('/');
+          if (!(s = resolve(tok.substr(0, s1), 0, &cv)).ok()) return s;
+          if (s1 != std::string_view::npos) {
+            std::string_view rest = tok.substr(s1 + 1);
+            const size_t s2 = rest.find('/');
+            const std::string_view vt = rest.substr(0, s2);
+            if (!vt.empty() && !(s = resolve(vt, 1, &ct)).ok()) return s;
+            if (s2 != std::string_view::npos) {
+              const std::string_view vn = rest.substr(s2 + 1);
+              if (!vn.empty() && !(s = resolve(vn, 2, &cn)).ok()) return s;
+            }
+          }
+          if (k == 0) {
+            first = cv;
+            first_t = ct;
+            first_n = cn;
+          } else if (k >= 2) {
+            idx.insert(idx.end(), {first, prev, cv});
+            tn.insert(tn.end(), {first_t, first_n, prev_t, prev_n, ct, cn});
+            corners += 3;
+          }
+          prev_t = ct;
+          prev_n = cn;
+          // Alignment over the corners the in-core reader keeps (every
+          // corner but a polygon's first two is in some triangle; those two
+          // are too, as the fan's first triangle).
+          every_t &= ct != kNone;
+          every_n &= cn != kNone;
+          t_aligned &= ct == kNone || ct == cv;
+          n_aligned &= cn == kNone || cn == cv;
+          prev = cv;
+          ++k;
+        }
+        if (k < 3) return at("face has " + std::to_string(k) + " corners (a face needs 3 or more)");
+        if (!(s = emit(idx.data(), idx.size())).ok()) return s;
+        if (every_t || every_n)
+          if (!(s = tn_spool.write(name_, tn.data(), tn.size())).ok()) return s;
+        triangles += idx.size() / 3;
+        if ((triangles & 0xffff) < idx.size() / 3) report(triangles);
+      } else if (!is_ignored_statement(kw)) {
+        return at("unknown statement '" + io::printable(kw) + "'");
+      }
+    }
+    if (lines.too_long()) return io::parse_error(name_, "line " + std::to_string(lines.line() + 1) + " is longer than 16 MB");
+    if (r.failed()) return io::truncated_error(name_, r, "");
+    const size_t nv = m.positions.size() / 3, nt = tex.size() / 2, nn = nrm.size() / 3;
+    for (const ForwardRef& fr : forward) {
+      const size_t have = fr.kind == 0 ? nv : fr.kind == 1 ? nt : nn;
+      if (fr.index > have)
+        return io::parse_error(name_, "line " + std::to_string(fr.line) + ": face references " + kKind[fr.kind] + " " +
+                                          std::to_string(fr.index) + " but the file has " + std::to_string(have));
+    }
+    const bool all_t = corners > 0 && every_t, all_n = corners > 0 && every_n;
+    const bool aligned = (!all_t || (nt == nv && t_aligned)) && (!all_n || (nn == nv && n_aligned));
+    const bool colors = colored > 0 && colored == nv;
+    if (!aligned) return split_corners(all_t, all_n, colors, tex, nrm, col, &tn_spool);
+    if (colors) m.colors = std::move(col);
+    if (all_t) m.uvs = std::move(tex);
+    if (all_n) m.normals = std::move(nrm);
+    return Status::success();
+  }
+
+  // What the in-core reader does when corners pair one position with
+  // different vt / vn: one vertex per distinct (v, vt, vn), in order of
+  // first use. One more pass over the spools (disk), a table per vertex.
+  Status split_corners(bool all_t, bool all_n, bool colors, const std::vector<float>& tex,
+                       const std::vector<float>& nrm, const std::vector<float>& col, Spool* tn_spool) {
+    struct Corner {
+      uint32_t v, t, n;
+    };
+    auto hash = [](const Corner& c) {
+      uint64_t h = uint64_t(c.v) * 0x9E3779B97F4A7C15ull;
+      h ^= (uint64_t(c.t) + 0x632BE59BD9B4E019ull) * 0xC2B2AE3D27D4EB4Full;
+      h ^= (uint64_t(c.n) + 0x165667B19E3779F9ull) * 0x94D049BB133111EBull;
+      h ^= h >> 31;
+      return h;
+    };
+    const std::vector<float> pos = std::move(staged_.positions);
+    const size_t nv = pos.size() / 3;
+    size_t cap = 1024;
+    while (cap < 2 * nv) cap *= 2;
+    std::vector<uint32_t> slots(cap, kNone);
+    std::vector<Corner> keys;
+    keys.reserve(nv);
+    size_t mask = cap - 1;
+    auto out = std::make_unique<Spool>();
+    if (Status s = out->create(name_); !s.ok()) return s;
+    if (Status s = spool_->begin_read(name_); !s.ok()) return s;
+    if (Status s = tn_spool->begin_read(name_); !s.ok()) return s;
+    std::vector<uint32_t> vs, tns, ids;
+    for (;;) {
+      if (Status s = spool_->read(name_, 1 << 16, &vs); !s.ok()) return s;
+      if (vs.empty()) break;
+      if (Status s = tn_spool->read(name_, 2 * (vs.size() / 3), &tns); !s.ok()) return s;  // 2 words a corner
+      ids.resize(vs.size());
+      for (size_t i = 0; i < vs.size(); ++i) {
+        Corner c{vs[i], all_t ? tns[2 * i] : kNone, all_n ? tns[2 * i + 1] : kNone};
+        size_t h = size_t(hash(c)) & mask;
+        uint32_t id;
+        for (;;) {
+          id = slots[h];
+          if (id == kNone) {
+            id = uint32_t(keys.size());
+            slots[h] = id;
+            keys.push_back(c);
+            break;
+          }
+          const Corner& k = keys[id];
+          if (k.v == c.v && k.t == c.t && k.n == c.n) break;
+          h = (h + 1) & mask;
+        }
+        ids[i] = id;
+        if (keys.size() * 2 > cap) {
+          cap *= 2;
+          mask = cap - 1;
+          slots.assign(cap, kNone);
+          for (size_t j = 0; j < keys.size(); ++j) {
+            size_t g = size_t(hash(keys[j])) & mask;
+            while (slots[g] != kNone) g = (g + 1) & mask;
+            slots[g] = uint32_t(j);
+          }
+        }
+      }
+      if (Status s = out->write(name_, ids.data(), ids.size()); !s.ok()) return s;
+    }
+    const size_t n = keys.size();
+    Mesh& m = staged_;
+    m.positions.resize(3 * n);
+    if (all_t) m.uvs.resize(2 * n);
+    if (all_n) m.normals.resize(3 * n);
+    if (colors) m.colors.resize(4 * n);
+    for (size_t j = 0; j < n; ++j) {
+      const Corner& k = keys[j];
+      std::memcpy(&m.positions[3 * j], &pos[3 * size_t(k.v)], 12);
+      if (all_t) std::memcpy(&m.uvs[2 * j], &tex[2 * size_t(k.t)], 8);
+      if (all_n) std::memcpy(&m.normals[3 * j], &nrm[3 * size_t(k.n)], 12);
+      if (colors) std::memcpy(&m.colors[4 * j], &col[4 * size_t(k.v)], 16);
+    }
+    spool_ = std::move(out);
+    description_ += "; corners with their own vt/vn split into vertices as in-core";
+    return Status::success();
+  }
+
+  static bool is_ignored_statement(std::string_view kw) {
+    static const char* const kIgnored[] = {
+        "vp", "l", "p", "g", "o", "s", "usemtl", "mtllib", "cstype", "deg", "bmat", "step", "curv", "curv2",
+        "surf", "parm", "trim", "hole", "scrv", "sp", "end", "con", "mg", "bevel", "c_interp", "d_interp",
+        "lod", "maplib", "usemap", "shadow_obj", "trace_obj", "ctech", "stech", "call", "csh", "res"};
+    for (const char* k : kIgnored)
+      if (kw == k) return true;
+    return false;
+  }
+};
+
+// Standard input: the first bytes decide the format (and the compression).
+Status sniff_stdin(std::unique_ptr<ByteSource>* source, io::MeshFormat* format, io::Compression* compression) {
+  auto raw = std::make_unique<FdSource>(0, false, kUnknownSize);
+  std::vector<uint8_t> head(4096);
+  size_t got = 0;
+  while (got < head.size()) {
+    const size_t r = raw->read(head.data() + got, head.size() - got);
+    if (r == 0) break;
+    got += r;
+  }
+  if (raw->failed()) return io::io_error("<stdin>", raw->error());
+  head.resize(got);
+  *compression = io::Compression::kNone;
+  std::unique_ptr<ByteSource> src = std::make_unique<PrefixSource>(head, std::move(raw));
+  if (got >= 2 && head[0] == 0x1f && head[1] == 0x8b) *compression = io::Compression::kGzip;
+  if (got >= 3 && std::memcmp(head.data(), "BZh", 3) == 0) *compression = io::Compression::kBzip2;
+  if (*compression != io::Compression::kNone) {
+    src = io::decompressing_source(std::move(src), *compression);
+    head.assign(4096, 0);
+    got = 0;
+    while (got < head.size()) {
+      const size_t r = src->read(head.data() + got, head.size() - got);
+      if (r == 0) break;
+      got += r;
+    }
+    if (src->failed()) return io::parse_error("<stdin>", src->error());
+    head.resize(got);
+    src = std::make_unique<PrefixSource>(head, std::move(src));
+  }
+  const std::string_view text(reinterpret_cast<const char*>(head.data()), head.size());
+  if (text.size() >= 4 && text.substr(0, 3) == "ply" && io::is_space(uint8_t(text[3]))) {
+    *format = io::MeshFormat::kPly;
+  } else if (starts_with_solid(head.data(), head.size()) && text.find("facet") != std::string_view::npos) {
+    *format = io::MeshFormat::kStl;
+  } else {
+    // OBJ if the first statement looks like one; else binary STL.
+    size_t i = 0;
+    while (i < text.size() && io::is_space(uint8_t(text[i]))) ++i;
+    const std::string_view rest = text.substr(i);
+    const bool obj = rest.empty() || rest[0] == '#' || rest.substr(0, 2) == "v " || rest.substr(0, 3) == "vn " ||
+                     rest.substr(0, 3) == "vt " || rest.substr(0, 2) == "f " || rest.substr(0, 2) == "o " ||
+                     rest.substr(0, 2) == "g " || rest.substr(0, 7) == "mtllib ";
+    *format = obj ? io::MeshFormat::kObj : io::MeshFormat::kStl;
+  }
+  *source = std::move(src);
+  return Status::success();
+}
+
+}  // namespace
+
+bool can_stream(const std::string& path) {
+  if (path == "-") return true;
+  io::FormatChoice c;
+  if (!io::format_from_path(path, &c)) return false;
+  return c.format == io::MeshFormat::kPly || c.format == io::MeshFormat::kObj || c.format == io::MeshFormat::kStl;
+}
+
+std::unique_ptr<TriangleStream> make_triangle_stream(const std::string& path, Status* status) {
+  io::FormatChoice c;
+  std::unique_ptr<ByteSource> pre;
+  if (path == "-") {
+    if (Status s = sniff_stdin(&pre, &c.format, &c.compression); !s.ok()) {
+      *status = s;
+      return nullptr;
+    }
+  } else if (!io::format_from_path(path, &c)) {
+    *status = Status::error(StatusCode::kUnsupported, path + ": unknown mesh format (by extension)");
+    return nullptr;
+  }
+  switch (c.format) {
+    case io::MeshFormat::kPly: return std::make_unique<PlyStream>(path, c.compression, std::move(pre));
+    case io::MeshFormat::kStl: return std::make_unique<StlStream>(path, c.compression, std::move(pre));
+    case io::MeshFormat::kObj: return std::make_unique<ObjStream>(path, c.compression, std::move(pre));
+    default: break;
+  }
+  *status = Status::error(StatusCode::kUnsupported,
+                          path + ": this format cannot be streamed (PLY, OBJ and STL can); read it in-core, without --stream");
+  return nullptr;
+}
+
+}  // namespace qc::stream

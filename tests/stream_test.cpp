@@ -1,0 +1,413 @@
+// Out-of-core streaming (host/stream): the streamed result equals the
+// in-core result bit for bit (indices, positions, attributes, counts) on
+// every format and chunk size, on every backend present; errors mid-stream
+// name their position and leave no output; standard input works.
+#include <gtest/gtest.h>
+#include <quadcell/quadcell.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+#include <zlib.h>
+
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "core/backend.h"
+#include "test_support.h"
+
+namespace qc {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string slurp(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+[[maybe_unused]] void spit(const std::string& path, const std::string& bytes) {
+  std::ofstream f(path, std::ios::binary);
+  f << bytes;
+}
+
+[[maybe_unused]] std::string gzip_bytes(const std::string& data) {
+  uLongf n = compressBound(uLong(data.size())) + 64;
+  std::string out(n, '\0');
+  z_stream zs{};
+  deflateInit2(&zs, 6, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY);
+  zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(data.data()));
+  zs.avail_in = uInt(data.size());
+  zs.next_out = reinterpret_cast<Bytef*>(out.data());
+  zs.avail_out = uInt(out.size());
+  EXPECT_EQ(deflate(&zs, Z_FINISH), Z_STREAM_END);
+  out.resize(zs.total_out);
+  deflateEnd(&zs);
+  return out;
+}
+
+[[maybe_unused]] bool same_bits(const std::vector<float>& a, const std::vector<float>& b) {
+  return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), 4 * a.size()) == 0);
+}
+
+// Backends that can run here (the CPU always; OpenCL / Vulkan when built and a device answers).
+[[maybe_unused]] std::vector<Backend> backends() {
+  std::vector<Backend> out;
+#ifdef QC_TEST_CPU_ONLY
+  // The sanitizer build: GPU drivers' JITs in an ASan process are out of
+  // scope (as for test_opencl / test_vulkan).
+  return {Backend::kCpu};
+#endif
+  for (Backend b : {Backend::kCpu, Backend::kOpenCL, Backend::kVulkan}) {
+    SimplifyOptions o;
+    o.backend = b;
+    Status s;
+    if (make_backend(o, &s)) out.push_back(b);
+  }
+  return out;
+}
+
+// In-core and streamed at `chunk`, compared exactly.
+[[maybe_unused]] void expect_stream_matches(const std::string& path, SimplifyOptions o, size_t chunk, const std::string& what) {
+  SCOPED_TRACE(what + " chunk " + std::to_string(chunk));
+  Mesh in;
+  ASSERT_TRUE(read_mesh(path, &in).ok());
+  Mesh a, b;
+  SimplifyStats sa, sb;
+  Status s = simplify(in, o, &a, &sa);
+  ASSERT_TRUE(s.ok()) << s.message;
+  StreamOptions so;
+  so.chunk_triangles = chunk;
+  s = simplify_stream(path, o, so, &b, &sb);
+  ASSERT_TRUE(s.ok()) << s.message;
+  EXPECT_EQ(a.indices, b.indices);
+  EXPECT_TRUE(same_bits(a.positions, b.positions));
+  EXPECT_TRUE(same_bits(a.normals, b.normals));
+  EXPECT_TRUE(same_bits(a.uvs, b.uvs));
+  EXPECT_TRUE(same_bits(a.colors, b.colors));
+  EXPECT_EQ(sa.input_vertices, sb.input_vertices);
+  EXPECT_EQ(sa.input_triangles, sb.input_triangles);
+  EXPECT_EQ(sa.output_triangles, sb.output_triangles);
+  EXPECT_EQ(sa.occupied_cells, sb.occupied_cells);
+  EXPECT_EQ(sa.zero_area_triangles, sb.zero_area_triangles);
+  EXPECT_EQ(sa.dropped_degenerate, sb.dropped_degenerate);
+  EXPECT_EQ(sa.dropped_duplicate, sb.dropped_duplicate);
+  EXPECT_EQ(sa.grid_searches, sb.grid_searches);
+  for (int k = 0; k < 3; ++k) EXPECT_EQ(sa.grid[k], sb.grid[k]);
+  EXPECT_EQ(sa.max_cell_error, sb.max_cell_error);
+  EXPECT_GE(sb.input_passes, 2u);
+  EXPECT_GT(sb.input_file_reads, 0u);
+  EXPECT_FALSE(sb.input_mode.empty());
+  if (chunk < sb.input_triangles) {
+    EXPECT_LE(sb.peak_chunk_bytes, 2 * 4 * 3 * (2 * chunk) + 256);
+  }
+}
+
+#ifndef QC_STREAM_SLOW  // test_stream_slow holds the slow test alone
+// A 200k-triangle generated mesh as binary PLY (little endian, the writer's),
+// big endian (written here), ascii PLY, OBJ, STL and .gz.
+class Generated : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new std::string(test::temp_dir());
+    GenerateOptions g;
+    g.target_triangles = 200000;
+    Mesh m;
+    ASSERT_TRUE(generate_mesh(g, &m).ok());
+    ASSERT_TRUE(write_mesh(*dir_ + "/g.ply", m).ok());
+    ASSERT_TRUE(write_mesh(*dir_ + "/g_ascii.ply", m, WriteFormat::kPlyAscii).ok());
+    ASSERT_TRUE(write_mesh(*dir_ + "/g.obj", m).ok());
+    ASSERT_TRUE(write_mesh(*dir_ + "/g.stl", m).ok());
+    spit(*dir_ + "/g.ply.gz", gzip_bytes(slurp(*dir_ + "/g.ply")));
+    spit(*dir_ + "/g.obj.gz", gzip_bytes(slurp(*dir_ + "/g.obj")));
+    // Big endian, with the faces as int (signed) lists.
+    std::string be = "ply\nformat binary_big_endian 1.0\nelement vertex " + std::to_string(m.vertex_count()) +
+                     "\nproperty float x\nproperty float y\nproperty float z\nelement face " +
+                     std::to_string(m.triangle_count()) + "\nproperty list uchar int vertex_indices\nend_header\n";
+    auto put32 = [&](uint32_t v) {
+      v = __builtin_bswap32(v);
+      be.append(reinterpret_cast<const char*>(&v), 4);
+    };
+    for (float f : m.positions) {
+      uint32_t v;
+      std::memcpy(&v, &f, 4);
+      put32(v);
+    }
+    for (size_t t = 0; t < m.triangle_count(); ++t) {
+      be.push_back(3);
+      for (int k = 0; k < 3; ++k) put32(m.indices[3 * t + size_t(k)]);
+    }
+    spit(*dir_ + "/g_be.ply", be);
+  }
+  static void TearDownTestSuite() { delete dir_; }
+  static std::string path(const std::string& f) { return *dir_ + "/" + f; }
+  static std::string* dir_;
+};
+std::string* Generated::dir_ = nullptr;
+
+TEST_F(Generated, GridMatchesInCoreForEveryChunkSizeAndBackend) {
+  for (Backend b : backends()) {
+    SimplifyOptions o;
+    o.grid = 48;
+    o.backend = b;
+    // Chunks of 1 and 7 on the 200k mesh on the CPU; other backends re-bind
+    // their buffers per chunk (cost per chunk, not per triangle), so they
+    // take the small chunks on the small meshes below.
+    for (size_t chunk : {size_t(1), size_t(7), size_t(1000), size_t(1) << 20})
+      if (b == Backend::kCpu || chunk >= 1000)
+        expect_stream_matches(path("g.ply"), o, chunk, std::string("g.ply ") + backend_name(b));
+  }
+}
+
+TEST(StreamBundled, SmallChunksOnEveryBackend) {
+  for (Backend b : backends()) {
+    SimplifyOptions o;
+    o.grid = 3;
+    o.backend = b;
+    for (const char* f : {"pyramid_le.ply", "pyramid_binary.stl"})
+      for (size_t chunk : {size_t(1), size_t(2), size_t(1000)})
+        expect_stream_matches(test::test_data(f), o, chunk, std::string(f) + " " + backend_name(b));
+    o.grid = 12;
+    expect_stream_matches(test::repo_data("cgal_pig.stl"), o, 7, std::string("pig ") + backend_name(b));
+  }
+}
+
+TEST_F(Generated, EveryFormatMatchesInCore) {
+  SimplifyOptions o;
+  o.grid = 40;
+  for (const char* f : {"g_be.ply", "g_ascii.ply", "g.obj", "g.stl", "g.ply.gz", "g.obj.gz"})
+    for (size_t chunk : {size_t(7), size_t(100000)}) expect_stream_matches(path(f), o, chunk, f);
+}
+
+TEST_F(Generated, TargetSearchesMatchInCore) {
+  SimplifyOptions o;
+  o.target_triangles = 5000;
+  expect_stream_matches(path("g.ply"), o, 1000, "target 5000");
+  o = SimplifyOptions{};
+  o.ratio = 0.05;
+  expect_stream_matches(path("g.stl"), o, 4096, "ratio stl");
+  o = SimplifyOptions{};
+  o.target_error = 0.01;
+  expect_stream_matches(path("g.ply"), o, 999, "target error");
+  o = SimplifyOptions{};
+  o.octree = true;
+  o.target_triangles = 3000;
+  expect_stream_matches(path("g.ply"), o, 1000, "octree");
+}
+
+TEST_F(Generated, GridPassCountAndFileReads) {
+  SimplifyOptions o;
+  o.grid = 32;
+  Mesh out;
+  SimplifyStats st;
+  StreamOptions so;
+  ASSERT_TRUE(simplify_stream(path("g.ply"), o, so, &out, &st).ok());
+  EXPECT_EQ(st.input_passes, 2u);      // bounds, then accumulate + filter together
+  EXPECT_EQ(st.input_file_reads, 2u);  // the faces are re-read from the file
+  ASSERT_TRUE(simplify_stream(path("g_ascii.ply"), o, so, &out, &st).ok());
+  EXPECT_EQ(st.input_passes, 2u);
+  EXPECT_EQ(st.input_file_reads, 1u);  // text is parsed once, then spooled
+}
+
+TEST(StreamBundled, RepoMeshesMatchInCore) {
+  SimplifyOptions o;
+  o.grid = 24;
+  for (const char* f : {"cgal_pig.stl", "mujoco_mug.obj", "petsc_horse.ply.bz2", "cgal_colored_tetra.ply",
+                        "assimp_cube_binary.ply"})
+    for (size_t chunk : {size_t(1), size_t(7), size_t(1000), size_t(1) << 20})
+      expect_stream_matches(test::repo_data(f), o, chunk, f);
+  o.grid = 3;
+  for (const char* f : {"pyramid_le.ply", "pyramid_be.ply", "pyramid_ascii.ply", "pyramid_ascii.stl", "pyramid_binary.stl",
+                        "two_solids.stl", "colors.obj", "normals_only.obj", "uv_only.obj", "pyramid_relative.obj",
+                        "int_types.ply"})
+    for (size_t chunk : {size_t(1), size_t(2), size_t(1000)}) expect_stream_matches(test::test_data(f), o, chunk, f);
+}
+
+TEST(StreamBundled, ObjCornersWithTheirOwnUvsSplitAsInCore) {
+  SimplifyOptions o;
+  o.grid = 3;
+  for (const char* f : {"split_uv.obj", "mixed_attrs.obj", "forward_ref.obj", "crlf.obj"})
+    for (size_t chunk : {size_t(1), size_t(1000)}) expect_stream_matches(test::test_data(f), o, chunk, f);
+}
+
+TEST(StreamBundled, NonStreamableFormatSaysSo) {
+  SimplifyOptions o;
+  o.grid = 8;
+  Mesh out;
+  Status s = simplify_stream(test::repo_data("cgal_cow.off"), o, StreamOptions{}, &out, nullptr);
+  EXPECT_EQ(s.code, StatusCode::kUnsupported);
+}
+
+// ---------------------------------------------------------------- errors
+
+TEST_F(Generated, TruncatedMidFacesNamesTheFaceAndWritesNothing) {
+  const std::string bytes = slurp(path("g.ply"));
+  const std::string cut = bytes.substr(0, bytes.size() - 13 * 50000 - 5);  // inside face ~149,995
+  // Compressed, so the size is unknown until the stream ends: found mid-pass.
+  spit(path("cut.ply.gz"), gzip_bytes(cut));
+  SimplifyOptions o;
+  o.grid = 32;
+  Mesh out;
+  Status s = simplify_stream(path("cut.ply.gz"), o, StreamOptions{}, &out, nullptr);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message.find("truncated: face 149"), std::string::npos) << s.message;
+  EXPECT_EQ(out.triangle_count(), 0u);
+  // Plain file: the header's counts are checked against the size first.
+  spit(path("cut.ply"), cut);
+  s = simplify_stream(path("cut.ply"), o, StreamOptions{}, &out, nullptr);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message.find("faces"), std::string::npos) << s.message;
+  // The tool leaves no output file.
+  std::string log;
+  const std::string res = path("never.ply");
+  EXPECT_NE(test::run_tool("simplify " + path("cut.ply.gz") + " " + res + " --stream --grid 32", &log), 0);
+  EXPECT_NE(log.find("face 149"), std::string::npos) << log;
+  EXPECT_FALSE(fs::exists(res));
+}
+
+TEST_F(Generated, BadIndexLateNamesTheFace) {
+  std::string bytes = slurp(path("g.ply"));
+  const size_t header = bytes.find("end_header\n") + 11;
+  Mesh m = test::load(path("g.ply"));
+  const size_t face = m.triangle_count() - 17;
+  const size_t at = header + 12 * m.vertex_count() + 13 * face + 1;
+  const uint32_t bad = 999999999;
+  std::memcpy(&bytes[at], &bad, 4);
+  spit(path("badindex.ply"), bytes);
+  SimplifyOptions o;
+  o.grid = 32;
+  Mesh out;
+  Status s = simplify_stream(path("badindex.ply"), o, StreamOptions{}, &out, nullptr);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message.find("face " + std::to_string(face) + " references vertex 999999999"), std::string::npos)
+      << s.message;
+  std::string log;
+  const std::string res = path("never2.ply");
+  EXPECT_NE(test::run_tool("simplify " + path("badindex.ply") + " " + res + " --stream --chunk-triangles 1000 --grid 32", &log), 0);
+  EXPECT_NE(log.find("face " + std::to_string(face)), std::string::npos) << log;
+  EXPECT_FALSE(fs::exists(res));
+}
+
+// ---------------------------------------------------------------- the tool
+
+TEST_F(Generated, StandardInputMatchesTheFile) {
+  for (const char* f : {"g.ply", "g_ascii.ply", "g.obj", "g.stl", "g.ply.gz"}) {
+    SCOPED_TRACE(f);
+    std::string log;
+    const std::string a = path(std::string("in-") + f + ".ply"), b = path(std::string("stdin-") + f + ".ply");
+    ASSERT_EQ(test::run_tool("simplify " + path(f) + " " + a + " --in-core --grid 40 -q", &log), 0) << log;
+    ASSERT_EQ(test::run_tool("simplify - " + b + " --grid 40 -q --chunk-triangles 777 < " + path(f), &log), 0) << log;
+    EXPECT_EQ(slurp(a), slurp(b));
+  }
+}
+
+TEST_F(Generated, StatsReportPassesAndNoProgressWithoutATerminal) {
+  std::string log;
+  const std::string out = path("s.ply"), stats = path("s.json");
+  ASSERT_EQ(test::run_tool("simplify " + path("g.ply") + " " + out + " --stream --grid 40 --stats " + stats, &log), 0) << log;
+  EXPECT_EQ(log.find('\r'), std::string::npos) << "progress drawn to a pipe";
+  const std::string j = slurp(stats);
+  EXPECT_NE(j.find("\"input_passes\": 2"), std::string::npos) << j;
+  EXPECT_NE(j.find("\"peak_chunk_bytes\""), std::string::npos);
+}
+
+TEST_F(Generated, BoundsGiveTheirGridAndMustContainTheMesh) {
+  Mesh m = test::load(path("g.ply"));
+  float lo[3] = {1e30f, 1e30f, 1e30f}, hi[3] = {-1e30f, -1e30f, -1e30f};
+  for (size_t v = 0; v < m.vertex_count(); ++v)
+    for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], m.positions[3 * v + a]), hi[a] = std::max(hi[a], m.positions[3 * v + a]);
+  SimplifyOptions o;
+  o.grid = 40;
+  StreamOptions so;
+  so.have_bounds = true;
+  for (int a = 0; a < 3; ++a) so.bounds_min[a] = lo[a], so.bounds_max[a] = hi[a];
+  Mesh a, b;
+  ASSERT_TRUE(simplify(m, o, &a, nullptr).ok());
+  ASSERT_TRUE(simplify_stream(path("g.ply"), o, so, &b, nullptr).ok());
+  EXPECT_EQ(a.indices, b.indices);  // the mesh's own box: the in-core grid
+  EXPECT_TRUE(same_bits(a.positions, b.positions));
+  so.bounds_max[0] = hi[0] + (hi[0] - lo[0]);  // a larger box: coarser cells along x
+  SimplifyStats st;
+  ASSERT_TRUE(simplify_stream(path("g.ply"), o, so, &b, &st).ok());
+  EXPECT_EQ(st.bbox_max[0], double(so.bounds_max[0]));
+  so.bounds_max[0] = (lo[0] + hi[0]) / 2;  // does not contain the mesh
+  Status s = simplify_stream(path("g.ply"), o, so, &b, nullptr);
+  EXPECT_EQ(s.code, StatusCode::kInvalidArgument);
+}
+
+#else
+// ---------------------------------------------------------------- scale (label slow)
+
+// 20M triangles streamed with small chunks in a child process: its peak
+// resident memory (wait4) stays near the vertex arrays, far below the
+// in-core need, and the result equals in-core at the same grid.
+TEST(StreamSlow, TwentyMillionTrianglesBoundedMemoryAndExact) {
+  const std::string dir = test::temp_dir();
+  const std::string file = dir + "/g20m.ply";
+  uint64_t nv = 0, nt = 0;
+  {
+    GenerateOptions g;
+    g.target_triangles = 20000000;
+    Mesh m;
+    ASSERT_TRUE(generate_mesh(g, &m).ok());
+    ASSERT_TRUE(write_mesh(file, m).ok());
+    nv = m.vertex_count();
+    nt = m.triangle_count();
+  }
+  SimplifyOptions o;
+  o.grid = 200;
+  const std::string streamed = dir + "/streamed.bin";
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    StreamOptions so;
+    so.chunk_triangles = 4096;
+    Mesh out;
+    SimplifyStats st;
+    if (!simplify_stream(file, o, so, &out, &st).ok()) _exit(2);
+    FILE* f = std::fopen(streamed.c_str(), "wb");
+    const uint64_t counts[2] = {st.occupied_cells, st.output_triangles};
+    std::fwrite(counts, 8, 2, f);
+    std::fwrite(out.indices.data(), 4, out.indices.size(), f);
+    std::fwrite(out.positions.data(), 4, out.positions.size(), f);
+    std::fclose(f);
+    _exit(0);
+  }
+  int status = 0;
+  struct rusage ru {};
+  ASSERT_EQ(wait4(pid, &status, 0, &ru), pid);
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  const double rss = double(ru.ru_maxrss) * 1024.0;
+  const std::string result = slurp(streamed);
+  ASSERT_GE(result.size(), 16u);
+  uint64_t counts[2];
+  std::memcpy(counts, result.data(), 16);
+  // What streaming holds: per vertex 12 B of positions and 4 B of cell;
+  // per occupied cell its key, quadric, sums, representative and error
+  // (~150 B) and the binning's hash; per output triangle its cells and
+  // indices; and a fixed margin (chunk buffers, code, allocator). Nothing
+  // per input triangle: the in-core run holds 12 B of indices per triangle
+  // on top of the positions, which this must stay below.
+  const double bound = 16.0 * double(nv) + 300.0 * double(counts[0]) + 48.0 * double(counts[1]) + 64e6;
+  const double in_core = 12.0 * double(nv) + 12.0 * double(nt);
+  EXPECT_LT(rss, bound) << "peak RSS " << rss / 1e6 << " MB";
+  EXPECT_LT(rss, in_core) << "peak RSS " << rss / 1e6 << " MB";
+  std::printf("20M streamed: peak RSS %.0f MB (bound %.0f MB, in-core input alone %.0f MB)\n", rss / 1e6,
+              bound / 1e6, in_core / 1e6);
+
+  Mesh in = test::load(file);
+  Mesh a;
+  ASSERT_TRUE(simplify(in, o, &a, nullptr).ok());
+  std::string bytes = result.substr(0, 16);
+  bytes.append(reinterpret_cast<const char*>(a.indices.data()), 4 * a.indices.size());
+  bytes.append(reinterpret_cast<const char*>(a.positions.data()), 4 * a.positions.size());
+  EXPECT_TRUE(result == bytes);
+}
+#endif  // QC_STREAM_SLOW
+
+}  // namespace
+}  // namespace qc

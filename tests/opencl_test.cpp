@@ -17,6 +17,7 @@
 #include "core/grid.h"
 #include "cpu/stages.h"
 #include "opencl/opencl_backend.h"
+#include "backend_agreement.h"
 #include "test_support.h"
 
 namespace qc {
@@ -42,92 +43,16 @@ class ScopedEnv {
   bool had_ = false;
 };
 
-// Runs the tool with `env` (NAME=value ...) before it; stdout and stderr.
-int run_tool_env(const std::string& env, const std::string& args, std::string* output) {
-  const std::string cmd = "env " + env + " \"" + QUADCELL_TOOL + "\" " + args + " 2>&1";
-  FILE* pipe = popen(cmd.c_str(), "r");
-  if (!pipe) return -1;
-  char buf[4096];
-  std::string out;
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, pipe)) > 0) out.append(buf, n);
-  const int status = pclose(pipe);
-  *output = out;
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-}
 
-struct Result {
-  Status status;
-  Mesh mesh;
-  SimplifyStats stats;
-};
+using test::generated;
+using test::grid;
+using test::kReps;
+using test::rep_name;
+using test::run_tool_env;
+using test::shuffled;
 
-Result run(const Mesh& in, SimplifyOptions o, Backend b) {
-  o.backend = b;
-  Result r;
-  r.status = simplify(in, o, &r.mesh, &r.stats);
-  return r;
-}
-
-// Runs both backends and checks they agree. Returns the reference result.
-void expect_same(const Mesh& in, const SimplifyOptions& o, const std::string& what) {
-  const Result cpu = run(in, o, Backend::kCpu);
-  const Result cl = run(in, o, Backend::kOpenCL);
-  ASSERT_TRUE(cpu.status.ok()) << what << ": " << cpu.status.message;
-  ASSERT_TRUE(cl.status.ok()) << what << ": " << cl.status.message;
-  EXPECT_EQ(cl.stats.backend, "opencl");
-  ASSERT_EQ(cl.mesh.indices, cpu.mesh.indices) << what;
-  ASSERT_EQ(cl.mesh.positions.size(), cpu.mesh.positions.size()) << what;
-  double diag = 0;
-  for (int a = 0; a < 3; ++a) diag += std::pow(cpu.stats.bbox_max[a] - cpu.stats.bbox_min[a], 2);
-  diag = std::sqrt(diag);
-  size_t differ = 0;
-  for (size_t i = 0; i < cpu.mesh.positions.size(); ++i) {
-    differ += cl.mesh.positions[i] != cpu.mesh.positions[i];
-    ASSERT_LE(std::fabs(double(cl.mesh.positions[i]) - cpu.mesh.positions[i]), 1e-6 * diag) << what << " [" << i << "]";
-  }
-  EXPECT_EQ(differ, 0u) << what << ": positions within tolerance but not bit-identical";
-  EXPECT_EQ(cl.mesh.normals, cpu.mesh.normals) << what;
-  EXPECT_EQ(cl.stats.occupied_cells, cpu.stats.occupied_cells) << what;
-  EXPECT_EQ(cl.stats.zero_area_triangles, cpu.stats.zero_area_triangles) << what;
-  EXPECT_EQ(cl.stats.dropped_degenerate, cpu.stats.dropped_degenerate) << what;
-  EXPECT_EQ(cl.stats.dropped_duplicate, cpu.stats.dropped_duplicate) << what;
-  EXPECT_EQ(cl.stats.dropped_opposite, cpu.stats.dropped_opposite) << what;
-  EXPECT_EQ(cl.stats.output_triangles, cpu.stats.output_triangles) << what;
-  EXPECT_EQ(cl.stats.grid_searches, cpu.stats.grid_searches) << what;
-  EXPECT_EQ(cl.stats.max_cell_error, cpu.stats.max_cell_error) << what;
-  for (int a = 0; a < 3; ++a) EXPECT_EQ(cl.stats.grid[a], cpu.stats.grid[a]) << what;
-}
-
-SimplifyOptions grid(uint32_t n, Representative r = Representative::kQuadric) {
-  SimplifyOptions o;
-  o.grid = n;
-  o.representative = r;
-  return o;
-}
-
-constexpr Representative kReps[] = {Representative::kQuadric, Representative::kMean, Representative::kVertex};
-const char* rep_name(Representative r) {
-  return r == Representative::kQuadric ? "quadric" : r == Representative::kMean ? "mean" : "vertex";
-}
-
-Mesh generated(uint64_t triangles, uint32_t seed = 1) {
-  GenerateOptions g;
-  g.target_triangles = triangles;
-  g.seed = seed;
-  Mesh m;
-  EXPECT_TRUE(generate_mesh(g, &m).ok());
-  return m;
-}
-
-Mesh shuffled(const Mesh& in, uint32_t seed) {
-  Mesh out = in;
-  std::vector<size_t> order(in.triangle_count());
-  std::iota(order.begin(), order.end(), 0);
-  std::shuffle(order.begin(), order.end(), std::mt19937(seed));
-  for (size_t t = 0; t < order.size(); ++t)
-    for (int k = 0; k < 3; ++k) out.indices[3 * t + k] = in.indices[3 * order[t] + k];
-  return out;
+SimplifyStats expect_same(const Mesh& in, const SimplifyOptions& o, const std::string& what) {
+  return test::expect_same_as_cpu(Backend::kOpenCL, in, o, what);
 }
 
 // ------------------------------------------------------------------ devices
@@ -203,27 +128,7 @@ TEST(OpenCL, StartupIsReported) {
 
 // ------------------------------------------------------------------ tiny meshes
 
-TEST(OpenCLAgreement, TinyMeshes) {
-  Mesh tri;
-  tri.positions = {0, 0, 0, 1, 0, 0, 0, 1, 0};
-  tri.indices = {0, 1, 2};
-  for (uint32_t n : {1u, 2u, 3u, 64u}) expect_same(tri, grid(n), "triangle grid " + std::to_string(n));
-  // Duplicates, a rotated copy and a reversed one, with and without drop_opposite.
-  Mesh dup;
-  dup.positions = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0.01f, 0.01f, 0, 0.99f, 0.01f, 0, 0.01f, 0.99f, 0};
-  dup.indices = {0, 1, 2, 4, 5, 3, 3, 5, 4, 5, 4, 3, 0, 2, 1};
-  for (bool opp : {false, true}) {
-    SimplifyOptions o = grid(2);
-    o.drop_opposite = opp;
-    expect_same(dup, o, std::string("duplicates, drop_opposite ") + (opp ? "on" : "off"));
-  }
-  // Unreferenced vertices, repeated indices, zero-area triangles.
-  Mesh odd;
-  odd.positions = {0, 0, 0, 1, 0, 0, 2, 0, 0, 0, 1, 0, 100, 100, 100, 0.5f, 0.5f, 0.5f};
-  odd.indices = {0, 0, 1, 0, 1, 2, 3, 3, 3, 0, 1, 3, 1, 5, 3, 5, 1, 0};
-  for (auto r : kReps)
-    for (uint32_t n : {1u, 2u, 7u, 1000u}) expect_same(odd, grid(n, r), std::string("odd ") + rep_name(r));
-}
+TEST(OpenCLAgreement, TinyMeshes) { test::expect_tiny_meshes_agree(Backend::kOpenCL); }
 
 // ------------------------------------------------------------------ real meshes
 
@@ -234,16 +139,7 @@ class OpenCLMeshes : public ::testing::TestWithParam<std::string> {};
 TEST_P(OpenCLMeshes, SameResultAsTheReference) {
   const Mesh in = test::load(GetParam());
   if (in.triangle_count() == 0) GTEST_SKIP() << "no triangles";
-  const std::string name = GetParam().substr(GetParam().find_last_of('/') + 1);
-  for (uint32_t n : {4u, 40u, 400u})
-    for (auto r : kReps) expect_same(in, grid(n, r), name + " grid " + std::to_string(n) + " " + rep_name(r));
-  SimplifyOptions o;
-  o.ratio = 0.05;  // the target search, on both
-  expect_same(in, o, name + " ratio 0.05");
-  o = grid(64);
-  o.drop_opposite = true;
-  o.weight = Weight::kSqrtArea;
-  expect_same(in, o, name + " sqrt-area drop-opposite");
+  test::expect_real_mesh_agrees(Backend::kOpenCL, GetParam(), in);
 }
 
 std::string mesh_test_name(const ::testing::TestParamInfo<std::string>& info) {

@@ -1,0 +1,160 @@
+// What the OpenCL and Vulkan suites share: running the tool with an
+// environment, running simplify() on a backend, and the agreement check
+// against the CPU reference (the same triangles in the same order,
+// positions within 1e-6 of the bbox diagonal and in practice bit-identical,
+// the same counts).
+#pragma once
+
+#include <gtest/gtest.h>
+#include <quadcell/quadcell.h>
+#include <sys/wait.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <numeric>
+#include <random>
+#include <string>
+#include <vector>
+
+namespace qc::test {
+
+// Runs the tool with `env` (NAME=value ...) before it; stdout and stderr.
+inline int run_tool_env(const std::string& env, const std::string& args, std::string* output) {
+  const std::string cmd = "env " + env + " \"" + QUADCELL_TOOL + "\" " + args + " 2>&1";
+  FILE* pipe = popen(cmd.c_str(), "r");
+  if (!pipe) return -1;
+  char buf[4096];
+  std::string out;
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, pipe)) > 0) out.append(buf, n);
+  const int status = pclose(pipe);
+  *output = out;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+struct Result {
+  Status status;
+  Mesh mesh;
+  SimplifyStats stats;
+};
+
+inline Result run_on(const Mesh& in, SimplifyOptions o, Backend b) {
+  o.backend = b;
+  Result r;
+  r.status = simplify(in, o, &r.mesh, &r.stats);
+  return r;
+}
+
+// Runs the reference and `backend` and checks they agree; returns the
+// reference's stats.
+inline SimplifyStats expect_same_as_cpu(Backend backend, const Mesh& in, const SimplifyOptions& o,
+                                        const std::string& what) {
+  const Result cpu = run_on(in, o, Backend::kCpu);
+  const Result got = run_on(in, o, backend);
+  EXPECT_TRUE(cpu.status.ok()) << what << ": " << cpu.status.message;
+  EXPECT_TRUE(got.status.ok()) << what << ": " << got.status.message;
+  if (!cpu.status.ok() || !got.status.ok()) return cpu.stats;
+  EXPECT_EQ(got.stats.backend, backend_name(backend));
+  EXPECT_EQ(got.mesh.indices, cpu.mesh.indices) << what;
+  EXPECT_EQ(got.mesh.positions.size(), cpu.mesh.positions.size()) << what;
+  if (got.mesh.positions.size() != cpu.mesh.positions.size()) return cpu.stats;
+  double diag = 0;
+  for (int a = 0; a < 3; ++a) diag += std::pow(cpu.stats.bbox_max[a] - cpu.stats.bbox_min[a], 2);
+  diag = std::sqrt(diag);
+  size_t differ = 0;
+  for (size_t i = 0; i < cpu.mesh.positions.size(); ++i) {
+    differ += got.mesh.positions[i] != cpu.mesh.positions[i];
+    EXPECT_LE(std::fabs(double(got.mesh.positions[i]) - cpu.mesh.positions[i]), 1e-6 * diag)
+        << what << " [" << i << "]";
+  }
+  EXPECT_EQ(differ, 0u) << what << ": positions within tolerance but not bit-identical";
+  EXPECT_EQ(got.mesh.normals, cpu.mesh.normals) << what;
+  EXPECT_EQ(got.stats.occupied_cells, cpu.stats.occupied_cells) << what;
+  EXPECT_EQ(got.stats.zero_area_triangles, cpu.stats.zero_area_triangles) << what;
+  EXPECT_EQ(got.stats.dropped_degenerate, cpu.stats.dropped_degenerate) << what;
+  EXPECT_EQ(got.stats.dropped_duplicate, cpu.stats.dropped_duplicate) << what;
+  EXPECT_EQ(got.stats.dropped_opposite, cpu.stats.dropped_opposite) << what;
+  EXPECT_EQ(got.stats.output_triangles, cpu.stats.output_triangles) << what;
+  EXPECT_EQ(got.stats.grid_searches, cpu.stats.grid_searches) << what;
+  EXPECT_EQ(got.stats.max_cell_error, cpu.stats.max_cell_error) << what;
+  for (int a = 0; a < 3; ++a) EXPECT_EQ(got.stats.grid[a], cpu.stats.grid[a]) << what;
+  return cpu.stats;
+}
+
+inline SimplifyOptions grid(uint32_t n, Representative r = Representative::kQuadric) {
+  SimplifyOptions o;
+  o.grid = n;
+  o.representative = r;
+  return o;
+}
+
+constexpr Representative kReps[] = {Representative::kQuadric, Representative::kMean, Representative::kVertex};
+inline const char* rep_name(Representative r) {
+  return r == Representative::kQuadric ? "quadric" : r == Representative::kMean ? "mean" : "vertex";
+}
+
+// Tiny meshes with every special case: a lone triangle at several grids;
+// duplicates, a rotated copy and reversed ones with and without
+// drop_opposite; unreferenced vertices, repeated indices, zero area.
+inline void expect_tiny_meshes_agree(Backend backend) {
+  Mesh tri;
+  tri.positions = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  tri.indices = {0, 1, 2};
+  for (uint32_t n : {1u, 2u, 3u, 64u}) expect_same_as_cpu(backend, tri, grid(n), "triangle grid " + std::to_string(n));
+  Mesh dup;
+  dup.positions = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0.01f, 0.01f, 0, 0.99f, 0.01f, 0, 0.01f, 0.99f, 0};
+  dup.indices = {0, 1, 2, 4, 5, 3, 3, 5, 4, 5, 4, 3, 0, 2, 1};
+  for (bool opp : {false, true}) {
+    SimplifyOptions o = grid(2);
+    o.drop_opposite = opp;
+    expect_same_as_cpu(backend, dup, o, std::string("duplicates, drop_opposite ") + (opp ? "on" : "off"));
+  }
+  Mesh odd;
+  odd.positions = {0, 0, 0, 1, 0, 0, 2, 0, 0, 0, 1, 0, 100, 100, 100, 0.5f, 0.5f, 0.5f};
+  odd.indices = {0, 0, 1, 0, 1, 2, 3, 3, 3, 0, 1, 3, 1, 5, 3, 5, 1, 0};
+  for (auto r : kReps)
+    for (uint32_t n : {1u, 2u, 7u, 1000u})
+      expect_same_as_cpu(backend, odd, grid(n, r), std::string("odd ") + rep_name(r));
+}
+
+// One real mesh: three grids x every representative, the target search,
+// sqrt-area with drop_opposite, and the octree.
+inline void expect_real_mesh_agrees(Backend backend, const std::string& path, const Mesh& in) {
+  const std::string name = path.substr(path.find_last_of('/') + 1);
+  for (uint32_t n : {4u, 40u, 400u})
+    for (auto r : kReps)
+      expect_same_as_cpu(backend, in, grid(n, r), name + " grid " + std::to_string(n) + " " + rep_name(r));
+  SimplifyOptions o;
+  o.ratio = 0.05;
+  expect_same_as_cpu(backend, in, o, name + " ratio 0.05");
+  o = grid(64);
+  o.drop_opposite = true;
+  o.weight = Weight::kSqrtArea;
+  expect_same_as_cpu(backend, in, o, name + " sqrt-area drop-opposite");
+  o = SimplifyOptions{};
+  o.octree = true;
+  o.ratio = 0.05;
+  expect_same_as_cpu(backend, in, o, name + " octree ratio 0.05");
+}
+
+inline Mesh generated(uint64_t triangles, uint32_t seed = 1) {
+  GenerateOptions g;
+  g.target_triangles = triangles;
+  g.seed = seed;
+  Mesh m;
+  EXPECT_TRUE(generate_mesh(g, &m).ok());
+  return m;
+}
+
+inline Mesh shuffled(const Mesh& in, uint32_t seed) {
+  Mesh out = in;
+  std::vector<size_t> order(in.triangle_count());
+  std::iota(order.begin(), order.end(), 0);
+  std::shuffle(order.begin(), order.end(), std::mt19937(seed));
+  for (size_t t = 0; t < order.size(); ++t)
+    for (int k = 0; k < 3; ++k) out.indices[3 * t + k] = in.indices[3 * order[t] + k];
+  return out;
+}
+
+}  // namespace qc::test

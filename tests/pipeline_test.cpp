@@ -218,7 +218,9 @@ TEST(Pipeline, BadOptionsAreErrors) {
   o = grid_options(4);
   o.backend = Backend::kVulkan;
   Status s = simplify(in, o, &out, nullptr);
-  if (!s.ok()) EXPECT_EQ(s.code, StatusCode::kUnsupported);
+  if (!s.ok()) {
+    EXPECT_EQ(s.code, StatusCode::kUnsupported);
+  }
 }
 
 // A closed bumpy sphere: the workhorse for invariants.
@@ -297,7 +299,9 @@ TEST(Pipeline, InvariantsOnASphereAtManyGrids) {
       SimplifyStats s;
       const Mesh out = run(in, o, &s);
       check_invariants(in, out, s);
-      if (n >= 4096) EXPECT_EQ(out.triangle_count(), in.triangle_count());
+      if (n >= 4096) {
+        EXPECT_EQ(out.triangle_count(), in.triangle_count());
+      }
     }
 }
 
@@ -352,7 +356,9 @@ TEST(Pipeline, TargetErrorIsMetByTheCoarsestGrid) {
     SimplifyOptions coarser = grid_options(chosen - 1);
     SimplifyStats s2;
     run(in, coarser, &s2);
-    if (coarser.grid >= 1 && s.grid_searches > 1) EXPECT_GT(s2.max_cell_error, e);
+    if (coarser.grid >= 1 && s.grid_searches > 1) {
+      EXPECT_GT(s2.max_cell_error, e);
+    }
   }
 }
 

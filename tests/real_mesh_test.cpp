@@ -31,7 +31,9 @@ void check_output(const Mesh& out, const SimplifyStats& s, const std::string& wh
   ASSERT_EQ(std::count(used.begin(), used.end(), 0), 0) << what << ": unreferenced vertex";
   ASSERT_LE(nv, s.occupied_cells) << what;
   for (size_t i = 0; i < out.positions.size(); ++i) ASSERT_TRUE(std::isfinite(out.positions[i])) << what;
-  if (out.has_normals()) ASSERT_EQ(out.normals.size(), 3 * nv) << what;
+  if (out.has_normals()) {
+    ASSERT_EQ(out.normals.size(), 3 * nv) << what;
+  }
 }
 
 TEST(RealMeshes, InvariantsAtSeveralGrids) {

@@ -13,7 +13,7 @@ set(QC_TEST_DEFS
 
 # qc_add_test(name LABELS l1 [l2...] SOURCES a.cpp [b.cpp...])
 # Each test file is its own executable so a label runs only what it names.
-# In the sanitizer build every test also carries the label `asan`.
+# In the sanitizer build every test carries the label `asan`.
 function(qc_add_test name)
   cmake_parse_arguments(T "" "" "LABELS;SOURCES" ${ARGN})
   add_executable(${name} ${T_SOURCES} test_support.cpp)
@@ -21,9 +21,13 @@ function(qc_add_test name)
   target_link_libraries(${name} PRIVATE quadcell_lib GTest::gtest GTest::gtest_main Eigen3::Eigen nlohmann_json::nlohmann_json)
   target_compile_definitions(${name} PRIVATE ${QC_TEST_DEFS})
   add_dependencies(${name} quadcell)
+  # One label per test: gtest_discover_tests drops the rest of a list
+  # (its PROPERTIES are not list-safe). The sanitizer build labels all its
+  # tests `asan` instead of their area.
   set(labels ${T_LABELS})
+  list(GET labels 0 labels)
   if(QUADCELL_SANITIZE)
-    list(APPEND labels asan)
+    set(labels asan)
   endif()
   gtest_discover_tests(${name} PROPERTIES LABELS "${labels}" DISCOVERY_TIMEOUT 60)
 endfunction()

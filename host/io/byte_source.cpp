@@ -16,10 +16,14 @@ namespace qc::io {
 
 namespace {
 
+// A file descriptor read with read(2) from its current offset; `size` is the
+// bytes that follow (kUnknownSize for a pipe).
 class FileSource final : public ByteSource {
  public:
-  FileSource(int fd, uint64_t size) : fd_(fd), size_(size) {}
-  ~FileSource() override { ::close(fd_); }
+  FileSource(int fd, bool owned, uint64_t size) : fd_(fd), owned_(owned), size_(size) {}
+  ~FileSource() override {
+    if (owned_) ::close(fd_);
+  }
 
   size_t read(void* dst, size_t n) override {
     size_t got = 0;
@@ -44,6 +48,7 @@ class FileSource final : public ByteSource {
 
  private:
   int fd_;
+  bool owned_;
   uint64_t size_;
   uint64_t done_ = 0;
 };
@@ -275,7 +280,11 @@ std::unique_ptr<ByteSource> open_file_source(const std::string& path, std::strin
 #ifdef POSIX_FADV_SEQUENTIAL
   ::posix_fadvise(fd, 0, 0, POSIX_FADV_SEQUENTIAL);
 #endif
-  return std::make_unique<FileSource>(fd, size);
+  return std::make_unique<FileSource>(fd, true, size);
+}
+
+std::unique_ptr<ByteSource> fd_source(int fd, bool owned, uint64_t size) {
+  return std::make_unique<FileSource>(fd, owned, size);
 }
 
 std::unique_ptr<ByteSource> memory_source(const void* data, size_t size) {

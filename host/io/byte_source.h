@@ -38,6 +38,9 @@ class ByteSource {
 // A plain file read with read(2). On failure returns null and sets *error to
 // the reason (strerror text).
 std::unique_ptr<ByteSource> open_file_source(const std::string& path, std::string* error);
+// Reads `fd` from its current offset (closed with the source when `owned`);
+// `size` is the bytes that follow, or kUnknownSize for a pipe.
+std::unique_ptr<ByteSource> fd_source(int fd, bool owned, uint64_t size);
 // Borrows [data, data + size); the memory must outlive the source.
 std::unique_ptr<ByteSource> memory_source(const void* data, size_t size);
 // Decompresses `raw` (gzip or zlib via inflate, several members allowed;

@@ -31,43 +31,6 @@ namespace {
 
 // ------------------------------------------------------------------ sources
 
-// A file descriptor read with read(2) from its current offset. `size` is
-// the bytes that follow (kUnknownSize for a pipe).
-class FdSource final : public ByteSource {
- public:
-  FdSource(int fd, bool owned, uint64_t size) : fd_(fd), owned_(owned), size_(size) {}
-  ~FdSource() override {
-    if (owned_) ::close(fd_);
-  }
-  size_t read(void* dst, size_t n) override {
-    size_t got = 0;
-    auto* out = static_cast<uint8_t*>(dst);
-    while (got < n) {
-      const ssize_t r = ::read(fd_, out + got, n - got);
-      if (r < 0) {
-        if (errno == EINTR) continue;
-        error_ = std::string("read failed: ") + std::strerror(errno);
-        break;
-      }
-      if (r == 0) break;
-      got += size_t(r);
-    }
-    done_ += got;
-    return got;
-  }
-  uint64_t max_remaining() const override {
-    return size_ == kUnknownSize ? kUnknownSize : (done_ >= size_ ? 0 : size_ - done_);
-  }
-  uint64_t exact_size() const override { return size_; }
-  uint64_t done() const { return done_; }
-
- private:
-  int fd_;
-  bool owned_;
-  uint64_t size_;
-  uint64_t done_ = 0;
-};
-
 // Bytes already read (a sniffed prefix), then the rest of another source.
 class PrefixSource final : public ByteSource {
  public:
@@ -253,7 +216,7 @@ Status open_input(const std::string& path, const std::string& name, io::Compress
   struct stat st {};
   uint64_t size = kUnknownSize;
   if (::fstat(fd, &st) == 0 && S_ISREG(st.st_mode)) size = uint64_t(st.st_size);
-  auto counting = std::make_unique<CountingSource>(std::make_unique<FdSource>(fd, owned, size));
+  auto counting = std::make_unique<CountingSource>(io::fd_source(fd, owned, size));
   in->raw = counting.get();
   in->raw_size = size == kUnknownSize ? 0 : size;
   in->plain_file = compression == io::Compression::kNone && size != kUnknownSize && path != "-";
@@ -1001,7 +964,7 @@ class ObjStream final : public SpooledStream {
 
 // Standard input: the first bytes decide the format (and the compression).
 Status sniff_stdin(std::unique_ptr<ByteSource>* source, io::MeshFormat* format, io::Compression* compression) {
-  auto raw = std::make_unique<FdSource>(0, false, kUnknownSize);
+  auto raw = io::fd_source(0, false, kUnknownSize);
   std::vector<uint8_t> head(4096);
   size_t got = 0;
   while (got < head.size()) {

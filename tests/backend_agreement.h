@@ -10,6 +10,7 @@
 #include <sys/wait.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <numeric>
@@ -136,6 +137,14 @@ inline void expect_real_mesh_agrees(Backend backend, const std::string& path, co
   o.octree = true;
   o.ratio = 0.05;
   expect_same_as_cpu(backend, in, o, name + " octree ratio 0.05");
+}
+
+// A gtest parameter name from a mesh path: its file name, alphanumerics only.
+inline std::string mesh_test_name(const ::testing::TestParamInfo<std::string>& info) {
+  std::string n = info.param.substr(info.param.find_last_of('/') + 1);
+  for (char& c : n)
+    if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+  return n;
 }
 
 inline Mesh generated(uint64_t triangles, uint32_t seed = 1) {

@@ -145,12 +145,7 @@ TEST_P(VulkanMeshes, SameResultAsTheReference) {
   test::expect_real_mesh_agrees(Backend::kVulkan, GetParam(), in);
 }
 
-std::string mesh_test_name(const ::testing::TestParamInfo<std::string>& info) {
-  std::string n = info.param.substr(info.param.find_last_of('/') + 1);
-  for (char& c : n)
-    if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
-  return n;
-}
+using test::mesh_test_name;
 INSTANTIATE_TEST_SUITE_P(All, VulkanMeshes, ::testing::ValuesIn(meshes()), mesh_test_name);
 
 // ------------------------------------------------------------------ generated, large

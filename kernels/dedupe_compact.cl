@@ -1,20 +1,32 @@
 /* Stage 5 (mirrors host/cpu/dedupe_compact.cpp). The reference walks the
  * triangles in order, keeping first occurrences; here:
  *  - each triangle is rotated so its smallest cell is first (winding kept);
- *  - a hash table of canonical triples keeps, per class, the smallest
- *    triangle index (compare-and-swap into an empty slot, then atomic_min):
- *    the class's first occurrence;
+ *  - a hash table of canonical triples keeps, per class, its first triangle;
  *  - a triangle is kept iff it is its class's first occurrence, except with
  *    drop_opposite, where a class whose reversed class occurred earlier loses
  *    all its triangles (exactly the sequential rule's outcome);
- *  - kept triangles are compacted in order (block counts, host scan), used
- *    cells are marked, counted per block, scanned and renumbered in cell
- *    order, and indices are written in input corner order. */
+ *  - used cells (marked by kept triangles) are numbered in cell order and
+ *    kept triangles written in input order, in input corner order.
+ * The host waits once per call: every offset is scanned on the device (each
+ * item sums the few block counts before its own range), and the results and
+ * their counts land in one host-visible buffer it maps at the end.
+ *
+ * Nothing is cleared per call: table slots and cell marks carry the call's
+ * epoch (1..255), so anything written by an earlier call reads as empty; the
+ * host zero-fills both only when the epoch wraps or a buffer is new. */
 #pragma OPENCL FP_CONTRACT OFF
 #include "layout.h"
 #include "common.h"
 
-#define QC_EMPTY 0xffffffffu
+#define QC_SLOT_HI 0xffffffff00000000ul
+/* Triangles per count block (the host's kDedupeBlock). */
+#define QC_DEDUPE_BLOCK 2048u
+
+/* Header words of the output buffer. */
+#define QC_DD_KEPT 0
+#define QC_DD_USED 1
+#define QC_DD_DUPLICATE 2
+#define QC_DD_OPPOSITE 3
 
 /* Triples are uint3 values, not uint[3] arrays: PoCL keeps private arrays
  * on the stack. */
@@ -28,171 +40,201 @@ inline uint3 qc_canonical_of(__global const uint* tris, uint id) {
   return qc_canonical(tris[3 * (ulong)id], tris[3 * (ulong)id + 1], tris[3 * (ulong)id + 2]);
 }
 
-inline ulong qc_tri_hash(uint a, uint b, uint c) {
-  ulong h = (ulong)a * 0x9E3779B97F4A7C15ul;
-  h ^= (h >> 29) + (ulong)b * 0xBF58476D1CE4E5B9ul;
-  h ^= (h >> 31) + (ulong)c * 0x94D049BB133111EBul;
-  return h ^ (h >> 32);
-}
+inline int qc_same(uint3 a, uint3 b) { return a.x == b.x && a.y == b.y && a.z == b.z; }
 
-/* The table: 2^bucket_bits regions of cap_mask + 1 slots; a class lives in
- * the region its hash's high bits name, probing linearly inside it. One
- * region (bucket_mask 0) for the atomic insert; one per owning item for the
- * owned insert. */
-inline uint qc_region_start(ulong h, uint bucket_mask, uint cap_mask) {
-  return ((uint)(h >> 40) & bucket_mask) * (cap_mask + 1u);
+/* Where a class lives. The table has bucket_mask + 1 regions of cap_mask + 1
+ * slots; region r holds the classes whose smallest cell lies in
+ * [r * cells_per_region, (r + 1) * cells_per_region) (one region for the
+ * atomic insert, one per owning item for the owned insert). Inside it the
+ * home slot follows the smallest cell (scale: slots per cell, 32.32 fixed
+ * point) plus two bits of the other two, probing linearly from there.
+ * Neighbouring triangles of a coherent mesh share cells, so consecutive
+ * inserts touch neighbouring slots: a hashed home made every insert a cache
+ * miss, which was most of this stage's time at 100k triangles. */
+inline ulong qc_mix(uint3 t) { return (ulong)t.y * 0x9E3779B97F4A7C15ul ^ (ulong)t.z * 0xBF58476D1CE4E5B9ul; }
+inline uint qc_home(uint3 t, uint region_first, ulong scale, uint cap_mask) {
+  return ((uint)(((ulong)(t.x - region_first) * scale) >> 32) + (uint)(qc_mix(t) >> 62)) & cap_mask;
 }
+/* A slot: epoch in bits 56..63, a 24-bit tag of the other two cells in
+ * 32..55 (most probes of another class are rejected without reading its
+ * triangle), the class's first triangle in 0..31. */
+inline ulong qc_slot_key(uint3 t, uchar epoch) { return (ulong)epoch << 56 | (qc_mix(t) >> 40) << 32; }
 
-/* Pass 1 (GPUs), one item per triangle: canon[id] = its canonical triple,
- * and its class's slot in the table, whose value ends as the class's
- * smallest triangle index: a slot's class never changes once set, only its
- * index falls. The class of a slot's current index is recomputed from tris,
- * not read from canon: another item's canon write is not ordered before its
- * compare-and-swap across work-groups in OpenCL 1.2. */
-__kernel void insert_triangles(__global const uint* tris, uint n, __global volatile uint* table, uint cap_mask,
-                               __global uint* canon, __global uint* tri_slot) {
-  const uint id = get_global_id(0);
-  if (id >= n) return;
-  const uint3 t = qc_canonical_of(tris, id);
-  vstore3(t, id, canon);
-  uint i = (uint)qc_tri_hash(t.x, t.y, t.z) & cap_mask;
-  for (;;) {
-    uint cur = table[i];
-    if (cur == QC_EMPTY) {
-      cur = atomic_cmpxchg(&table[i], QC_EMPTY, id);
-      if (cur == QC_EMPTY) break;
-    }
-    const uint3 o = qc_canonical_of(tris, cur);
-    if (o.x == t.x && o.y == t.y && o.z == t.z) {
-      atomic_min(&table[i], id);
-      break;
-    }
-    i = (i + 1) & cap_mask;
+/* The first triangle of class t, or QC_NO_CELL if none. */
+inline uint qc_first_of(__global const uint* tris, __global const ulong* table, uint cells_per_region, ulong scale,
+                        uint cap_mask, uchar epoch, uint3 t) {
+  const uint region = t.x / cells_per_region;
+  __global const ulong* slots = table + (ulong)region * (cap_mask + 1u);
+  const ulong key = qc_slot_key(t, epoch);
+  for (uint i = qc_home(t, region * cells_per_region, scale, cap_mask);; i = (i + 1) & cap_mask) {
+    const ulong s = slots[i];
+    if ((uchar)(s >> 56) != epoch) return QC_NO_CELL;
+    if ((s & QC_SLOT_HI) == key && qc_same(qc_canonical_of(tris, (uint)s), t)) return (uint)s;
   }
-  tri_slot[id] = i;
 }
 
-/* Pass 1 (CPU devices), one item per region: the item walks every triangle
+inline void qc_mark_used(__global const uint* tris, uint id, __global uchar* used, uchar epoch) {
+  /* Items may mark one cell together: they store the same byte. */
+  used[tris[3 * (ulong)id]] = epoch;
+  used[tris[3 * (ulong)id + 1]] = epoch;
+  used[tris[3 * (ulong)id + 2]] = epoch;
+}
+
+/* Insert (CPU devices), one item per region: the item walks every triangle
  * in order and inserts those of its region with plain stores, so a class's
  * first triangle is simply the first one seen and no atomics are needed
  * (compare-and-swap per triangle was most of this stage on PoCL). Items
- * share no slot and no triangle. */
-__kernel void insert_triangles_owned(__global const uint* tris, uint n, __global uint* table, uint bucket_mask,
-                                     uint cap_mask, __global uint* canon, __global uint* tri_slot) {
+ * share no slot and no triangle; skipping another region's triangle costs
+ * three loads and two compares. With `decide` (no drop_opposite) a
+ * triangle's fate is known right there: the item also writes it, counts it
+ * in its own row of `counts` (kept, duplicate, opposite per block of
+ * QC_DEDUPE_BLOCK triangles) and marks a kept triangle's cells. */
+__kernel void insert_triangles_owned(__global const uint* restrict tris, uint n, __global ulong* restrict table,
+                                     uint regions, uint cells_per_region, ulong scale, uint cap_mask, uchar epoch,
+                                     int decide, uint blocks, __global uchar* restrict fates,
+                                     __global uchar* restrict used, __global uint* restrict counts) {
   const uint region = get_global_id(0);
-  if (region > bucket_mask) return;
+  if (region >= regions) return;
+  const uint lo = region * cells_per_region, hi = lo + cells_per_region;
+  __global ulong* slots = table + (ulong)region * (cap_mask + 1u);
+  __global uint* row = counts + 3ul * region * blocks;
+  if (decide)
+    for (uint j = 0; j < 3 * blocks; ++j) row[j] = 0;
   for (uint id = 0; id < n; ++id) {
-    const uint3 t = qc_canonical_of(tris, id);
-    const ulong h = qc_tri_hash(t.x, t.y, t.z);
-    if (((uint)(h >> 40) & bucket_mask) != region) continue;
-    vstore3(t, id, canon);
-    const uint base = region * (cap_mask + 1u);
-    uint i = (uint)h & cap_mask;
-    for (;;) {
-      const uint cur = table[base + i];
-      if (cur == QC_EMPTY) {
-        table[base + i] = id;
+    const uint x = tris[3 * (ulong)id], y = tris[3 * (ulong)id + 1], z = tris[3 * (ulong)id + 2];
+    const uint m = min(x, min(y, z));
+    if (m < lo || m >= hi) continue;
+    const uint3 t = qc_canonical(x, y, z);
+    const ulong key = qc_slot_key(t, epoch);
+    int first = 1;
+    for (uint i = qc_home(t, lo, scale, cap_mask);; i = (i + 1) & cap_mask) {
+      const ulong s = slots[i];
+      if ((uchar)(s >> 56) != epoch) {
+        slots[i] = key | id;
         break;
       }
-      const uint3 o = vload3(cur, canon);
-      if (o.x == t.x && o.y == t.y && o.z == t.z) break;
-      i = (i + 1) & cap_mask;
+      if ((s & QC_SLOT_HI) == key && qc_same(qc_canonical_of(tris, (uint)s), t)) {
+        first = 0;
+        break;
+      }
     }
-    tri_slot[id] = base + i;
+    if (!decide) continue;
+    fates[id] = first ? 0 : 1;
+    row[3 * (id / QC_DEDUPE_BLOCK) + (first ? 0 : 1)] += 1;
+    if (first) qc_mark_used(tris, id, used, epoch);
   }
 }
 
-/* The first occurrence of the class of t, or QC_EMPTY if it never occurs. */
-inline uint qc_first_of(__global const uint* canon, __global const uint* table, uint bucket_mask, uint cap_mask,
-                        const uint3 t) {
-  const ulong h = qc_tri_hash(t.x, t.y, t.z);
-  const uint base = qc_region_start(h, bucket_mask, cap_mask);
-  for (uint i = (uint)h & cap_mask;; i = (i + 1) & cap_mask) {
-    const uint cur = table[base + i];
-    if (cur == QC_EMPTY) return QC_EMPTY;
-    const uint3 o = vload3(cur, canon);
-    if (o.x == t.x && o.y == t.y && o.z == t.z) return cur;
+/* Insert (GPUs), one item per triangle, one region: the slot's id ends as
+ * the class's smallest triangle index (compare-and-swap into a slot of an
+ * older epoch, then atom_min, which keeps the epoch and tag bits, equal for
+ * the class). A slot's class never changes once set, only its index falls;
+ * the class of a slot is read from tris, which no item writes. */
+#pragma OPENCL EXTENSION cl_khr_int64_base_atomics : enable
+#pragma OPENCL EXTENSION cl_khr_int64_extended_atomics : enable
+__kernel void insert_triangles(__global const uint* restrict tris, uint n, __global volatile ulong* table, ulong scale,
+                               uint cap_mask, uchar epoch) {
+  const uint id = get_global_id(0);
+  if (id >= n) return;
+  const uint3 t = qc_canonical_of(tris, id);
+  const ulong key = qc_slot_key(t, epoch);
+  for (uint i = qc_home(t, 0, scale, cap_mask);; i = (i + 1) & cap_mask) {
+    ulong cur = table[i];
+    while ((uchar)(cur >> 56) != epoch) {
+      const ulong seen = atom_cmpxchg(&table[i], cur, key | id);
+      if (seen == cur) return;
+      cur = seen;
+    }
+    if ((cur & QC_SLOT_HI) == key && qc_same(qc_canonical_of(tris, (uint)cur), t)) {
+      atom_min(&table[i], key | id);
+      return;
+    }
   }
 }
 
-/* 0 kept, 1 duplicate, 2 opposite. */
-inline int qc_fate(__global const uint* canon, __global const uint* table, __global const uint* tri_slot,
-                   uint bucket_mask, uint cap_mask, uint id, int drop_opposite) {
-  const uint first = table[tri_slot[id]];
-  if (drop_opposite) {
-    const uint first_reversed = qc_first_of(canon, table, bucket_mask, cap_mask, vload3(id, canon).xzy);
-    if (first_reversed != QC_EMPTY && first_reversed < first) return 2;
-  }
-  return id == first ? 0 : 1;
-}
-
-/* Per block: kept, duplicate and opposite counts; marks the cells of kept triangles. */
-__kernel void classify_triangles(__global const uint* tris, uint n, uint per_item, __global const uint* table,
-                                 uint bucket_mask, uint cap_mask, int drop_opposite, __global const uint* canon,
-                                 __global const uint* tri_slot, __global uint* block_counts,
-                                 __global uchar* used, __global uchar* fates) {
+/* After an insert that did not decide: per block of QC_DEDUPE_BLOCK
+ * triangles (one item each), fates, counts in row 0 and used marks. */
+__kernel void classify_triangles(__global const uint* restrict tris, uint n, __global const ulong* restrict table,
+                                 uint cells_per_region, ulong scale, uint cap_mask, uchar epoch, int drop_opposite,
+                                 __global uchar* restrict fates, __global uchar* restrict used,
+                                 __global uint* restrict counts) {
   ulong begin, end;
-  qc_range(n, per_item, &begin, &end);
+  qc_range(n, QC_DEDUPE_BLOCK, &begin, &end);
   if (begin >= n) return;
   uint kept = 0, duplicate = 0, opposite = 0;
-  for (ulong id = begin; id < end; ++id) {
-    const int f = qc_fate(canon, table, tri_slot, bucket_mask, cap_mask, (uint)id, drop_opposite);
+  for (uint id = (uint)begin; id < (uint)end; ++id) {
+    const uint3 t = qc_canonical_of(tris, id);
+    const uint first = qc_first_of(tris, table, cells_per_region, scale, cap_mask, epoch, t);
+    int f = id == first ? 0 : 1;
+    if (drop_opposite) {
+      const uint first_reversed = qc_first_of(tris, table, cells_per_region, scale, cap_mask, epoch, t.xzy);
+      if (first_reversed != QC_NO_CELL && first_reversed < first) f = 2;
+    }
     fates[id] = (uchar)f;
     kept += f == 0;
     duplicate += f == 1;
     opposite += f == 2;
-    if (f == 0) {
-      used[tris[3 * id]] = 1;
-      used[tris[3 * id + 1]] = 1;
-      used[tris[3 * id + 2]] = 1;
-    }
+    if (f == 0) qc_mark_used(tris, id, used, epoch);
   }
   const size_t g = get_global_id(0);
-  block_counts[3 * g] = kept;
-  block_counts[3 * g + 1] = duplicate;
-  block_counts[3 * g + 2] = opposite;
+  counts[3 * g] = kept;
+  counts[3 * g + 1] = duplicate;
+  counts[3 * g + 2] = opposite;
 }
 
-/* Per block of cells: how many are used. */
-__kernel void count_used(__global const uchar* used, uint cell_count, uint per_item, __global uint* block_count) {
+/* Used cells numbered in cell order: remap[c] = output vertex of cell c,
+ * out[vc_offset + o] = the cell of output vertex o. An item's first number
+ * is the count of used cells before its range, which it counts itself (a
+ * byte compare per cell; cheaper on a CPU device than another command).
+ * The last item writes the total. */
+__kernel void number_used(__global const uchar* restrict used, uint cell_count, uint per_item, uchar epoch,
+                          __global uint* restrict remap, __global uint* restrict out, ulong vc_offset) {
   ulong begin, end;
   qc_range(cell_count, per_item, &begin, &end);
   if (begin >= cell_count) return;
-  uint n = 0;
-  for (ulong c = begin; c < end; ++c) n += used[c];
-  block_count[get_global_id(0)] = n;
-}
-
-/* remap[c] = output vertex of cell c (in cell order); vertex_cells[o] = c. */
-__kernel void number_used(__global const uchar* used, uint cell_count, uint per_item,
-                          __global const uint* block_offset, __global uint* remap, __global uint* vertex_cells) {
-  ulong begin, end;
-  qc_range(cell_count, per_item, &begin, &end);
-  if (begin >= cell_count) return;
-  uint o = block_offset[get_global_id(0)];
-  for (ulong c = begin; c < end; ++c) {
-    if (used[c]) {
-      remap[c] = o;
-      vertex_cells[o] = (uint)c;
-      ++o;
-    } else {
-      remap[c] = QC_NO_CELL;
-    }
+  uint o = 0;
+  for (uint c = 0; c < (uint)begin; ++c) o += used[c] == epoch;
+  __global uint* vertex_cells = out + vc_offset;
+  for (uint c = (uint)begin; c < (uint)end; ++c) {
+    if (used[c] != epoch) continue;
+    remap[c] = o;
+    vertex_cells[o] = c;
+    ++o;
   }
+  if (end == cell_count) out[QC_DD_USED] = o;
 }
 
-/* Kept triangles in input order, corners renumbered, in input corner order. */
-__kernel void write_kept(__global const uint* tris, uint n, uint per_item, __global const uchar* fates,
-                         __global const uint* block_offset, __global const uint* remap, __global uint* indices) {
-  ulong begin, end;
-  qc_range(n, per_item, &begin, &end);
-  if (begin >= n) return;
-  ulong o = 3 * (ulong)block_offset[get_global_id(0)];
-  for (ulong id = begin; id < end; ++id) {
+/* Kept triangles in input order, corners renumbered, in input corner order,
+ * at out[idx_offset...]. Item g covers blocks [g * blocks_per_item, ...); its
+ * first output is the kept count of the blocks before, over every row of
+ * counts. The last item writes the totals. */
+__kernel void write_kept(__global const uint* restrict tris, uint n, uint blocks_per_item, uint blocks,
+                         uint rows, __global const uint* restrict counts, __global const uchar* restrict fates,
+                         __global const uint* restrict remap, __global uint* restrict out, ulong idx_offset) {
+  const uint b0 = get_global_id(0) * blocks_per_item;
+  if (b0 >= blocks) return;
+  const uint b1 = min(blocks, b0 + blocks_per_item);
+  ulong o = 0;
+  for (uint r = 0; r < rows; ++r)
+    for (uint b = 0; b < b0; ++b) o += counts[3 * (r * blocks + b)];
+  __global uint* indices = out + idx_offset;
+  const uint end = (uint)min((ulong)n, (ulong)b1 * QC_DEDUPE_BLOCK);
+  for (uint id = b0 * QC_DEDUPE_BLOCK; id < end; ++id) {
     if (fates[id] != 0) continue;
-    indices[o] = remap[tris[3 * id]];
-    indices[o + 1] = remap[tris[3 * id + 1]];
-    indices[o + 2] = remap[tris[3 * id + 2]];
-    o += 3;
+    indices[3 * o] = remap[tris[3 * (ulong)id]];
+    indices[3 * o + 1] = remap[tris[3 * (ulong)id + 1]];
+    indices[3 * o + 2] = remap[tris[3 * (ulong)id + 2]];
+    ++o;
+  }
+  if (b1 == blocks) {
+    uint kept = 0, duplicate = 0, opposite = 0;
+    for (uint j = 0; j < rows * blocks; ++j) {
+      kept += counts[3 * j];
+      duplicate += counts[3 * j + 1];
+      opposite += counts[3 * j + 2];
+    }
+    out[QC_DD_KEPT] = kept;
+    out[QC_DD_DUPLICATE] = duplicate;
+    out[QC_DD_OPPOSITE] = opposite;
   }
 }

@@ -2,52 +2,70 @@
  * cell triples; those with corners in fewer than 3 distinct cells go. One
  * pass over the triangles, order preserved: each item writes its block's
  * survivors at the block's own start in a scratch array (3 * per_item slots
- * a block, so no count is needed first) and its count; after the host scans
- * the counts, gather_survivors copies each block's survivors to its offset.
- * The copy touches only survivors (about 1% of the input at a 1% target),
- * and untouched scratch pages are never faulted in on a CPU device. */
+ * a block, so no count is needed first) and its count; gather_survivors
+ * then copies each block's survivors to its offset. The copy touches only
+ * survivors (about 1% of the input at a 1% target), and untouched scratch
+ * pages are never faulted in on a CPU device. No host scan in between: each
+ * gather item sums the counts of the blocks before its range itself (a few
+ * thousand adds), so the host waits once, for the result. */
 #pragma OPENCL FP_CONTRACT OFF
 #include "layout.h"
 #include "common.h"
 
-/* A uint3, not a uint[3]: PoCL keeps private arrays on the stack. */
-inline int qc_corner_cells(__global const uint* indices, ulong t, uint vbase, int soup,
-                           __global const uint* vertex_cell, uint3* cells) {
-  uint3 v;
-  if (soup) v = (uint3)((uint)(3 * t), (uint)(3 * t + 1), (uint)(3 * t + 2));
-  else v = (uint3)(indices[3 * t], indices[3 * t + 1], indices[3 * t + 2]) - (uint3)(vbase);
-  const uint3 c = (uint3)(vertex_cell[v.x], vertex_cell[v.y], vertex_cell[v.z]);
-  *cells = c;
-  return !(c.x == c.y || c.y == c.z || c.x == c.z);
-}
-
-__kernel void write_block_survivors(__global const uint* indices, ulong tri_begin, ulong count, uint per_item,
-                                    uint vbase, int soup, __global const uint* vertex_cell,
-                                    __global uint* block_count, __global uint* scratch) {
+/* Block survivors, the mesh addressed in place (indices minus vbase) or as
+ * gathered corners (soup: corner 3t + k). Separate loops, restrict-qualified
+ * pointers: PoCL then keeps the loop as tight as the C++ one (the shared
+ * loop with a corner helper ran ~1.4x slower per core). */
+__kernel void write_block_survivors(__global const uint* restrict indices, ulong tri_begin, ulong count,
+                                    uint per_item, uint vbase, int soup, __global const uint* restrict vertex_cell,
+                                    __global uint* restrict block_count, __global uint* restrict scratch) {
   ulong begin, end;
   qc_range(count, per_item, &begin, &end);
   if (begin >= count) return;
-  ulong o = 3 * begin;
-  for (ulong i = begin; i < end; ++i) {
-    uint3 c;
-    if (!qc_corner_cells(indices, tri_begin + i, vbase, soup, vertex_cell, &c)) continue;
-    scratch[o] = c.x;
-    scratch[o + 1] = c.y;
-    scratch[o + 2] = c.z;
-    o += 3;
+  const uint m = (uint)(end - begin);
+  __global uint* dst = scratch + 3 * begin;
+  uint k = 0;
+  if (soup) {
+    __global const uint* vc = vertex_cell + 3 * (tri_begin + begin);
+    for (uint i = 0; i < m; ++i) {
+      const uint c0 = vc[3 * i], c1 = vc[3 * i + 1], c2 = vc[3 * i + 2];
+      if (c0 == c1 || c1 == c2 || c0 == c2) continue;
+      dst[3 * k] = c0;
+      dst[3 * k + 1] = c1;
+      dst[3 * k + 2] = c2;
+      ++k;
+    }
+  } else {
+    __global const uint* tri = indices + 3 * (tri_begin + begin);
+    for (uint i = 0; i < m; ++i) {
+      const uint c0 = vertex_cell[tri[3 * i] - vbase], c1 = vertex_cell[tri[3 * i + 1] - vbase],
+                 c2 = vertex_cell[tri[3 * i + 2] - vbase];
+      if (c0 == c1 || c1 == c2 || c0 == c2) continue;
+      dst[3 * k] = c0;
+      dst[3 * k + 1] = c1;
+      dst[3 * k + 2] = c2;
+      ++k;
+    }
   }
-  block_count[get_global_id(0)] = (uint)((o - 3 * begin) / 3);
+  block_count[get_global_id(0)] = k;
 }
 
-/* Block g's survivors, from its scratch start to its scanned offset. */
-__kernel void gather_survivors(__global const uint* scratch, ulong count, uint per_item,
-                               __global const uint* block_count, __global const uint* block_offset,
-                               __global uint* out) {
-  const size_t g = get_global_id(0);
-  const ulong begin = (ulong)g * per_item;
-  if (begin >= count) return;
-  const ulong n = 3 * (ulong)block_count[g];
-  __global const uint* src = scratch + 3 * begin;
-  __global uint* dst = out + 3 * (ulong)block_offset[g];
-  for (ulong j = 0; j < n; ++j) dst[j] = src[j];
+/* Blocks [g * blocks_per_item, ...) of item g, from their scratch starts to
+ * out[1 + 3 * (survivors before)]; the last item writes the total to out[0]. */
+__kernel void gather_survivors(__global const uint* restrict scratch, ulong count, uint per_item, uint blocks,
+                               uint blocks_per_item, __global const uint* restrict block_count,
+                               __global uint* restrict out) {
+  const uint b0 = get_global_id(0) * blocks_per_item;
+  if (b0 >= blocks) return;
+  const uint b1 = min(blocks, b0 + blocks_per_item);
+  ulong o = 0;
+  for (uint b = 0; b < b0; ++b) o += block_count[b];
+  for (uint b = b0; b < b1; ++b) {
+    const uint n = 3 * block_count[b];
+    __global const uint* src = scratch + 3 * (ulong)b * per_item;
+    __global uint* dst = out + 1 + 3 * o;
+    for (uint j = 0; j < n; ++j) dst[j] = src[j];
+    o += block_count[b];
+  }
+  if (b1 == blocks) out[0] = (uint)o;
 }

@@ -256,6 +256,31 @@ TEST(OpenCLStages, BuffersEqualTheReference) {
   expect_same_stages(shuffled(m, 9), 100.0f, ocl::Accumulation::kPrivate, size_t(1) << 20);
 }
 
+// dedupe_compact against the reference with both inserts (the owned one
+// CPU devices use and the compare-and-swap one GPUs use).
+void expect_same_dedupe(const TriangleCells& t, size_t cell_count, ocl::OpenClBackend& cl) {
+  auto cpu = make_cpu_backend();
+  for (bool opp : {false, true}) {
+    CompactMesh ca, cc;
+    ASSERT_TRUE(cpu->dedupe_compact(t, cell_count, opp, &ca).ok());
+    const Status st = cl.dedupe_compact(t, cell_count, opp, &cc);
+    ASSERT_TRUE(st.ok()) << st.message;
+    EXPECT_EQ(ca.indices, cc.indices);
+    EXPECT_EQ(ca.vertex_cells, cc.vertex_cells);
+    EXPECT_EQ(ca.dropped_duplicate, cc.dropped_duplicate);
+    EXPECT_EQ(ca.dropped_opposite, cc.dropped_opposite);
+  }
+}
+
+std::unique_ptr<ocl::OpenClBackend> dedupe_backend(ocl::DedupeInsert insert) {
+  ocl::BackendConfig cfg;
+  cfg.dedupe = insert;
+  Status st;
+  auto cl = ocl::create_backend(cfg, &st);
+  EXPECT_TRUE(cl) << st.message;
+  return cl;
+}
+
 TEST(OpenCLStages, DedupeWithManyDuplicatesAndOpposites) {
   // Random triples over few cells: every class repeats in both windings.
   std::mt19937 rng(4);
@@ -266,18 +291,53 @@ TEST(OpenCLStages, DedupeWithManyDuplicatesAndOpposites) {
     if (a == b || b == c || a == c) continue;
     t.cells.insert(t.cells.end(), {a, b, c});
   }
-  auto cpu = make_cpu_backend();
-  Status st;
-  auto cl = make_opencl_backend("", &st);
-  ASSERT_TRUE(cl) << st.message;
-  for (bool opp : {false, true}) {
-    CompactMesh ca, cc;
-    ASSERT_TRUE(cpu->dedupe_compact(t, cells + 5, opp, &ca).ok());
-    ASSERT_TRUE(cl->dedupe_compact(t, cells + 5, opp, &cc).ok());
-    EXPECT_EQ(ca.indices, cc.indices);
-    EXPECT_EQ(ca.vertex_cells, cc.vertex_cells);
-    EXPECT_EQ(ca.dropped_duplicate, cc.dropped_duplicate);
-    EXPECT_EQ(ca.dropped_opposite, cc.dropped_opposite);
+  for (auto insert : {ocl::DedupeInsert::kOwned, ocl::DedupeInsert::kAtomic}) {
+    auto cl = dedupe_backend(insert);
+    ASSERT_TRUE(cl);
+    // Unused cells past the used ones, and a single cell region.
+    expect_same_dedupe(t, cells + 5, *cl);
+    TriangleCells one;
+    one.cells = {0, 1, 2, 1, 2, 0, 2, 1, 0};
+    expect_same_dedupe(one, 3, *cl);
+  }
+}
+
+TEST(OpenCLStages, DedupeReusedAcrossManyCalls) {
+  // Slots and cell marks are not cleared between calls but carry an 8-bit
+  // epoch: more than 255 calls of different sizes on one backend (the epoch
+  // wraps, and the table grows and shrinks under earlier calls' slots) must
+  // each equal the reference. The first call alone uses cells 3000 and up,
+  // so its marks are still there when its epoch comes round again.
+  std::mt19937 rng(11);
+  TriangleCells all;
+  const uint32_t cells = 3000;
+  while (all.cells.size() < 3 * 30000) {
+    const uint32_t a = rng() % cells, b = (a + 1 + rng() % 40) % cells, c = (a + 41 + rng() % 40) % cells;
+    all.cells.insert(all.cells.end(), {a, b, c});
+    if (rng() % 4 == 0) all.cells.insert(all.cells.end(), {b, c, a});  // a rotated duplicate
+    if (rng() % 8 == 0) all.cells.insert(all.cells.end(), {a, c, b});  // the opposite winding
+  }
+  for (auto insert : {ocl::DedupeInsert::kOwned, ocl::DedupeInsert::kAtomic}) {
+    auto cl = dedupe_backend(insert);
+    ASSERT_TRUE(cl);
+    for (int call = 0; call < 300; ++call) {
+      const size_t n = call % 7 == 0 ? all.cells.size() / 3 : 1 + rng() % 3000;
+      TriangleCells t;
+      t.cells.assign(all.cells.begin(), all.cells.begin() + std::ptrdiff_t(3 * n));
+      if (call == 0)
+        for (uint32_t& c : t.cells) c += cells;
+      const size_t cell_count = 2 * cells + call % 5;
+      auto cpu = make_cpu_backend();
+      const bool opp = call % 3 == 0;
+      CompactMesh ca, cc;
+      ASSERT_TRUE(cpu->dedupe_compact(t, cell_count, opp, &ca).ok());
+      const Status st = cl->dedupe_compact(t, cell_count, opp, &cc);
+      ASSERT_TRUE(st.ok()) << st.message;
+      ASSERT_EQ(ca.indices, cc.indices) << "call " << call;
+      ASSERT_EQ(ca.vertex_cells, cc.vertex_cells) << "call " << call;
+      ASSERT_EQ(ca.dropped_duplicate, cc.dropped_duplicate) << "call " << call;
+      ASSERT_EQ(ca.dropped_opposite, cc.dropped_opposite) << "call " << call;
+    }
   }
 }
 

@@ -17,6 +17,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <map>
+#include <memory>
 #include <numeric>
 
 #include "core/quadric.h"
@@ -53,7 +54,8 @@ constexpr size_t kLocal = 64;
 constexpr size_t kRange = 1;
 constexpr cl_uint kVertexBlock = 4096;  // vertices per item
 constexpr cl_uint kTriBlock = 4096;     // triangles per item
-constexpr cl_uint kCellBlock = 16384;   // cells per item
+constexpr cl_uint kDedupeBlock = 2048;  // triangles per dedupe count (QC_DEDUPE_BLOCK)
+constexpr size_t kDedupeHeader = 8;     // words before the dedupe output (kept, used, duplicate, opposite)
 
 uint64_t next_pow2(uint64_t v) {
   uint64_t p = 1;
@@ -97,7 +99,6 @@ class Backend final : public OpenClBackend {
         {"dedupe_compact.cl", "insert_triangles", &k_insert_tris_},
         {"dedupe_compact.cl", "insert_triangles_owned", &k_insert_owned_},
         {"dedupe_compact.cl", "classify_triangles", &k_classify_},
-        {"dedupe_compact.cl", "count_used", &k_count_used_},
         {"dedupe_compact.cl", "number_used", &k_number_used_},
         {"dedupe_compact.cl", "write_kept", &k_write_kept_},
     };
@@ -425,8 +426,10 @@ class Backend final : public OpenClBackend {
     std::vector<TriBatch> batches;
     std::vector<Mem> keep;
     if (Status s = triangle_batches(mesh, first, count, cells, &batches, &keep); !s.ok()) return s;
+    const bool host_out = (rt_->device().type & CL_DEVICE_TYPE_CPU) != 0;
+    const cl_uint units = std::max<cl_uint>(1, rt_->device().compute_units);
     for (const TriBatch& b : batches) {
-      const size_t blocks = (b.count + kTriBlock - 1) / kTriBlock;
+      const cl_uint blocks = cl_uint((b.count + kTriBlock - 1) / kTriBlock);
       if (Status s = ensure(&block_counts_, blocks * 4); !s.ok()) return s;
       if (Status s = ensure(&survivor_scratch_, size_t(b.count) * 12); !s.ok()) return s;
       if (Status s = set_args(k_block_survivors_.get(), b.indices, b.tri_begin, b.count, kTriBlock, b.vbase, b.soup,
@@ -434,24 +437,56 @@ class Backend final : public OpenClBackend {
           !s.ok())
         return s;
       if (Status s = enqueue(k_block_survivors_.get(), blocks, kRange); !s.ok()) return s;
-      uint64_t total = 0;
-      if (Status s = exclusive_scan(blocks, &total); !s.ok()) return s;
-      out->dropped_degenerate += b.count - total;
-      if (total == 0) continue;
-      if (Status s = ensure(&survivors_, total * 12); !s.ok()) return s;
-      if (Status s = set_args(k_gather_survivors_.get(), survivor_scratch_.mem.get(), b.count, kTriBlock,
-                              block_counts_.mem.get(), block_offsets_.mem.get(), survivors_.mem.get());
+      // Survivors: a count word, then the cell triples. On CPU devices in
+      // host memory of the largest size (only what is written is touched),
+      // mapped once; elsewhere a device buffer read in two steps.
+      const size_t words = 1 + 3 * size_t(b.count);
+      cl_mem outm = nullptr;
+      if (host_out) {
+        if (Status s = ensure_host_output(&survivors_host_, words); !s.ok()) return s;
+        outm = survivors_host_.mem.get();
+      } else {
+        if (Status s = ensure(&survivors_, words * 4); !s.ok()) return s;
+        outm = survivors_.mem.get();
+      }
+      const cl_uint items = std::min<cl_uint>(blocks, 4 * units);
+      const cl_uint per = (blocks + items - 1) / items;
+      if (Status s = set_args(k_gather_survivors_.get(), survivor_scratch_.mem.get(), b.count, kTriBlock, blocks, per,
+                              block_counts_.mem.get(), outm);
           !s.ok())
         return s;
-      if (Status s = enqueue(k_gather_survivors_.get(), blocks, kRange); !s.ok()) return s;
+      if (Status s = enqueue(k_gather_survivors_.get(), (blocks + per - 1) / per, kRange); !s.ok()) return s;
       const size_t old = out->cells.size();
-      out->cells.resize(old + 3 * total);
-      if (Status s = read(survivors_.mem.get(), 0, total * 12, out->cells.data() + old); !s.ok()) return s;
+      if (host_out) {
+        cl_int err = CL_SUCCESS;
+        void* mapped = clEnqueueMapBuffer(rt_->queue(), outm, CL_TRUE, CL_MAP_READ, 0, words * 4, 0, nullptr, nullptr, &err);
+        if (err != CL_SUCCESS) return cl_error("clEnqueueMapBuffer in remap_filter_triangles", err);
+        const uint32_t* res = static_cast<const uint32_t*>(mapped);
+        const uint32_t total = res[0];
+        if (total <= b.count) {
+          out->dropped_degenerate += b.count - total;
+          out->cells.insert(out->cells.end(), res + 1, res + 1 + 3 * size_t(total));
+        }
+        err = clEnqueueUnmapMemObject(rt_->queue(), outm, mapped, 0, nullptr, nullptr);
+        if (err != CL_SUCCESS) return cl_error("clEnqueueUnmapMemObject in remap_filter_triangles", err);
+        if (total > b.count) return Status::error(StatusCode::kBackendError, "opencl: survivor count out of range");
+      } else {
+        cl_uint total = 0;
+        if (Status s = read(outm, 0, 4, &total); !s.ok()) return s;
+        if (total > b.count) return Status::error(StatusCode::kBackendError, "opencl: survivor count out of range");
+        out->dropped_degenerate += b.count - total;
+        out->cells.resize(old + 3 * size_t(total));
+        if (Status s = read(outm, 4, size_t(total) * 12, out->cells.data() + old); !s.ok()) return s;
+      }
     }
-    return finish_stage();
+    return finish_stage(/*waited=*/true);
   }
 
   // ------------------------------------------------------------ dedupe_compact
+  // Every command is queued and the host waits once, on the final map of
+  // the output buffer: on PoCL a wait costs tens of microseconds (a thread
+  // hand-off each way), more than the whole stage's work at small inputs,
+  // while a queued command costs a few. See kernels/dedupe_compact.cl.
   Status dedupe_compact(const TriangleCells& triangles, size_t cell_count, bool drop_opposite,
                         CompactMesh* out) override {
     stage_ = "dedupe_compact";
@@ -465,101 +500,123 @@ class Backend final : public OpenClBackend {
       return Status::error(StatusCode::kInvalidArgument, "dedupe_compact: more than 2^32-1 triangles or cells");
     if (n * 12 > device_max_alloc_)
       return Status::error(StatusCode::kOutOfMemory, "opencl: surviving triangles exceed the device's largest allocation");
-    if (Status s = ensure(&tris_, n * 12); !s.ok()) return s;
-    if (Status s = write(tris_.mem.get(), 0, n * 12, triangles.cells.data()); !s.ok()) return s;
-    // CPU devices: one item per table region, each walking the triangles in
-    // order with plain stores (no atomics). Regions hold up to 4n/P + 1
-    // classes each, so even one region taking every class cannot fill.
-    // GPUs: one item per triangle with compare-and-swap.
+    // The triangles are read in place (no copy on CPU devices).
+    Mem tris;
+    if (Status s = host_buffer(triangles.cells.data(), n * 12, &tris); !s.ok()) return s;
+
+    // CPU devices: one item per table region (a range of smallest cells),
+    // each walking the triangles in order with plain stores (no atomics). A
+    // region has more slots than there are triangles, so even one region
+    // taking every class cannot fill. GPUs: one region, one item per
+    // triangle with compare-and-swap.
     const DeviceInfo& d = rt_->device();
-    const uint64_t regions = (d.type & CL_DEVICE_TYPE_CPU)
-                                 ? std::min<uint64_t>(4, next_pow2(std::max<cl_uint>(1, d.compute_units)))
-                                 : 0;
-    const bool owned = regions > 0 && 4 * next_pow2(4 * n / regions + 1) * regions <= device_max_alloc_;
-    const uint64_t region_cap = owned ? next_pow2(4 * n / regions + 1) : next_pow2(std::max<uint64_t>(16, 2 * n));
-    const uint64_t cap = owned ? region_cap * regions : region_cap;
+    bool owned = (d.type & CL_DEVICE_TYPE_CPU) != 0;
+    if (cfg_.dedupe == DedupeInsert::kOwned) owned = true;
+    if (cfg_.dedupe == DedupeInsert::kAtomic) owned = false;
+    const uint64_t regions = owned ? std::min<uint64_t>({4, next_pow2(std::max<cl_uint>(1, d.compute_units)), cell_count}) : 1;
+    const cl_uint cells_per_region = cl_uint((cell_count + regions - 1) / regions);
+    const uint64_t region_cap = owned ? next_pow2(n + 1) : next_pow2(std::max<uint64_t>(16, 2 * n));
+    const uint64_t cap = region_cap * regions;
+    if (cap * 8 > device_max_alloc_)
+      return Status::error(StatusCode::kOutOfMemory, "opencl: dedupe table exceeds the device's largest allocation");
     const cl_uint cap_mask = cl_uint(region_cap - 1);
-    const cl_uint bucket_mask = owned ? cl_uint(regions - 1) : 0;
-    if (Status s = ensure(&tri_table_, cap * 4); !s.ok()) return s;
-    const cl_uint empty = 0xffffffffu;
-    if (Status s = fill(&tri_table_, &empty, 4, cap * 4); !s.ok()) return s;
-    if (Status s = ensure(&canon_, n * 12); !s.ok()) return s;
-    if (Status s = ensure(&tri_slot_, n * 4); !s.ok()) return s;
+    // Slots per cell, 32.32 fixed point: (cell - first) * scale < region_cap * 2^32.
+    const cl_ulong scale = cl_ulong((region_cap << 32) / cells_per_region);
+    const size_t cells_bytes = round_up(cell_count, 4);
+
+    // Slots and marks of earlier calls read as empty while the epoch differs;
+    // new buffers and a wrapped epoch start from zeros (epoch 0 is never used).
+    bool clear = ++dd_epoch_ == 0;
+    if (clear) dd_epoch_ = 1;
+    const bool new_table = !dd_table_.mem || dd_table_.bytes < cap * 8;
+    const bool new_used = !used_.mem || used_.bytes < cells_bytes;
+    if (Status s = ensure(&dd_table_, cap * 8); !s.ok()) return s;
+    if (Status s = ensure(&used_, cells_bytes); !s.ok()) return s;
+    const cl_ulong zero64 = 0;
+    if (clear || new_table)
+      if (Status s = fill(&dd_table_, &zero64, 8, dd_table_.bytes / 8 * 8); !s.ok()) return s;
+    if (clear || new_used)
+      if (Status s = fill(&used_, &zero64, 4, used_.bytes / 4 * 4); !s.ok()) return s;
+    const cl_uchar epoch = dd_epoch_;
+
+    const cl_uint blocks = cl_uint((n + kDedupeBlock - 1) / kDedupeBlock);
+    const bool decide = owned && !drop_opposite;
+    const cl_uint rows = decide ? cl_uint(regions) : 1;
     if (Status s = ensure(&fates_, n); !s.ok()) return s;
+    if (Status s = ensure(&block_counts3_, size_t(rows) * blocks * 12); !s.ok()) return s;
+    if (Status s = ensure(&remap_, cell_count * 4); !s.ok()) return s;
+
+    // The output: header, indices, vertex cells, in host memory at their
+    // largest sizes (kernels write only what survives, and only that is
+    // copied out). The buffer is remade only when it must grow.
+    const size_t idx_offset = kDedupeHeader, vc_offset = kDedupeHeader + 3 * n;
+    const size_t out_words = vc_offset + cell_count;
+    if (Status s = ensure_host_output(&dd_out_, out_words); !s.ok()) return s;
+    cl_mem outm = dd_out_.mem.get();
+
     if (owned) {
-      if (Status s = set_args(k_insert_owned_.get(), tris_.mem.get(), cl_uint(n), tri_table_.mem.get(), bucket_mask,
-                              cap_mask, canon_.mem.get(), tri_slot_.mem.get());
+      const cl_int dec = decide ? 1 : 0;
+      if (Status s = set_args(k_insert_owned_.get(), tris.get(), cl_uint(n), dd_table_.mem.get(), cl_uint(regions),
+                              cells_per_region, scale, cap_mask, epoch, dec, blocks, fates_.mem.get(), used_.mem.get(),
+                              block_counts3_.mem.get());
           !s.ok())
         return s;
       if (Status s = enqueue(k_insert_owned_.get(), regions, 1); !s.ok()) return s;
     } else {
-      if (Status s = set_args(k_insert_tris_.get(), tris_.mem.get(), cl_uint(n), tri_table_.mem.get(), cap_mask,
-                              canon_.mem.get(), tri_slot_.mem.get());
+      if (Status s = set_args(k_insert_tris_.get(), tris.get(), cl_uint(n), dd_table_.mem.get(), scale, cap_mask, epoch);
           !s.ok())
         return s;
       if (Status s = enqueue(k_insert_tris_.get(), n); !s.ok()) return s;
     }
-
-    // Fates per block, used cells marked.
-    const size_t blocks = (n + kTriBlock - 1) / kTriBlock;
-    if (Status s = ensure(&used_, round_up(cell_count, 4)); !s.ok()) return s;
-    const cl_uchar zero8 = 0;
-    if (Status s = fill(&used_, &zero8, 1, round_up(cell_count, 4)); !s.ok()) return s;
-    if (Status s = ensure(&block_counts3_, blocks * 12); !s.ok()) return s;
-    const cl_int drop = drop_opposite ? 1 : 0;
-    if (Status s = set_args(k_classify_.get(), tris_.mem.get(), cl_uint(n), kTriBlock, tri_table_.mem.get(),
-                            bucket_mask, cap_mask, drop, canon_.mem.get(), tri_slot_.mem.get(), block_counts3_.mem.get(), used_.mem.get(),
-                            fates_.mem.get());
-        !s.ok())
-      return s;
-    if (Status s = enqueue(k_classify_.get(), blocks, kRange); !s.ok()) return s;
-    std::vector<uint32_t> counts3(blocks * 3);
-    if (Status s = read(block_counts3_.mem.get(), 0, blocks * 12, counts3.data()); !s.ok()) return s;
-    std::vector<uint32_t> kept_offset(blocks);
-    uint64_t kept = 0;
-    for (size_t b = 0; b < blocks; ++b) {
-      kept_offset[b] = uint32_t(kept);
-      kept += counts3[3 * b];
-      out->dropped_duplicate += counts3[3 * b + 1];
-      out->dropped_opposite += counts3[3 * b + 2];
-    }
-
-    // Used cells, renumbered in cell order.
-    const size_t cblocks = (cell_count + kCellBlock - 1) / kCellBlock;
-    if (Status s = ensure(&block_counts_, cblocks * 4); !s.ok()) return s;
-    if (Status s = set_args(k_count_used_.get(), used_.mem.get(), cl_uint(cell_count), kCellBlock,
-                            block_counts_.mem.get());
-        !s.ok())
-      return s;
-    if (Status s = enqueue(k_count_used_.get(), cblocks, kRange); !s.ok()) return s;
-    uint64_t used = 0;
-    if (Status s = exclusive_scan(cblocks, &used); !s.ok()) return s;
-    if (Status s = ensure(&remap_, cell_count * 4); !s.ok()) return s;
-    if (Status s = ensure(&vertex_cells_, std::max<size_t>(4, used * 4)); !s.ok()) return s;
-    if (Status s = set_args(k_number_used_.get(), used_.mem.get(), cl_uint(cell_count), kCellBlock,
-                            block_offsets_.mem.get(), remap_.mem.get(), vertex_cells_.mem.get());
-        !s.ok())
-      return s;
-    if (Status s = enqueue(k_number_used_.get(), cblocks, kRange); !s.ok()) return s;
-
-    // Kept triangles, in input order and input corner order.
-    if (kept) {
-      if (Status s = ensure(&kept_offsets_, blocks * 4); !s.ok()) return s;
-      if (Status s = write(kept_offsets_.mem.get(), 0, blocks * 4, kept_offset.data()); !s.ok()) return s;
-      if (Status s = ensure(&out_indices_, kept * 12); !s.ok()) return s;
-      if (Status s = set_args(k_write_kept_.get(), tris_.mem.get(), cl_uint(n), kTriBlock, fates_.mem.get(),
-                              kept_offsets_.mem.get(), remap_.mem.get(), out_indices_.mem.get());
+    if (!decide) {
+      const cl_int drop = drop_opposite ? 1 : 0;
+      if (Status s = set_args(k_classify_.get(), tris.get(), cl_uint(n), dd_table_.mem.get(), cells_per_region, scale,
+                              cap_mask, epoch, drop, fates_.mem.get(), used_.mem.get(), block_counts3_.mem.get());
           !s.ok())
         return s;
-      if (Status s = enqueue(k_write_kept_.get(), blocks, kRange); !s.ok()) return s;
-      out->indices.resize(3 * kept);
-      if (Status s = read(out_indices_.mem.get(), 0, kept * 12, out->indices.data()); !s.ok()) return s;
+      if (Status s = enqueue(k_classify_.get(), blocks, kRange); !s.ok()) return s;
     }
-    out->vertex_cells.resize(used);
-    if (used) {
-      if (Status s = read(vertex_cells_.mem.get(), 0, used * 4, out->vertex_cells.data()); !s.ok()) return s;
+
+    // Used cells numbered; kept triangles written. A few items per compute
+    // unit at most: each scans what lies before its range.
+    const cl_uint units = std::max<cl_uint>(1, d.compute_units);
+    const cl_uint cell_items = cl_uint(std::clamp<size_t>(cell_count / 4096, 1, 2 * size_t(units)));
+    const cl_uint per_cells = cl_uint((cell_count + cell_items - 1) / cell_items);
+    if (Status s = set_args(k_number_used_.get(), used_.mem.get(), cl_uint(cell_count), per_cells, epoch,
+                            remap_.mem.get(), outm, cl_ulong(vc_offset));
+        !s.ok())
+      return s;
+    if (Status s = enqueue(k_number_used_.get(), cell_items, kRange); !s.ok()) return s;
+    const cl_uint tri_items = std::min<cl_uint>(blocks, 2 * units);
+    const cl_uint blocks_per_item = (blocks + tri_items - 1) / tri_items;
+    if (Status s = set_args(k_write_kept_.get(), tris.get(), cl_uint(n), blocks_per_item, blocks, rows,
+                            block_counts3_.mem.get(), fates_.mem.get(), remap_.mem.get(), outm, cl_ulong(idx_offset));
+        !s.ok())
+      return s;
+    if (Status s = enqueue(k_write_kept_.get(), (blocks + blocks_per_item - 1) / blocks_per_item, kRange); !s.ok())
+      return s;
+
+    // The one wait.
+    cl_int err = CL_SUCCESS;
+    void* mapped = clEnqueueMapBuffer(rt_->queue(), outm, CL_TRUE, CL_MAP_READ, 0, out_words * 4, 0, nullptr,
+                                      nullptr, &err);
+    if (err != CL_SUCCESS) return cl_error("clEnqueueMapBuffer in dedupe_compact", err);
+    const uint32_t* res = static_cast<const uint32_t*>(mapped);
+    const uint32_t kept = res[0], used = res[1];
+    out->dropped_duplicate = res[2];
+    out->dropped_opposite = res[3];
+    Status result = Status::success();
+    if (kept > n || used > cell_count || uint64_t(kept) + res[2] + res[3] != n)
+      result = Status::error(StatusCode::kBackendError, "opencl: dedupe_compact counts are inconsistent");
+    else {
+      out->indices.assign(res + idx_offset, res + idx_offset + 3 * size_t(kept));
+      out->vertex_cells.assign(res + vc_offset, res + vc_offset + used);
     }
-    return finish_stage();
+    // Queued, not waited for: the next command on the queue runs after it.
+    err = clEnqueueUnmapMemObject(rt_->queue(), outm, mapped, 0, nullptr, nullptr);
+    if (err != CL_SUCCESS) return cl_error("clEnqueueUnmapMemObject in dedupe_compact", err);
+    if (!result.ok()) return result;
+    return finish_stage(/*waited=*/true);
   }
 
  private:
@@ -608,9 +665,13 @@ class Backend final : public OpenClBackend {
     return Status::success();
   }
 
-  Status finish_stage() {
-    cl_int err = clFinish(rt_->queue());
-    if (err != CL_SUCCESS) return cl_error(std::string("clFinish after ") + stage_, err);
+  // waited: the caller already waited on a command queued after all of the
+  // stage's kernels (a blocking map or read), so their events are complete.
+  Status finish_stage(bool waited = false) {
+    if (!waited) {
+      cl_int err = clFinish(rt_->queue());
+      if (err != CL_SUCCESS) return cl_error(std::string("clFinish after ") + stage_, err);
+    }
     double t = 0;
     for (Event& e : events_) {
       cl_ulong a = 0, b = 0;
@@ -682,6 +743,35 @@ class Backend final : public OpenClBackend {
     if (Status s = host_buffer(p, bytes, &b->mem); !s.ok()) return s;
     b->bytes = bytes;
     *key = p;
+    return Status::success();
+  }
+
+  // An output buffer over host memory the kernels write and the host maps
+  // (no copy on CPU devices), of at least `words` words. Growing remakes it;
+  // the old one may still have an unmap queued, so the queue drains first
+  // (only when growing).
+  struct HostOutput {
+    std::unique_ptr<uint32_t[]> host;
+    Mem mem;
+    size_t words = 0;
+  };
+  Status ensure_host_output(HostOutput* o, size_t words) {
+    if (o->mem && o->words >= words) return Status::success();
+    if (o->mem) {
+      cl_int err = clFinish(rt_->queue());
+      if (err != CL_SUCCESS) return cl_error(std::string("clFinish in ") + stage_, err);
+      o->mem.reset();
+    }
+    const size_t want = std::max(words, o->words + o->words / 2);
+    // Not value-initialised: pages the kernels never write are never touched.
+    o->host.reset(new uint32_t[want]);
+    cl_int err = CL_SUCCESS;
+    o->mem.reset(clCreateBuffer(rt_->context(), CL_MEM_WRITE_ONLY | CL_MEM_USE_HOST_PTR, want * 4, o->host.get(), &err));
+    if (err != CL_SUCCESS) {
+      o->words = 0;
+      return cl_error(std::string("clCreateBuffer(host output) in ") + stage_, err);
+    }
+    o->words = want;
     return Status::success();
   }
 
@@ -823,22 +913,6 @@ class Backend final : public OpenClBackend {
     return Status::success();
   }
 
-  // block_counts_[0..n) -> block_offsets_ (exclusive prefix sum); the block
-  // counts are few (one per 4096 elements), so the host scans them.
-  Status exclusive_scan(size_t n, uint64_t* total) {
-    scan_.resize(n);
-    if (Status s = read(block_counts_.mem.get(), 0, n * 4, scan_.data()); !s.ok()) return s;
-    uint64_t sum = 0;
-    for (size_t i = 0; i < n; ++i) {
-      const uint32_t c = scan_[i];
-      scan_[i] = uint32_t(sum);
-      sum += c;
-    }
-    *total = sum;
-    if (Status s = ensure(&block_offsets_, n * 4); !s.ok()) return s;
-    return write(block_offsets_.mem.get(), 0, n * 4, scan_.data());
-  }
-
   Runtime* rt_;
   BackendConfig cfg_;
   uint64_t max_alloc_ = 0, device_max_alloc_ = 0;
@@ -849,7 +923,7 @@ class Backend final : public OpenClBackend {
 
   Kernel k_insert_keys_, k_rank_keys_, k_cells_from_slots_, k_acc_private_, k_merge_tables_, k_acc_atomic_,
       k_position_sums_, k_solve_cells_, k_vertex_min_, k_vertex_pick_, k_block_survivors_, k_gather_survivors_,
-      k_insert_tris_, k_insert_owned_, k_classify_, k_count_used_, k_number_used_, k_write_kept_;
+      k_insert_tris_, k_insert_owned_, k_classify_, k_number_used_, k_write_kept_;
 
   // The mesh.
   const float* mesh_pos_ = nullptr;
@@ -874,11 +948,13 @@ class Backend final : public OpenClBackend {
   std::vector<uint64_t> sort_scratch_keys_;
   Buffer quadrics_, private_tables_, locks_, zero_area_;
   Buffer sums_, best_bits_, best_vertex_, solve_params_, box_, reps_, errors_;
-  Buffer block_counts_, block_offsets_, survivors_;
+  Buffer block_counts_, survivors_;
   Buffer survivor_scratch_;
-  Buffer canon_, tri_slot_, fates_;  // dedupe: canonical triples, class slots, fates per triangle  // 3 cells a triangle of a batch; survivors written at their block's start
-  Buffer kept_offsets_, tris_, tri_table_, used_, block_counts3_, remap_, vertex_cells_, out_indices_;
-  std::vector<uint32_t> scan_;
+  // dedupe: the table, per-triangle fates, cell marks, per-block
+  // counts, the cell remap, and the output in host memory.
+  Buffer dd_table_, fates_, used_, block_counts3_, remap_;
+  cl_uchar dd_epoch_ = 0;
+  HostOutput dd_out_, survivors_host_;
 };
 
 uint64_t env_u64(const char* name) {
@@ -901,6 +977,12 @@ std::unique_ptr<OpenClBackend> create_backend(const BackendConfig& config, Statu
     if (const char* a = std::getenv("QUADCELL_CL_ACCUMULATE")) {
       if (std::string(a) == "atomic") cfg.accumulation = Accumulation::kAtomic;
       if (std::string(a) == "private") cfg.accumulation = Accumulation::kPrivate;
+    }
+  }
+  if (cfg.dedupe == DedupeInsert::kAuto) {
+    if (const char* a = std::getenv("QUADCELL_CL_DEDUPE")) {
+      if (std::string(a) == "atomic") cfg.dedupe = DedupeInsert::kAtomic;
+      if (std::string(a) == "owned") cfg.dedupe = DedupeInsert::kOwned;
     }
   }
   Runtime* rt = nullptr;

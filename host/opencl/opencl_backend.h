@@ -23,6 +23,7 @@ std::unique_ptr<ComputeBackend> make_opencl_backend(const std::string& device, S
 namespace ocl {
 
 enum class Accumulation { kAuto, kPrivate, kAtomic };
+enum class DedupeInsert { kAuto, kOwned, kAtomic };
 
 struct BackendConfig {
   std::string device;
@@ -33,6 +34,10 @@ struct BackendConfig {
   // kAuto: private per-compute-unit tables on CPU devices when they fit,
   // atom_add on long otherwise. Also QUADCELL_CL_ACCUMULATE=private|atomic.
   Accumulation accumulation = Accumulation::kAuto;
+  // dedupe_compact's hash insert. kAuto: one owning item per table region
+  // walking the triangles in order (plain stores) on CPU devices,
+  // compare-and-swap per triangle otherwise. Also QUADCELL_CL_DEDUPE=owned|atomic.
+  DedupeInsert dedupe = DedupeInsert::kAuto;
 };
 
 // The backend with its profile: kernel time from profiling events, per stage.

@@ -6,10 +6,13 @@
 //    previous one skips the probe, so scan-ordered meshes touch the table
 //    once per run of a cell), the vertex that fills a slot appends its key
 //    to the occupied-key list, and every vertex's slot (or QC_NO_CELL) goes
-//    to the vertex cell array.
+//    to the vertex cell array. The table takes at most (mask + 1) / 2 keys
+//    (the host sizes it from the last run): a vertex whose key would be one
+//    more raises the overflow flag and stops, so does every run that sees
+//    the flag, and the host runs the pass again with a larger table.
 //    buf: 0 positions, 1 referenced bits, 2 table (u64, mask + 1 slots, all
-//    QC_NO_KEY), 3 key list (u64), 4 counters (u32: [0] keys, [1] overflow),
-//    6 vertex cell (u32); arg = mask; count = vertices.
+//    QC_NO_KEY), 3 key list (u64, (mask + 1) / 2), 4 counters (u32: [0]
+//    keys, [1] overflow), 6 vertex cell (u32); arg = mask; count = vertices.
 //  (the host sorts the occupied keys: they are only the occupied cells)
 //  PASS 1 rank_keys: sorted key i writes i into its slot's rank.
 //    buf: 0 sorted keys, 2 table, 5 slot rank (u32); count = keys.
@@ -17,8 +20,8 @@
 //    not computed again.
 //    buf: 5 slot rank, 6 vertex cell (u32); count = vertices.
 // Probing stops after 60000 slots (lavapipe's loop limit is 65535): the
-// table is at most half full, so that never happens; if it did, PASS 0
-// raises the overflow flag and the host fails the stage.
+// table is about half full at most, so that never happens; if it did, PASS
+// 0 raises the overflow flag too.
 #version 460
 #extension GL_GOOGLE_include_directive : require
 #include "common.glsl"
@@ -61,6 +64,7 @@ void main() {
       }
       const uint64_t key = qc_vertex_key(pos, v);
       if (key != last_key) {
+        if (counters.v[1] != 0u) return;  // full: the host runs the pass again
         last_key = key;
         uint i = qc_key_slot(key, mask);
         uint found = QC_VK_EMPTY;
@@ -70,6 +74,7 @@ void main() {
             cur = atomicCompSwap(table.v[i], QC_NO_KEY, key);
             if (cur == QC_NO_KEY) {
               const uint id = atomicAdd(counters.v[0], 1u);
+              if (id >= (mask >> 1) + 1u) break;  // one key too many: overflow below
               U64s(pc.buf[3]).v[id] = key;
               found = i;
               break;

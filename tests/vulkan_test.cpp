@@ -255,6 +255,30 @@ TEST(VulkanStages, BuffersEqualTheReference) {
   expect_same_stages(shuffled(m, 9), 100.0f, size_t(1) << 20);
 }
 
+// The key table is sized from the last run's cells, so a much finer grid
+// after a coarse one overflows it (several times: it grows 4x a retry) and
+// the insert pass runs again; the cells are still the reference's.
+TEST(VulkanStages, KeyTableGrowsWhenTheCellsOutgrowIt) {
+  const Mesh m = generated(200000, 3);
+  const MeshBounds b = compute_bounds(m, Weight::kArea);
+  auto cpu = make_cpu_backend();
+  Status st;
+  auto vk = vk::create_backend("", &st);
+  ASSERT_TRUE(vk) << st.message;
+  size_t last = 0;
+  for (float res : {2.0f, 500.0f, 3.0f, 300.0f}) {
+    const GridSpec g = make_grid(b, res, m.vertex_count(), Weight::kArea);
+    CellTable a, c;
+    ASSERT_TRUE(cpu->bin_vertices(m, b.referenced.data(), g, &a).ok());
+    st = vk->bin_vertices(m, b.referenced.data(), g, &c);
+    ASSERT_TRUE(st.ok()) << st.message;
+    EXPECT_EQ(a.keys, c.keys) << "grid " << res;
+    EXPECT_EQ(a.vertex_cell, c.vertex_cell) << "grid " << res;
+    if (res > 100) EXPECT_GT(a.cell_count(), 64 * std::max<size_t>(last, 16)) << "grid " << res << ": no overflow to test";
+    last = a.cell_count();
+  }
+}
+
 TEST(VulkanStages, DedupeWithManyDuplicatesAndOpposites) {
   // Random triples over few cells: every class repeats in both windings.
   std::mt19937 rng(4);

@@ -5,9 +5,10 @@
 // Buffers: every buffer is host-visible, coherent memory, mapped once, and
 // reached by the shaders through its device address (no descriptors, so no
 // binding is limited to maxStorageBufferRange; a buffer may be as large as
-// maxMemoryAllocationSize). The mesh's positions and indices are copied in
-// once per backend (one simplify()); per-cell and scratch buffers grow and
-// are reused across the grid search's runs. Dispatches are split at the
+// maxMemoryAllocationSize). The mesh's positions and indices are imported
+// (or copied in) once per simplify(); per-cell and scratch buffers grow and
+// are reused across the grid search's runs and, through the idle backend
+// kept per device (IdleBackends below), across simplify() calls. Dispatches are split at the
 // device's group-count limit (65535 on lavapipe) and every shader handles
 // one element per invocation (lavapipe stops loops at 65535 iterations).
 // Each stage call records one command buffer (bin_vertices: two, around the
@@ -20,6 +21,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <map>
+#include <mutex>
 #include <numeric>
 
 #include "core/radix_sort.h"
@@ -51,6 +53,9 @@ uint64_t next_pow2(uint64_t v) {
 }
 
 constexpr uint32_t kGroup = QC_VK_GROUP;
+// The most buffer memory an idle backend keeps for the next simplify() call
+// (10M triangles need ~60 MiB).
+constexpr size_t kIdleBytes = size_t(256) << 20;
 
 // A mapped buffer with its device address; grows, never shrinks.
 struct Buffer {
@@ -96,12 +101,36 @@ class Backend final : public VulkanBackend {
       if (VkResult r = vkCreateQueryPool(dev_, &qci, nullptr, &queries_); r != VK_SUCCESS)
         return vk_error("vkCreateQueryPool", r);
     }
+    return Status::success();
+  }
+
+  const Runtime* runtime() const { return rt_.get(); }
+
+  // A new caller starts: settings from the environment, a fresh profile.
+  void start_lease() {
     max_groups_ = std::max<uint32_t>(1, std::min<uint32_t>(rt_->info().max_groups_x, 65535));
     // Tests force small dispatches to exercise the split (and lavapipe's
     // 65535-group limit) on small inputs.
     if (const char* g = std::getenv("QUADCELL_VK_MAX_GROUPS"); g && std::atoi(g) > 0)
       max_groups_ = std::min<uint32_t>(max_groups_, uint32_t(std::atoi(g)));
-    return Status::success();
+    reset_profile();
+  }
+
+  // The caller is done: forget everything that points into its memory (the
+  // imported mesh, which it may free next; whose cells vcell_ holds), keep
+  // the buffers this backend owns for the next caller, unless they are so
+  // large that holding them idle costs more than touching them again.
+  void end_lease() {
+    if (positions_.imported) release(&positions_);
+    if (indices_.imported) release(&indices_);
+    mesh_pos_ = nullptr;
+    mesh_idx_ = nullptr;
+    mesh_nv_ = mesh_nt_ = 0;
+    vcell_owner_ = nullptr;
+    size_t owned = 0;
+    for (Buffer* b : all_buffers()) owned += b->bytes;
+    if (owned > kIdleBytes)
+      for (Buffer* b : all_buffers()) release(b);
   }
 
   const char* name() const override { return "vulkan"; }
@@ -130,37 +159,48 @@ class Backend final : public VulkanBackend {
     if (Status s = bind_mesh(mesh); !s.ok()) return s;
     const size_t words = (nv + 63) / 64;
     if (Status s = upload(&referenced_, referenced, words * 8); !s.ok()) return s;
-
-    // At most one key per referenced vertex (and per grid cell): a table at
-    // most half full, so no probe sequence is long and none overflows.
-    const uint64_t bound = std::min<uint64_t>(nv, std::max<uint64_t>(1, grid.cell_count_bound()));
-    const uint64_t cap = next_pow2(std::max<uint64_t>(1024, 2 * bound));
-    if (cap > (uint64_t(1) << 31))
-      return Status::error(StatusCode::kOutOfMemory, "vulkan: too many occupied cells for the key table");
-    const uint32_t mask = uint32_t(cap - 1);
-    if (Status s = ensure(&table_, cap * 8); !s.ok()) return s;
-    if (Status s = ensure(&slot_rank_, cap * 4); !s.ok()) return s;
-    if (Status s = ensure(&key_list_, bound * 8); !s.ok()) return s;
+    vcell_owner_ = nullptr;
+    if (Status s = ensure(&vcell_, nv * 4); !s.ok()) return s;
     if (Status s = ensure(&counters_, 16); !s.ok()) return s;
 
+    // The key table takes as many keys as half its slots (so no probe
+    // sequence is long). Sized from the last run (the search runs
+    // similar grids), not from the bound of one key per vertex: at 10M
+    // triangles that bound is a 32 MiB table for 50K cells, and clearing,
+    // first touching and probing it cost more than the binning. When the
+    // keys outgrow it, the insert pass says so and runs again, larger.
+    const uint64_t bound = std::min<uint64_t>(nv, std::max<uint64_t>(1, grid.cell_count_bound()));
+    uint64_t expected = std::min(bound, last_key_count_ ? 2 * last_key_count_ : uint64_t(1) << 16);
     QcVkPush pc = push(grid);
-    pc.buf[0] = positions_.address;
-    pc.buf[1] = referenced_.address;
-    pc.buf[2] = table_.address;
-    pc.buf[3] = key_list_.address;
-    pc.buf[4] = counters_.address;
-    if (Status s = ensure(&vcell_, nv * 4); !s.ok()) return s;
-    pc.buf[6] = vcell_.address;  // each vertex's slot, then its cell
-    pc.arg = mask;
-    if (Status s = begin(); !s.ok()) return s;
-    fill(table_, 0, cap * 8, 0xffffffffu);  // QC_NO_KEY
-    fill(counters_, 0, 16, 0);
-    barrier();
-    dispatch(Pipe::kBinInsert, pc, uint32_t(nv), QC_VK_BIN_RUN);
-    if (Status s = submit(); !s.ok()) return s;
-    const uint32_t count = counters_.as<uint32_t>()[0];
-    if (counters_.as<uint32_t>()[1] != 0 || count > bound)
-      return Status::error(StatusCode::kBackendError, "vulkan: bin_vertices: the key table overflowed");
+    uint32_t mask = 0, count = 0;
+    for (;;) {
+      const uint64_t cap = next_pow2(std::max<uint64_t>(1024, 2 * expected));
+      if (cap > (uint64_t(1) << 31))
+        return Status::error(StatusCode::kOutOfMemory, "vulkan: too many occupied cells for the key table");
+      mask = uint32_t(cap - 1);
+      if (Status s = ensure(&table_, cap * 8); !s.ok()) return s;
+      if (Status s = ensure(&key_list_, cap / 2 * 8); !s.ok()) return s;
+      pc.buf[0] = positions_.address;
+      pc.buf[1] = referenced_.address;
+      pc.buf[2] = table_.address;
+      pc.buf[3] = key_list_.address;
+      pc.buf[4] = counters_.address;
+      pc.buf[6] = vcell_.address;  // each vertex's slot, then its cell
+      pc.arg = mask;
+      if (Status s = begin(); !s.ok()) return s;
+      fill(table_, 0, cap * 8, 0xffffffffu);  // QC_NO_KEY
+      fill(counters_, 0, 16, 0);
+      barrier();
+      dispatch(Pipe::kBinInsert, pc, uint32_t(nv), QC_VK_BIN_RUN);
+      if (Status s = submit(); !s.ok()) return s;
+      count = counters_.as<uint32_t>()[0];
+      if (counters_.as<uint32_t>()[1] == 0) break;
+      if (expected >= bound)  // a table for every possible key cannot fill
+        return Status::error(StatusCode::kBackendError, "vulkan: bin_vertices: the key table overflowed");
+      expected = std::min(bound, 4 * std::max<uint64_t>(expected, count));
+    }
+    if (count > bound) return Status::error(StatusCode::kBackendError, "vulkan: bin_vertices: more keys than cells");
+    last_key_count_ = count;
 
     // The occupied keys, sorted on the host: they are only the occupied
     // cells; the stage wall time includes it, host_sort_seconds_ keeps it
@@ -174,6 +214,7 @@ class Backend final : public VulkanBackend {
     host_sort_seconds_ += seconds_since(t0);
     if (Status s = upload(&sorted_keys_, keys.data(), size_t(count) * 8); !s.ok()) return s;
 
+    if (Status s = ensure(&slot_rank_, (size_t(mask) + 1) * 4); !s.ok()) return s;
     pc.buf[0] = sorted_keys_.address;
     pc.buf[5] = slot_rank_.address;
     if (Status s = begin(); !s.ok()) return s;
@@ -182,6 +223,7 @@ class Backend final : public VulkanBackend {
     dispatch(Pipe::kBinAssign, pc, uint32_t(nv));
     if (Status s = submit(); !s.ok()) return s;
     download(cells->vertex_cell.data(), vcell_, nv * 4);
+    mark_resident(*cells);
     return Status::success();
   }
 
@@ -194,7 +236,7 @@ class Backend final : public VulkanBackend {
     if (cells->quadrics.size() != nc)
       return Status::error(StatusCode::kInvalidArgument, "vulkan: accumulate_quadrics: quadrics not sized to the cells");
     if (Status s = bind_mesh(mesh); !s.ok()) return s;
-    if (Status s = upload(&vcell_, cells->vertex_cell.data(), cells->vertex_cell.size() * 4); !s.ok()) return s;
+    if (Status s = resident_cells(*cells); !s.ok()) return s;
     if (Status s = ensure(&quadrics_, std::max<size_t>(nc, 1) * sizeof(QcCellQuadric)); !s.ok()) return s;
     if (Status s = ensure(&counters_, 16); !s.ok()) return s;
     QcVkPush pc = push(grid);
@@ -233,7 +275,7 @@ class Backend final : public VulkanBackend {
     if (cells->quadrics.size() != nc || cells->vertex_cell.size() != nv)
       return Status::error(StatusCode::kInvalidArgument, "vulkan: solve_representatives: cell table not filled");
     if (Status s = bind_mesh(mesh); !s.ok()) return s;
-    if (Status s = upload(&vcell_, cells->vertex_cell.data(), nv * 4); !s.ok()) return s;
+    if (Status s = resident_cells(*cells); !s.ok()) return s;
     if (Status s = upload(&quadrics_, cells->quadrics.data(), nc * sizeof(QcCellQuadric)); !s.ok()) return s;
     if (Status s = upload(&sorted_keys_, cells->keys.data(), nc * 8); !s.ok()) return s;
     if (Status s = ensure(&sums_, nc * sizeof(QcCellSums)); !s.ok()) return s;
@@ -290,7 +332,7 @@ class Backend final : public VulkanBackend {
     if (cells.vertex_cell.size() != mesh.vertex_count)
       return Status::error(StatusCode::kInvalidArgument, "vulkan: remap_filter_triangles: no vertex cells");
     if (Status s = bind_mesh(mesh); !s.ok()) return s;
-    if (Status s = upload(&vcell_, cells.vertex_cell.data(), cells.vertex_cell.size() * 4); !s.ok()) return s;
+    if (Status s = resident_cells(cells); !s.ok()) return s;
     const size_t runs = (count + QC_VK_REMAP_RUN - 1) / QC_VK_REMAP_RUN;
     if (Status s = ensure(&flags_, (runs + 1) * 4); !s.ok()) return s;
     if (Status s = ensure(&scan_scratch_, scan_scratch_bytes(runs + 1)); !s.ok()) return s;
@@ -385,6 +427,10 @@ class Backend final : public VulkanBackend {
     return Status::success();
   }
 
+  void cells_changed(const CellTable& cells) override {
+    if (vcell_owner_ == &cells) vcell_owner_ = nullptr;
+  }
+
  private:
   std::vector<Buffer*> all_buffers() {
     return {&positions_, &indices_, &referenced_, &vcell_, &table_, &slot_rank_, &key_list_, &counters_,
@@ -402,6 +448,23 @@ class Backend final : public VulkanBackend {
     QcVkPush pc;
     std::memset(&pc, 0, sizeof pc);
     return pc;
+  }
+
+  // --- the vertex -> cell map stays on the device between the stages: the
+  // driver calls them in order on one table, accumulating and filtering a
+  // chunk at a time, and copying 4 B a vertex in again for every chunk cost
+  // more than some of the stages.
+  void mark_resident(const CellTable& cells) {
+    vcell_owner_ = &cells;
+    vcell_data_ = cells.vertex_cell.data();
+    vcell_n_ = cells.vertex_cell.size();
+  }
+  Status resident_cells(const CellTable& cells) {
+    if (vcell_owner_ == &cells && vcell_data_ == cells.vertex_cell.data() && vcell_n_ == cells.vertex_cell.size())
+      return Status::success();
+    if (Status s = upload(&vcell_, cells.vertex_cell.data(), cells.vertex_cell.size() * 4); !s.ok()) return s;
+    mark_resident(cells);
+    return Status::success();
   }
 
   // --- buffers
@@ -682,6 +745,11 @@ class Backend final : public VulkanBackend {
   std::map<std::string, double> gpu_, transfer_;
   double host_sort_seconds_ = 0;
 
+  uint64_t last_key_count_ = 0;  // occupied cells of the last bin_vertices (sizes the next key table)
+  const CellTable* vcell_owner_ = nullptr;  // whose vertex_cell vcell_ holds (null: nobody's)
+  const uint32_t* vcell_data_ = nullptr;
+  size_t vcell_n_ = 0;
+
   const float* mesh_pos_ = nullptr;
   const uint32_t* mesh_idx_ = nullptr;
   size_t mesh_nv_ = 0, mesh_nt_ = 0;
@@ -694,15 +762,102 @@ class Backend final : public VulkanBackend {
   std::vector<uint64_t> sort_scratch_keys_;
 };
 
+// Backends kept between callers. Every simplify() makes a backend, and a
+// fresh one allocates its buffers again: on CPU drivers fresh memory is
+// first touched by the stages (~2.5 ms per MiB on the CI VM, more than the
+// arithmetic of some stages at 10M triangles), on GPUs it is allocations.
+// One idle backend per runtime is kept, buffers and all; concurrent callers
+// beyond it get fresh ones. Never destroyed (leases may end during static
+// destruction, as the benchmarks' cached inputs do); at exit, Drain frees
+// the idle backends' buffers while the device, never destroyed (see
+// Runtime::get), is still there, and later returns free theirs at once.
+class IdleBackends {
+ public:
+  static IdleBackends& get() {
+    static IdleBackends* pool = new IdleBackends;
+    static Drain drain{pool};
+    return *pool;
+  }
+  std::unique_ptr<Backend> take(const Runtime* rt) {
+    std::lock_guard<std::mutex> lock(m_);
+    for (auto it = idle_.begin(); it != idle_.end(); ++it)
+      if ((*it)->runtime() == rt) {
+        std::unique_ptr<Backend> b = std::move(*it);
+        idle_.erase(it);
+        return b;
+      }
+    return nullptr;
+  }
+  void give_back(std::unique_ptr<Backend> b) {
+    b->end_lease();
+    std::lock_guard<std::mutex> lock(m_);
+    if (closed_) return;  // b is destroyed on return
+    for (const auto& other : idle_)
+      if (other->runtime() == b->runtime()) return;
+    idle_.push_back(std::move(b));
+  }
+
+ private:
+  struct Drain {
+    IdleBackends* pool;
+    ~Drain() {
+      std::vector<std::unique_ptr<Backend>> idle;
+      std::lock_guard<std::mutex> lock(pool->m_);
+      pool->closed_ = true;
+      idle.swap(pool->idle_);
+    }
+  };
+  std::mutex m_;
+  bool closed_ = false;
+  std::vector<std::unique_ptr<Backend>> idle_;
+};
+
+// What create_backend hands out: a backend on loan, given back on destruction.
+class Lease final : public VulkanBackend {
+ public:
+  explicit Lease(std::unique_ptr<Backend> b) : b_(std::move(b)) { b_->start_lease(); }
+  ~Lease() override { IdleBackends::get().give_back(std::move(b_)); }
+  const char* name() const override { return b_->name(); }
+  Status bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSpec& grid, CellTable* cells) override {
+    return b_->bin_vertices(mesh, referenced, grid, cells);
+  }
+  Status accumulate_quadrics(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid, CellTable* cells,
+                             uint64_t* zero_area) override {
+    return b_->accumulate_quadrics(mesh, first, count, grid, cells, zero_area);
+  }
+  Status solve_representatives(const MeshView& mesh, const GridSpec& grid, Representative mode, CellTable* cells) override {
+    return b_->solve_representatives(mesh, grid, mode, cells);
+  }
+  Status remap_filter_triangles(const MeshView& mesh, size_t first, size_t count, const CellTable& cells,
+                                TriangleCells* out) override {
+    return b_->remap_filter_triangles(mesh, first, count, cells, out);
+  }
+  Status dedupe_compact(const TriangleCells& triangles, size_t cell_count, bool drop_opposite, CompactMesh* out) override {
+    return b_->dedupe_compact(triangles, cell_count, drop_opposite, out);
+  }
+  void cells_changed(const CellTable& cells) override { b_->cells_changed(cells); }
+  std::vector<std::pair<std::string, double>> gpu_seconds() const override { return b_->gpu_seconds(); }
+  std::vector<std::pair<std::string, double>> transfer_seconds() const override { return b_->transfer_seconds(); }
+  void reset_profile() override { b_->reset_profile(); }
+  std::string device_name() const override { return b_->device_name(); }
+  Startup startup() const override { return b_->startup(); }
+
+ private:
+  std::unique_ptr<Backend> b_;
+};
+
 }  // namespace
 
 std::unique_ptr<VulkanBackend> create_backend(const std::string& device, Status* status) {
   std::shared_ptr<Runtime> rt = Runtime::get(device, status);
   if (!rt) return nullptr;
-  auto b = std::make_unique<Backend>(std::move(rt));
-  *status = b->init();
-  if (!status->ok()) return nullptr;
-  return b;
+  std::unique_ptr<Backend> b = IdleBackends::get().take(rt.get());
+  if (!b) {
+    b = std::make_unique<Backend>(std::move(rt));
+    *status = b->init();
+    if (!status->ok()) return nullptr;
+  }
+  return std::make_unique<Lease>(std::move(b));
 }
 
 Status describe_devices(std::string* text) {

@@ -232,6 +232,41 @@ TEST(Measure, VertexDistancesForColouring) {
   EXPECT_EQ(r.a_to_b.vertex_samples, a.vertex_count() - 1);
 }
 
+// Per element (the octree refinement's attribution): a plane at distance d
+// from another has every vertex and every face sample at d; the face sums
+// add up to the mean over the face samples, and a vertex stride queries
+// only every k-th vertex.
+TEST(Measure, ElementDistancesAttributeEverySample) {
+  const double d = 0.25;
+  const Mesh a = test::grid_plane(5, 0.0), b = test::grid_plane(3, d);
+  MeasureOptions o;
+  o.element_distances = true;
+  const MeasureReport r = measure(a, b, o);
+  for (int side = 0; side < 2; ++side) {
+    const Mesh& m = side == 0 ? a : b;
+    const ElementDistances& e = r.elements[side];
+    ASSERT_EQ(e.vertex.size(), m.vertex_count());
+    ASSERT_EQ(e.face_max.size(), m.triangle_count());
+    for (float x : e.vertex) EXPECT_NEAR(x, d, 1e-6);
+    double sum = 0.0;
+    for (size_t t = 0; t < m.triangle_count(); ++t) {
+      EXPECT_NEAR(e.face_max[t], d, 1e-6);
+      sum += e.face_sum[t];
+    }
+    const DistanceStats& st = side == 0 ? r.a_to_b : r.b_to_a;
+    EXPECT_NEAR(sum / double(st.face_samples), st.mean, 1e-6);
+  }
+  o.vertex_stride = 4;
+  const MeasureReport thin = measure(a, b, o);
+  EXPECT_EQ(thin.a_to_b.vertex_samples, (a.vertex_count() + 3) / 4);
+  size_t queried = 0;
+  for (float x : thin.elements[0].vertex) queried += !std::isnan(x);
+  EXPECT_EQ(queried, (a.vertex_count() + 3) / 4);
+  o.vertex_stride = 0;
+  MeasureReport bad;
+  EXPECT_FALSE(measure_distance(a, b, o, &bad).ok());
+}
+
 // Distance from p to triangle (a, b, c) by a different route than the
 // scene's (Voronoi regions): the plane's distance when the foot point is
 // inside, else the nearest of the three edges.

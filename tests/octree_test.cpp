@@ -7,6 +7,7 @@
 #include "core/backend.h"
 #include "core/clusterer.h"
 #include "core/octree.h"
+#include "error/measure.h"
 #include "test_meshes.h"
 #include "test_support.h"
 
@@ -139,6 +140,8 @@ TEST(Octree, TargetSearchOnRealMeshes) {
     SimplifyOptions o;
     o.octree = true;
     o.target_triangles = m.triangle_count() / 20;
+    o.octree_frames = 1;  // the refinement's fit obeys the bound too; one frame, two rounds keep it quick
+    o.octree_refine = 2;
     Mesh out;
     SimplifyStats s;
     ASSERT_TRUE(simplify(m, o, &out, &s).ok()) << file;
@@ -157,13 +160,78 @@ TEST(Octree, LodChainIsMonotoneAndMatchesSingleRuns) {
   ASSERT_TRUE(simplify_lods(m, SimplifyOptions{}, targets, &lods, &stats).ok());
   ASSERT_EQ(lods.size(), targets.size());
   for (size_t i = 1; i < lods.size(); ++i) EXPECT_LT(lods[i].triangle_count(), lods[i - 1].triangle_count());
-  // Level 2 equals a single octree run at that target.
+  // Level 2 equals a single octree run at that target without the measured
+  // refinement (a chain cuts its one build by threshold).
   SimplifyOptions o;
   o.octree = true;
+  o.octree_refine = 0;
   o.target_triangles = targets[2];
   Mesh single;
   ASSERT_TRUE(simplify(m, o, &single, nullptr).ok());
   EXPECT_EQ(single.indices, lods[2].indices);
+}
+
+// The measured refinement (core/octree_refine.h) on bundled real meshes:
+// at the same count (both within 1%), lower mean and lower max two-sided
+// error than the uniform grid, as `quadcell measure` reports them.
+TEST(OctreeRefine, BeatsTheUniformGridOnRealMeshes) {
+  for (const char* name : {"cgal_pig.stl", "mujoco_mug.obj"}) {
+    const Mesh m = test::load(test::repo_data(name));
+    for (uint64_t target : {uint64_t(3000), uint64_t(m.triangle_count() / 100)}) {
+      SimplifyOptions uniform;
+      uniform.target_triangles = target;
+      uniform.target_tolerance = 0.01;
+      SimplifyOptions octree = uniform;
+      octree.octree = true;
+      Mesh u, o;
+      SimplifyStats su, so;
+      ASSERT_TRUE(simplify(m, uniform, &u, &su).ok());
+      ASSERT_TRUE(simplify(m, octree, &o, &so).ok());
+      const std::string what = std::string(name) + " at " + std::to_string(target);
+      EXPECT_NEAR(double(o.triangle_count()), double(target), 0.02 * double(target)) << what;
+      MeasureReport eu, eo;
+      ASSERT_TRUE(measure_distance(m, u, MeasureOptions{}, &eu).ok());
+      ASSERT_TRUE(measure_distance(m, o, MeasureOptions{}, &eo).ok());
+      EXPECT_LT(eo.combined.mean, eu.combined.mean) << what;
+      EXPECT_LT(eo.combined.max, eu.combined.max) << what;
+      EXPECT_GT(so.octree_refine_measurements, 0u) << what;
+    }
+  }
+}
+
+// The result is never worse than the uniform grid it starts from, in the
+// refinement's own measure: the uniform level itself is a candidate.
+TEST(OctreeRefine, NeverWorseThanTheUniformStart) {
+  const Mesh m = bumpy_sphere(120, 240);
+  for (uint64_t target : {uint64_t(400), uint64_t(5000)}) {
+    SimplifyOptions o;
+    o.octree = true;
+    o.target_triangles = target;
+    Mesh out;
+    SimplifyStats s;
+    ASSERT_TRUE(simplify(m, o, &out, &s).ok());
+    ASSERT_GT(s.octree_uniform_mean, 0.0);
+    const double worst = std::max(s.octree_refine_mean / s.octree_uniform_mean,
+                                  s.octree_refine_max / s.octree_uniform_max);
+    EXPECT_LE(worst, 1.0 + 1e-12) << target;
+    EXPECT_EQ(s.octree_frames, 3u);
+    EXPECT_LT(s.octree_frame, 3u);
+  }
+}
+
+// Measurements are bit-identical on any thread count, and so is the cut.
+TEST(OctreeRefine, SameResultOnAnyThreadCount) {
+  const Mesh m = bumpy_sphere(80, 160);
+  SimplifyOptions o;
+  o.octree = true;
+  o.target_triangles = 1500;
+  o.threads = 1;
+  Mesh a, b;
+  ASSERT_TRUE(simplify(m, o, &a, nullptr).ok());
+  o.threads = 2;
+  ASSERT_TRUE(simplify(m, o, &b, nullptr).ok());
+  EXPECT_EQ(a.indices, b.indices);
+  EXPECT_EQ(a.positions, b.positions);
 }
 
 TEST(Octree, FocusRefinesNearAndCoarsensFar) {

@@ -169,6 +169,7 @@ TEST_F(Generated, TargetSearchesMatchInCore) {
   expect_stream_matches(path("g.ply"), o, 999, "target error");
   o = SimplifyOptions{};
   o.octree = true;
+  o.octree_refine = 0;  // streamed runs cannot measure (no triangles in memory), so never refine
   o.target_triangles = 3000;
   expect_stream_matches(path("g.ply"), o, 1000, "octree");
 }

@@ -106,6 +106,17 @@ json stats_json(const qc::SimplifyStats& s, const qc::SimplifyOptions& o, const 
                         {"written_cells", s.octree_written_cells},
                         {"collided_cells", s.octree_collided_cells},
                         {"unsampled_cells", s.octree_unsampled_cells}});
+  if (s.octree_refine_measurements > 0)
+    j["octree"]["refine"] = {{"measurements", s.octree_refine_measurements},
+                             {"rounds_kept", s.octree_refine_accepted},
+                             {"start_mean_relative", s.octree_refine_start_mean},
+                             {"start_max_relative", s.octree_refine_start_max},
+                             {"mean_relative", s.octree_refine_mean},
+                             {"max_relative", s.octree_refine_max},
+                             {"uniform_mean_relative", s.octree_uniform_mean},
+                             {"uniform_max_relative", s.octree_uniform_max},
+                             {"frames", s.octree_frames},
+                             {"frame_kept", s.octree_frame}};
   return j;
 }
 
@@ -257,6 +268,10 @@ int main(int argc, char** argv) {
                 ->check(CLI::PositiveNumber);
   auto* r = simp->add_option("--ratio", o.ratio, "output triangles as a fraction of the input (default 0.1)")
                 ->check(CLI::Range(1e-12, 1.0));
+  simp->add_option("--tolerance", o.target_tolerance,
+                   "count targets: accepted relative distance from the target (default 0.05; the octree "
+                   "uses at most 0.01)")
+      ->check(CLI::Range(0.0, 0.5));
   auto* e = simp->add_option("--target-error", o.target_error,
                              "largest cell error, relative to the bbox diagonal")
                 ->check(CLI::PositiveNumber);
@@ -293,6 +308,14 @@ int main(int argc, char** argv) {
   simp->add_option("--octree-writes", o.octree_writes,
                    "probabilistic octree: levels each vertex writes (default 1)")
       ->check(CLI::Range(1u, 21u));
+  simp->add_option("--octree-refine", o.octree_refine,
+                   "octree with a triangle count: rounds of measured refinement of the cut (default 8; "
+                   "0 = the threshold cut alone)")
+      ->check(CLI::Range(0u, 1000u));
+  simp->add_option("--octree-frames", o.octree_frames,
+                   "octree with a triangle count: shifted frames tried, each its own build (default: 3 up to "
+                   "1M input triangles, 1 above)")
+      ->check(CLI::Range(0u, 16u));
   simp->add_option("--max-depth", o.max_depth, "octree: finest level, 2^D cells per axis (default 10)")
       ->check(CLI::Range(1u, 21u));
   simp->add_option("--focus", focus, "octree: refine near X,Y,Z (model units), coarsen far away")

@@ -352,6 +352,35 @@ Status choose_octree_cut(Clusterer& clusterer, const Octree& tree, const Simplif
   return Status::success();
 }
 
+Status uniform_resolution(Clusterer& clusterer, const SimplifyOptions& o, float* resolution) {
+  SimplifyOptions uniform = o;
+  uniform.octree = false;
+  uniform.target_error = 0.0;
+  uniform.target_tolerance = std::min(o.target_tolerance, 0.01);  // the octree's own tolerance
+  ClusterRun run;
+  SearchResult r;
+  if (Status s = choose_resolution(clusterer, uniform, &run, &r); !s.ok()) return s;
+  *resolution = r.resolution;
+  return Status::success();
+}
+
+OctreeFrame octree_frame(double resolution, uint32_t max_depth) {
+  OctreeFrame f;
+  f.depth = max_depth;
+  const double finest = std::ldexp(1.0, int(max_depth));
+  if (!(resolution >= 1.0) || resolution > finest) return f;
+  int k = 0;
+  std::frexp(resolution, &k);  // n = f x 2^k, f in [0.5, 1)
+  const float b = float(std::ldexp(resolution, 1 - k));  // in [1, 2)
+  uint32_t d = uint32_t(k - 1);
+  while (d < 21 && std::ldexp(double(b), int(d) + 1) <= finest) ++d;
+  if (d == 0) return f;  // a one-level tree: keep the power-of-two one
+  f.depth = d;
+  f.base = b;
+  f.uniform_level = uint32_t(k - 1);
+  return f;
+}
+
 Status choose_resolution(Clusterer& clusterer, const SimplifyOptions& o, ClusterRun* run,
                          SearchResult* result) {
   *result = SearchResult{};

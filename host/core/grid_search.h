@@ -30,6 +30,22 @@ uint64_t target_count(const SimplifyOptions& options, uint64_t triangles);
 // A streamed run collects exactly these triangles during its bounds pass.
 size_t count_sample_stride(uint64_t triangles, uint64_t target);
 
+// The resolution the uniform count search picks for the options' target.
+Status uniform_resolution(Clusterer& clusterer, const SimplifyOptions& options, float* resolution);
+
+// The octree's levels for a single simplification with a count target: the
+// uniform grid the count search picks (N cells along the longest axis)
+// becomes a level, base x 2^k = N with base in [1, 2), and the finest level
+// is the finest base x 2^depth within 2^max_depth, so cuts compete with the
+// uniform grid itself rather than with the power-of-two grids around it.
+// Without a usable N: base 1, depth max_depth, no uniform level.
+struct OctreeFrame {
+  uint32_t depth = 0;
+  float base = 1.0f;
+  uint32_t uniform_level = 0;  // 0: none
+};
+OctreeFrame octree_frame(double resolution, uint32_t max_depth);
+
 struct Octree;
 struct CutPolicy;
 // The octree's cut for the options' target_error (directly) or

@@ -30,7 +30,7 @@ void build_levels(Octree* tree) {
   for (int lev = int(tree->depth) - 1; lev >= 0; --lev) {
     OctreeLevel& child = tree->levels[size_t(lev) + 1];
     OctreeLevel& parent = tree->levels[size_t(lev)];
-    parent.resolution = float(uint32_t(1) << lev);
+    parent.resolution = std::ldexp(tree->base, lev);
     parent.keys.clear();
     child.parent.resize(child.keys.size());
     for (size_t i = 0; i < child.keys.size(); ++i) {
@@ -85,19 +85,20 @@ size_t Octree::memory_bytes() const {
 namespace {
 
 Status build_octree_exact(Clusterer& clusterer, ComputeBackend& backend, const SimplifyOptions& options,
-                          uint32_t depth, Octree* tree, StageTimes* times) {
-  // The finest level: the ordinary stages at 2^depth cells per axis. This
-  // is the only pass over the triangles.
+                          uint32_t depth, Octree* tree, StageTimes* times, float base) {
+  // The finest level: the ordinary stages at base x 2^depth cells per axis.
+  // This is the only pass over the triangles.
   ClusterRun leaf;
-  if (Status s = clusterer.run(float(uint32_t(1) << depth), Need::kQuadrics, &leaf); !s.ok())
+  if (Status s = clusterer.run(std::ldexp(base, int(depth)), Need::kQuadrics, &leaf); !s.ok())
     return s;
   *tree = Octree{};
   tree->depth = depth;
+  tree->base = base;
   tree->levels.resize(depth + 1);
   tree->leaf_grid = leaf.grid;
   {
     OctreeLevel& l = tree->levels[depth];
-    l.resolution = float(uint32_t(1) << depth);
+    l.resolution = std::ldexp(base, int(depth));
     l.keys = leaf.cells.keys;
     l.representatives = std::move(leaf.cells.representatives);
     l.errors = std::move(leaf.cells.errors);
@@ -114,7 +115,7 @@ Status build_octree_exact(Clusterer& clusterer, ComputeBackend& backend, const S
   for (int lev = int(depth) - 1; lev >= 0; --lev) {
     OctreeLevel& child = tree->levels[size_t(lev) + 1];
     OctreeLevel& parent = tree->levels[size_t(lev)];
-    parent.resolution = float(uint32_t(1) << lev);
+    parent.resolution = std::ldexp(base, lev);
     level_cells.keys.clear();
     level_cells.quadrics.clear();
     child.parent.resize(child.keys.size());
@@ -132,7 +133,7 @@ Status build_octree_exact(Clusterer& clusterer, ComputeBackend& backend, const S
       if (c != QC_NO_CELL) c = child.parent[c];
     backend.cells_changed(level_cells);
     // Each level is solved by the backend like any grid: same quadrics,
-    // same solve, so level L is exactly the uniform grid of 2^L cells.
+    // same solve, so level L is exactly the uniform grid of base x 2^L cells.
     const GridSpec g = make_grid(clusterer.bounds(), parent.resolution, clusterer.mesh().vertex_count,
                                  options.weight);
     if (Status s = backend.solve_representatives(clusterer.vertices(), g, options.representative,
@@ -183,7 +184,7 @@ Status build_octree_exact(Clusterer& clusterer, ComputeBackend& backend, const S
 // by the backend's solve_representatives like any grid.
 Status build_octree_probabilistic(Clusterer& clusterer, ComputeBackend& backend,
                                   const SimplifyOptions& options, uint32_t depth, Octree* tree,
-                                  StageTimes* times) {
+                                  StageTimes* times, float base) {
   const uint32_t writes = options.octree_writes;
   if (writes < 1 || writes > depth)
     return Status::error(StatusCode::kInvalidArgument,
@@ -194,12 +195,13 @@ Status build_octree_probabilistic(Clusterer& clusterer, ComputeBackend& backend,
                          "octree capacity must be a power of two up to 2^32 slots, not " + std::to_string(capacity));
   const auto t_start = std::chrono::steady_clock::now();
   ClusterRun leaf;
-  if (Status s = clusterer.run(float(uint32_t(1) << depth), Need::kCells, &leaf); !s.ok()) return s;
+  if (Status s = clusterer.run(std::ldexp(base, int(depth)), Need::kCells, &leaf); !s.ok()) return s;
   *tree = Octree{};
   tree->depth = depth;
+  tree->base = base;
   tree->levels.resize(depth + 1);
   tree->leaf_grid = leaf.grid;
-  tree->levels[depth].resolution = float(uint32_t(1) << depth);
+  tree->levels[depth].resolution = std::ldexp(base, int(depth));
   tree->levels[depth].keys = leaf.cells.keys;
   tree->vertex_leaf = std::move(leaf.cells.vertex_cell);
   build_levels(tree);
@@ -341,10 +343,13 @@ Status build_octree_probabilistic(Clusterer& clusterer, ComputeBackend& backend,
 }  // namespace
 
 Status build_octree(Clusterer& clusterer, ComputeBackend& backend, const SimplifyOptions& options,
-                    uint32_t depth, Octree* tree, StageTimes* times) {
+                    uint32_t depth, Octree* tree, StageTimes* times, float base) {
+  if (!(base >= 1.0f) || !(std::ldexp(double(base), int(depth)) <= double(QC_MAX_GRID)))
+    return Status::error(StatusCode::kInvalidArgument,
+                         "octree base resolution must be at least 1 with base x 2^depth at most 2^21");
   if (options.octree_build == OctreeBuild::kProbabilistic)
-    return build_octree_probabilistic(clusterer, backend, options, depth, tree, times);
-  return build_octree_exact(clusterer, backend, options, depth, tree, times);
+    return build_octree_probabilistic(clusterer, backend, options, depth, tree, times, base);
+  return build_octree_exact(clusterer, backend, options, depth, tree, times, base);
 }
 
 void octree_build_stats(const Octree& tree, SimplifyStats* stats) {
@@ -372,8 +377,8 @@ double floor_error(const OctreeLevel& l, size_t c) {
 
 }  // namespace
 
-void cut_octree(const Octree& tree, const CutPolicy& policy, double diagonal, double extent,
-                CellTable* clusters, uint32_t* levels_used_min, uint32_t* levels_used_max) {
+void threshold_cut(const Octree& tree, const CutPolicy& policy, double diagonal, double extent,
+                   OctreeCut* cut) {
   // Thresholds are compared in normalised units (longest extent = 1).
   const double base = extent > 0 ? policy.error * diagonal / extent : 0.0;
   auto threshold = [&](const OctreeLevel& l, size_t c) {
@@ -388,10 +393,42 @@ void cut_octree(const Octree& tree, const CutPolicy& policy, double diagonal, do
     // finer nearer (down to E/8), coarser farther.
     return base * std::max(std::sqrt(d2) / (policy.falloff * diagonal), 0.125);
   };
-
   // Top-down: a cell is chosen when no ancestor was and its error is within
-  // the threshold (the finest level always chooses). owner[c] names the
-  // chosen cell covering c as (level, index).
+  // the threshold (the finest level always chooses). covered[c]: c or an
+  // ancestor is chosen.
+  const uint32_t depth = tree.depth;
+  cut->chosen.assign(depth + 1, {});
+  std::vector<uint8_t> covered_prev, covered;
+  for (uint32_t lev = 0; lev <= depth; ++lev) {
+    const OctreeLevel& l = tree.levels[lev];
+    const size_t n = l.keys.size();
+    std::vector<uint8_t>& chosen = cut->chosen[lev];
+    chosen.assign(n, 0);
+    covered.assign(n, 0);
+    for (size_t c = 0; c < n; ++c) {
+      if (lev > 0 && covered_prev[l.parent[c]]) {
+        covered[c] = 1;
+        continue;
+      }
+      // A zero threshold means "no error allowed": the finest level, even
+      // where a flat region's coarse cells measure exactly zero.
+      const double t = threshold(l, c);
+      if (lev == depth || (t > 0.0 && std::max(l.errors[c], floor_error(l, c)) <= t))
+        chosen[c] = covered[c] = 1;
+    }
+    covered_prev.swap(covered);
+  }
+}
+
+void level_cut(const Octree& tree, uint32_t level, OctreeCut* cut) {
+  cut->chosen.assign(tree.depth + 1, {});
+  for (uint32_t lev = 0; lev <= tree.depth; ++lev)
+    cut->chosen[lev].assign(tree.levels[lev].keys.size(), lev == level ? 1 : 0);
+}
+
+void cut_clusters(const Octree& tree, const OctreeCut& cut, CellTable* clusters, uint32_t* levels_used_min,
+                  uint32_t* levels_used_max, std::vector<uint64_t>* cluster_nodes) {
+  // owner[c] names the chosen cell covering c as (level, index), top-down.
   const uint32_t depth = tree.depth;
   std::vector<uint8_t> owner_level_prev, owner_level;
   std::vector<uint32_t> owner_index_prev, owner_index;
@@ -400,21 +437,11 @@ void cut_octree(const Octree& tree, const CutPolicy& policy, double diagonal, do
     const size_t n = l.keys.size();
     owner_level.assign(n, 0xff);
     owner_index.assign(n, 0);
-    const std::vector<uint32_t>* parent_of = lev > 0 ? &tree.levels[lev].parent : nullptr;
-    // levels[lev].parent maps lev -> lev-1 (filled for every level but the root)
     for (size_t c = 0; c < n; ++c) {
-      if (lev > 0) {
-        const uint32_t p = (*parent_of)[c];
-        if (owner_level_prev[p] != 0xff) {
-          owner_level[c] = owner_level_prev[p];
-          owner_index[c] = owner_index_prev[p];
-          continue;
-        }
-      }
-      // A zero threshold means "no error allowed": the finest level, even
-      // where a flat region's coarse cells measure exactly zero.
-      const double t = threshold(l, c);
-      if (lev == depth || (t > 0.0 && std::max(l.errors[c], floor_error(l, c)) <= t)) {
+      if (lev > 0 && owner_level_prev[l.parent[c]] != 0xff) {
+        owner_level[c] = owner_level_prev[l.parent[c]];
+        owner_index[c] = owner_index_prev[l.parent[c]];
+      } else if (cut.chosen[lev][c]) {
         owner_level[c] = uint8_t(lev);
         owner_index[c] = uint32_t(c);
       }
@@ -430,6 +457,7 @@ void cut_octree(const Octree& tree, const CutPolicy& policy, double diagonal, do
   clusters->keys.clear();
   clusters->representatives.clear();
   clusters->errors.clear();
+  if (cluster_nodes) cluster_nodes->clear();
   uint32_t lo = depth, hi = 0;
   for (size_t i = 0; i < nleaf; ++i) {
     const uint8_t lev = owner_level_prev[i];
@@ -437,6 +465,7 @@ void cut_octree(const Octree& tree, const CutPolicy& policy, double diagonal, do
     const bool same = i > 0 && owner_level_prev[i - 1] == lev && owner_index_prev[i - 1] == idx;
     if (!same) {
       const OctreeLevel& l = tree.levels[lev];
+      if (cluster_nodes) cluster_nodes->push_back(uint64_t(lev) << 32 | idx);
       clusters->keys.push_back(l.keys[idx] << (3 * (depth - lev)));
       for (int a = 0; a < 3; ++a) clusters->representatives.push_back(l.representatives[3 * idx + a]);
       clusters->errors.push_back(l.errors[idx]);
@@ -452,6 +481,13 @@ void cut_octree(const Octree& tree, const CutPolicy& policy, double diagonal, do
   }
   if (levels_used_min) *levels_used_min = lo;
   if (levels_used_max) *levels_used_max = hi;
+}
+
+void cut_octree(const Octree& tree, const CutPolicy& policy, double diagonal, double extent,
+                CellTable* clusters, uint32_t* levels_used_min, uint32_t* levels_used_max) {
+  OctreeCut cut;
+  threshold_cut(tree, policy, diagonal, extent, &cut);
+  cut_clusters(tree, cut, clusters, levels_used_min, levels_used_max);
 }
 
 void level_cells(const Octree& tree, uint32_t level, CellTable* cells) {

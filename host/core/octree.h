@@ -23,7 +23,7 @@
 namespace qc {
 
 struct OctreeLevel {
-  float resolution = 1;              // 2^level cells per axis
+  float resolution = 1;              // base x 2^level cells per axis
   std::vector<uint64_t> keys;        // ascending
   std::vector<uint32_t> parent;      // per cell: index of its parent in the level above (coarser)
   std::vector<float> representatives;  // x y z per cell, model units
@@ -44,6 +44,8 @@ struct OctreeBuildInfo {
 
 struct Octree {
   uint32_t depth = 0;                // finest level
+  float base = 1;                    // level 0's resolution: level L has base x 2^L cells per axis
+  uint32_t uniform_level = 0;        // the level equal to the uniform grid of the count target (0: none)
   std::vector<OctreeLevel> levels;   // index = level, 0 (one root cell) .. depth
   std::vector<uint32_t> vertex_leaf; // per input vertex: cell at the finest level, or QC_NO_CELL
   GridSpec leaf_grid;
@@ -52,9 +54,13 @@ struct Octree {
 };
 
 // Builds every level with `backend` from one accumulation over the triangles
-// (options.octree_build picks exact or probabilistic).
+// (options.octree_build picks exact or probabilistic). Level L is the grid
+// of base x 2^L cells per axis (base in [1, 2^21], any float; the finest,
+// base x 2^depth, at most QC_MAX_GRID). Doubling a float resolution is
+// exact, so floor(2 u r) = 2 floor(u r) + {0, 1} and a parent's key is still
+// its child's >> 3: every level is the uniform grid of its resolution.
 Status build_octree(Clusterer& clusterer, ComputeBackend& backend, const SimplifyOptions& options,
-                    uint32_t depth, Octree* tree, StageTimes* times);
+                    uint32_t depth, Octree* tree, StageTimes* times, float base = 1.0f);
 
 // The probabilistic build's addressing, public so tests can check which
 // cells share a slot: the level a vertex writes in round r (1..depth), and
@@ -80,6 +86,20 @@ struct CutPolicy {
 // threshold reached the counts between that and the finest level (1M blob:
 // 429k vs 848k). The floor is far below useful thresholds (1e-5 of a cell).
 constexpr double kCutErrorFloor = 1e-5;
+
+// A cut as flags: chosen[level][cell]. Exactly one cell is chosen on the
+// path from every finest cell to the root.
+struct OctreeCut {
+  std::vector<std::vector<uint8_t>> chosen;
+};
+// The threshold cut of `policy` (see cut_octree), and the cut taking one level.
+void threshold_cut(const Octree& tree, const CutPolicy& policy, double diagonal, double extent,
+                   OctreeCut* cut);
+void level_cut(const Octree& tree, uint32_t level, OctreeCut* cut);
+// One cluster per chosen cell, as cut_octree below; cluster_nodes (when
+// given) gets each cluster's cell as level << 32 | index.
+void cut_clusters(const Octree& tree, const OctreeCut& cut, CellTable* clusters, uint32_t* levels_used_min,
+                  uint32_t* levels_used_max, std::vector<uint64_t>* cluster_nodes = nullptr);
 
 // One cluster per chosen cell, in Morton order of the chosen cells: fills
 // cells.vertex_cell (vertex -> cluster), cells.representatives and

@@ -17,6 +17,7 @@
 #include "core/clusterer.h"
 #include "core/grid_search.h"
 #include "core/octree.h"
+#include "core/octree_refine.h"
 
 namespace qc {
 namespace {
@@ -286,20 +287,177 @@ void assemble(const MeshView& input, const SimplifyOptions& options, const Clust
       run.grid.diagonal > 0 ? max_error * run.grid.extent / run.grid.diagonal : 0.0;
 }
 
-// The octree path: build every level once, then cut it.
+// One octree over `clusterer`'s frame: build, cut by the threshold search,
+// and (when `refine`) refine the cut by measurement from two starts: the
+// threshold cut and the level equal to the uniform grid of `resolution`.
+struct FrameResult {
+  Octree tree;
+  ClusterRun run;
+  SearchResult chosen;
+  CutPolicy policy;
+  RefineInfo refine;
+  StageTimes build_times;
+  double build_seconds = 0, cut_seconds = 0, refine_seconds = 0;
+};
+
+Status octree_in_frame(Clusterer& clusterer, ComputeBackend& backend, const SimplifyOptions& options,
+                       const OctreeFrame& frame, const RefineOptions* refine, FrameResult* r) {
+  auto t0 = Clock::now();
+  if (Status s = build_octree(clusterer, backend, options, frame.depth, &r->tree, &r->build_times, frame.base);
+      !s.ok())
+    return s;
+  r->tree.uniform_level = frame.uniform_level;
+  r->build_seconds = seconds_since(t0);
+  clusterer.reset_times();
+  t0 = Clock::now();
+  if (Status s = choose_octree_cut(clusterer, r->tree, options, &r->run, &r->chosen, &r->policy); !s.ok())
+    return s;
+  r->cut_seconds = seconds_since(t0);
+  if (!refine) return Status::success();
+  t0 = Clock::now();
+  std::vector<OctreeCut> starts(1);
+  const MeshBounds& b = clusterer.bounds();
+  threshold_cut(r->tree, r->policy, b.box.diagonal(), b.box.longest_extent(), &starts[0]);
+  if (frame.uniform_level > 0) {
+    starts.emplace_back();
+    level_cut(r->tree, frame.uniform_level, &starts.back());
+  }
+  if (Status s = refine_octree_cut(clusterer, r->tree, *refine, std::move(starts), &r->run, &r->refine); !s.ok())
+    return s;
+  const uint64_t f = r->run.output_triangles(), target = refine->target;
+  r->chosen.met = double(f > target ? f - target : target - f) <= refine->tolerance * double(target);
+  r->chosen.note = r->chosen.met ? std::string()
+                                 : "target of " + std::to_string(target) + " triangles not reachable within " +
+                                       std::to_string(int(std::round(refine->tolerance * 100))) +
+                                       "% by this octree (depth " + std::to_string(r->tree.depth) +
+                                       "): closest is " + std::to_string(f) + " triangles";
+  r->refine_seconds = seconds_since(t0);
+  return Status::success();
+}
+
+// The octree path: build every level once, then cut it. With a count
+// target (in-core, no focus) the cut is refined by measurement, in
+// options.octree_frames frames: the uniform grid's, and copies shifted by
+// j/frames of a cell along every axis (each its own build). Where a power-
+// of-two cell boundary falls decides a coarse result's error as much as
+// the cut does; the frame whose result beats the uniform grid's measured
+// error by the most is kept.
 Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend, const SimplifyOptions& options,
                        Octree* tree, ClusterRun* run, SimplifyStats* stats) {
   auto t0 = Clock::now();
-  StageTimes build_times;
-  if (Status s = build_octree(clusterer, backend, options, options.max_depth, tree, &build_times); !s.ok())
-    return s;
-  stats->stage_times.push_back({"build_octree", seconds_since(t0)});
-  clusterer.reset_times();
-  t0 = Clock::now();
-  SearchResult chosen;
-  CutPolicy policy;
-  if (Status s = choose_octree_cut(clusterer, *tree, options, run, &chosen, &policy); !s.ok()) return s;
-  stats->stage_times.push_back({"cut_octree", seconds_since(t0)});
+  const uint64_t target = target_count(options, clusterer.mesh().triangle_count);
+  // The refinement measures, so it needs the triangles in memory; the
+  // probabilistic build's cells are samples (some unsampled, of unknown
+  // error), so it keeps the paper's threshold cut.
+  const bool refine = target > 0 && options.octree_refine > 0 && !clusterer.chunks() && !options.has_focus &&
+                      options.octree_build == OctreeBuild::kExact;
+  float resolution = 0;
+  if (refine)
+    if (Status s = uniform_resolution(clusterer, options, &resolution); !s.ok()) return s;
+  const double search_s = seconds_since(t0);
+  RefineOptions ro;
+  ro.target = target;
+  ro.tolerance = std::min(options.target_tolerance, 0.01);
+  ro.rounds = 0;  // frames are compared on their fitted starts; the rounds run in the best
+  const uint32_t frames_asked = options.octree_frames
+                                    ? options.octree_frames
+                                    : clusterer.mesh().triangle_count <= kOctreeFramesUpTo ? 3 : 1;
+  const uint32_t frames = refine && resolution >= 1.0f ? frames_asked : 1;
+  const MeshBounds& bounds = clusterer.bounds();
+  const double extent = bounds.box.longest_extent();
+  std::vector<std::unique_ptr<FrameResult>> results(frames);
+  double ref_mean = 0, ref_max = 0;
+  uint32_t measurements = 0;
+  std::vector<MeshBounds> shifted(frames, bounds);
+  for (uint32_t j = 0; j < frames; ++j) {
+    auto r = std::make_unique<FrameResult>();
+    ro.measure_reference = j == 0;
+    if (j == 0) {
+      // Without the refinement, the power-of-two frame of max_depth: the
+      // one a LOD chain cuts, so a single run equals that chain's level.
+      const OctreeFrame frame =
+          refine ? octree_frame(resolution, options.max_depth) : OctreeFrame{options.max_depth, 1.0f, 0};
+      if (Status s = octree_in_frame(clusterer, backend, options, frame, refine ? &ro : nullptr, r.get()); !s.ok())
+        return s;
+      ref_mean = r->refine.reference_mean;
+      ref_max = r->refine.reference_max;
+    } else {
+      // The same cells, moved: the box grows by the shift at its low corner.
+      const double shift = extent / double(resolution) * double(j) / double(frames);
+      for (int a = 0; a < 3; ++a) shifted[j].box.min[a] = float(double(bounds.box.min[a]) - shift);
+      // The shifted frame's own uniform grid for the target (its count
+      // differs from the unshifted grid's): so its level needs no fitting.
+      Clusterer cj(clusterer.mesh(), options, backend, shifted[j]);
+      float rj = 0;
+      if (Status s = uniform_resolution(cj, options, &rj); !s.ok()) return s;
+      const OctreeFrame frame = octree_frame(rj, options.max_depth);
+      if (frame.uniform_level == 0) continue;
+      if (Status s = octree_in_frame(cj, backend, options, frame, &ro, r.get()); !s.ok()) return s;
+    }
+    measurements += r->refine.measurements;
+    results[j] = std::move(r);
+  }
+  // How a frame's result ranks against the uniform grid's error: first
+  // those below it on both measures by the margin (by the worse ratio plus a
+  // tenth of the other), then by the worse ratio.
+  auto rank = [&](const FrameResult& r) {
+    if (!refine || !(ref_mean > 0 && ref_max > 0)) return 0.0;
+    const double a = r.refine.mean / ref_mean, b = r.refine.max / ref_max;
+    const double worst = std::max(a, b);
+    return worst < 1.0 - kReferenceMargin ? std::max(a, b) + 0.1 * std::min(a, b) - 10.0 : worst;
+  };
+  // The rounds run in the kRefinedFrames frames whose fitted starts rank best.
+  const size_t kRefinedFrames = 3;
+  std::vector<uint32_t> order;
+  for (uint32_t j = 0; j < frames; ++j)
+    if (results[j]) order.push_back(j);
+  std::stable_sort(order.begin(), order.end(),
+                   [&](uint32_t x, uint32_t y) { return rank(*results[x]) < rank(*results[y]); });
+  if (refine && options.octree_refine > 0) {
+    for (size_t i = 0; i < std::min<size_t>(kRefinedFrames, order.size()); ++i) {
+      FrameResult& r = *results[order[i]];
+      t0 = Clock::now();
+      Clusterer cb(clusterer.mesh(), options, backend, shifted[order[i]]);
+      RefineOptions rounds = ro;
+      rounds.rounds = options.octree_refine;
+      rounds.measure_reference = false;
+      rounds.reference_mean = ref_mean;
+      rounds.reference_max = ref_max;
+      const RefineInfo first = r.refine;
+      if (Status s = refine_octree_cut(cb, r.tree, rounds, {first.cut}, &r.run, &r.refine); !s.ok()) return s;
+      r.refine.start_mean = first.start_mean;
+      r.refine.start_max = first.start_max;
+      r.refine_seconds += seconds_since(t0);
+      measurements += r.refine.measurements;
+    }
+    std::stable_sort(order.begin(), order.begin() + std::min<size_t>(kRefinedFrames, order.size()),
+                     [&](uint32_t x, uint32_t y) { return rank(*results[x]) < rank(*results[y]); });
+  }
+  const uint32_t best_frame = order[0];
+  std::unique_ptr<FrameResult> best = std::move(results[best_frame]);
+  *tree = std::move(best->tree);
+  *run = std::move(best->run);
+  const SearchResult& chosen = best->chosen;
+  const CutPolicy& policy = best->policy;
+  StageTimes build_times = best->build_times;
+  stats->stage_times.push_back({"choose_grid", search_s});
+  stats->stage_times.push_back({"build_octree", best->build_seconds});
+  stats->stage_times.push_back({"cut_octree", best->cut_seconds});
+  if (refine) {
+    const RefineInfo& ri = best->refine;
+    stats->octree_refine_measurements = measurements;
+    stats->octree_refine_accepted = ri.accepted;
+    stats->octree_refine_start_mean = ri.start_mean;
+    stats->octree_refine_start_max = ri.start_max;
+    stats->octree_refine_mean = ri.mean;
+    stats->octree_refine_max = ri.max;
+    stats->octree_uniform_mean = ref_mean;
+    stats->octree_uniform_max = ref_max;
+    stats->octree_frames = frames;
+    stats->octree_frame = best_frame;
+    stats->stage_times.push_back({"refine_cut", best->refine_seconds});
+  }
+  (void)t0;
   run->grid = tree->leaf_grid;
   run->zero_area = 0;
   stats->grid_searches = chosen.evaluations;

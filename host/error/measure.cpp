@@ -90,7 +90,7 @@ struct SamplePlan {
   uint64_t face_samples() const { return face_offset.empty() ? 0 : face_offset.back(); }
 };
 
-Status plan_samples(const MeshView& m, uint64_t n, SamplePlan* plan) {
+Status plan_samples(const MeshView& m, uint64_t n, uint32_t vertex_stride, SamplePlan* plan) {
   plan->mesh = m;
   std::vector<uint8_t> used(m.vertex_count, 0);
   for (size_t i = 0; i < 3 * m.triangle_count; ++i) used[m.indices[i]] = 1;
@@ -100,7 +100,7 @@ Status plan_samples(const MeshView& m, uint64_t n, SamplePlan* plan) {
       if (!std::isfinite(m.positions[3 * v + k]))
         return Status::error(StatusCode::kInvalidArgument,
                              "vertex " + std::to_string(v) + ": coordinate is not finite");
-    plan->vertices.push_back(uint32_t(v));
+    if (v % vertex_stride == 0) plan->vertices.push_back(uint32_t(v));
   }
 
   // Unique edges, sorted by key (radix: 3 keys per triangle, 64-bit).
@@ -308,6 +308,8 @@ Status detail::measure_with_scenes(const MeshView& a, const EmbreeScene& scene_a
   *report = MeasureReport{};
   if (!(options.samples_per_face > 0.0) || !std::isfinite(options.samples_per_face))
     return Status::error(StatusCode::kInvalidArgument, "measure: samples per face must be > 0");
+  if (options.vertex_stride == 0)
+    return Status::error(StatusCode::kInvalidArgument, "measure: vertex stride must be >= 1");
   const EmbreeScene* scene_a = &scene_a_ref;
   const EmbreeScene* scene_b = &scene_b_ref;
   report->skipped_triangles_a = scene_a->skipped_triangles();
@@ -327,8 +329,8 @@ Status detail::measure_with_scenes(const MeshView& a, const EmbreeScene& scene_a
   const uint64_t n = std::max<uint64_t>(1, uint64_t(std::llround(n_real)));
 
   SamplePlan plan_a, plan_b;
-  if (Status s = plan_samples(a, n, &plan_a); !s.ok()) return Status::error(s.code, "A: " + s.message);
-  if (Status s = plan_samples(b, n, &plan_b); !s.ok()) return Status::error(s.code, "B: " + s.message);
+  if (Status s = plan_samples(a, n, options.vertex_stride, &plan_a); !s.ok()) return Status::error(s.code, "A: " + s.message);
+  if (Status s = plan_samples(b, n, options.vertex_stride, &plan_b); !s.ok()) return Status::error(s.code, "B: " + s.message);
 
   // Face distances of both directions in one array, so the pooled
   // percentiles need no copy.
@@ -388,6 +390,22 @@ Status detail::measure_with_scenes(const MeshView& a, const EmbreeScene& scene_a
   if (c.face_samples) {
     c.mean = (sum[0] + sum[1]) / double(c.face_samples);
     c.rms = std::sqrt((sum2[0] + sum2[1]) / double(c.face_samples));
+  }
+  if (options.element_distances) {  // before the percentiles reorder face_dist
+    for (int d = 0; d < 2; ++d) {
+      const SamplePlan& p = *dirs[size_t(d)].plan;
+      const float* dist = dirs[size_t(d)].face_dist;
+      ElementDistances& e = report->elements[d];
+      e.vertex.assign(p.mesh.vertex_count, std::numeric_limits<float>::quiet_NaN());
+      for (size_t i = 0; i < p.vertices.size(); ++i) e.vertex[p.vertices[i]] = dirs[size_t(d)].vertex_dist[i];
+      e.face_max.assign(p.mesh.triangle_count, 0.0f);
+      e.face_sum.assign(p.mesh.triangle_count, 0.0f);
+      for (size_t f = 0; f < p.mesh.triangle_count; ++f)
+        for (uint64_t i = p.face_offset[f]; i < p.face_offset[f + 1]; ++i) {
+          e.face_max[f] = std::max(e.face_max[f], dist[i]);
+          e.face_sum[f] += dist[i];
+        }
+    }
   }
   percentiles(face_dist.data(), face_dist.data() + fa, &report->a_to_b);
   percentiles(face_dist.data() + fa, face_dist.data() + fa + fb, &report->b_to_a);

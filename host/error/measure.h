@@ -29,6 +29,22 @@ struct MeasureOptions {
   unsigned threads = 0;
   // Fill MeasureReport::a_vertex_distance (for colouring A by its error).
   bool vertex_distances = false;
+  // Query every vertex_stride-th vertex only (vertices are checked for
+  // finite coordinates all the same). 1: all, as Metro; the octree's cut
+  // refinement thins a large input's with it.
+  uint32_t vertex_stride = 1;
+  // Fill MeasureReport::elements: where on each mesh the error is (the
+  // octree's cut refinement splits the cells there).
+  bool element_distances = false;
+};
+
+// Per element of one mesh: the distances its samples found to the other.
+// Face entries cover the face samples only (edge samples are not kept);
+// vertices are those triangles reference, NaN elsewhere. Model units.
+struct ElementDistances {
+  std::vector<float> vertex;    // per vertex
+  std::vector<float> face_max;  // per triangle: its largest face-sample distance (0 if none)
+  std::vector<float> face_sum;  // per triangle: the sum of its face-sample distances
 };
 
 // Distances of one sample set (or two pooled). Hausdorff (`max`) is over
@@ -61,6 +77,8 @@ struct MeasureReport {
   // With MeasureOptions::vertex_distances: per vertex of A, its distance to
   // B (model units); NaN for vertices no triangle references.
   std::vector<float> a_vertex_distance;
+  // With MeasureOptions::element_distances: [0] on A, [1] on B.
+  ElementDistances elements[2];
 
   // A distance as a fraction of the diagonal (0 when the diagonal is 0).
   double relative(double distance) const { return diagonal > 0 ? distance / diagonal : 0.0; }

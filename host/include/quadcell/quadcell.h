@@ -113,6 +113,8 @@ enum class Backend {
 
 // How the grid size is chosen. Exactly one of grid / target_triangles /
 // ratio / target_error is used; the first that is set wins in that order.
+constexpr uint64_t kOctreeFramesUpTo = uint64_t(1) << 20;
+
 struct SimplifyOptions {
   // Cells along the longest bounding-box axis; cells are cubes. 1 .. 2^21.
   uint32_t grid = 0;
@@ -152,6 +154,18 @@ struct SimplifyOptions {
   // (1 .. max_depth; max_depth with no collisions reproduces the exact build).
   uint64_t octree_capacity = 0;
   uint32_t octree_writes = 1;
+  // Count targets (target_triangles / ratio), in-core, no focus: rounds of
+  // measured refinement of the cut (core/octree_refine.h): each measures
+  // the two-sided error, splits the cells where it is largest and merges
+  // the cheapest elsewhere, kept only if neither mean nor max gets worse.
+  // 0: the threshold cut alone.
+  uint32_t octree_refine = 8;
+  // With octree_refine: frames tried, each its own build (the uniform
+  // grid's, and copies shifted by j/frames of a cell); the one whose result
+  // beats the uniform grid's measured error by the most is kept. 0: 3 for
+  // inputs up to kOctreeFramesUpTo triangles, 1 above (each frame costs a
+  // build and its measurements).
+  uint32_t octree_frames = 0;
   // View-dependent cuts: the error threshold scales with distance from
   // `focus` (model units): target_error at focus_falloff x bbox diagonal,
   // proportionally finer nearer (down to 1/8) and coarser farther.
@@ -196,6 +210,13 @@ struct SimplifyStats {
   uint32_t octree_depth = 0, octree_level_min = 0, octree_level_max = 0;
   double octree_threshold = 0.0;
   uint64_t octree_bytes = 0;
+  // Measured refinement (octree_refine): measurements made, rounds kept, and
+  // the two-sided error (relative to the diagonal) before and after.
+  uint32_t octree_refine_measurements = 0, octree_refine_accepted = 0;
+  double octree_refine_start_mean = 0, octree_refine_start_max = 0;
+  double octree_refine_mean = 0, octree_refine_max = 0;
+  double octree_uniform_mean = 0, octree_uniform_max = 0;  // the uniform grid's, measured alike
+  uint32_t octree_frames = 0, octree_frame = 0;            // frames tried, the one kept
   double bbox_min[3] = {0, 0, 0};
   double bbox_max[3] = {0, 0, 0};
   std::string backend;

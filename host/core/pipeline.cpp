@@ -407,7 +407,7 @@ Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend, const Simp
     return worst < 1.0 - kReferenceMargin ? std::max(a, b) + 0.1 * std::min(a, b) - 10.0 : worst;
   };
   // The rounds run in the kRefinedFrames frames whose fitted starts rank best.
-  const size_t kRefinedFrames = 3;
+  const size_t kRefinedFrames = 2;
   std::vector<uint32_t> order;
   for (uint32_t j = 0; j < frames; ++j)
     if (results[j]) order.push_back(j);

@@ -67,7 +67,8 @@ void BM_lod_chain_octree(benchmark::State& state) {
 }
 BENCHMARK(BM_lod_chain_octree)->Arg(kSmall)->Arg(kLarge)->Unit(benchmark::kMillisecond)->UseRealTime();
 
-// The same chain as eight separate simplify() calls.
+// The same chain as eight separate simplify() calls (octree: threshold cuts,
+// octree_refine 0, as the chain's levels are).
 void separate_runs(benchmark::State& state, bool octree) {
   const Mesh* mesh = input(state);
   if (!mesh) return;
@@ -77,6 +78,7 @@ void separate_runs(benchmark::State& state, bool octree) {
     for (size_t i = 0; i < targets.size(); ++i) {
       SimplifyOptions o;
       o.octree = octree;
+      o.octree_refine = 0;
       o.target_triangles = targets[i];
       const Status s = simplify(*mesh, o, &lods[i], nullptr);
       if (!s.ok()) {
@@ -93,12 +95,15 @@ void BM_lod_chain_separate_octree(benchmark::State& state) { separate_runs(state
 BENCHMARK(BM_lod_chain_separate_uniform)->Arg(kSmall)->Arg(kLarge)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_lod_chain_separate_octree)->Arg(kSmall)->Unit(benchmark::kMillisecond)->UseRealTime();
 
-// One adaptive octree simplification at 1% (build + threshold search).
+// One adaptive octree simplification at 1%: Arg 2 = 1 the default
+// (aligned frames, threshold search, measured refinement), 0 the threshold
+// cut alone (octree_refine 0).
 void BM_simplify_octree(benchmark::State& state) {
   const Mesh* mesh = input(state);
   if (!mesh) return;
   SimplifyOptions o;
   o.octree = true;
+  if (state.range(1) == 0) o.octree_refine = 0;
   o.target_triangles = target_triangles(*mesh);
   Mesh out;
   SimplifyStats stats;
@@ -113,8 +118,15 @@ void BM_simplify_octree(benchmark::State& state) {
   state.counters["output_triangles"] = double(out.triangle_count());
   state.counters["octree_MB"] = double(stats.octree_bytes) / 1e6;
   state.counters["cut_searches"] = double(stats.grid_searches);
+  state.counters["measurements"] = double(stats.octree_refine_measurements);
 }
-BENCHMARK(BM_simplify_octree)->Arg(kSmall)->Arg(kLarge)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_simplify_octree)
+    ->Args({kSmall, 0})
+    ->Args({kSmall, 1})
+    ->Args({kLarge, 0})
+    ->Args({kLarge, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 }  // namespace qc::bench

@@ -309,12 +309,12 @@ int main(int argc, char** argv) {
                    "probabilistic octree: levels each vertex writes (default 1)")
       ->check(CLI::Range(1u, 21u));
   simp->add_option("--octree-refine", o.octree_refine,
-                   "octree with a triangle count: rounds of measured refinement of the cut (default 8; "
-                   "0 = the threshold cut alone)")
+                   "octree with a triangle count: rounds of measured refinement of the cut (default 8, a "
+                   "quarter of them above 256K input triangles, none above 4M; 0 = the threshold cut alone)")
       ->check(CLI::Range(0u, 1000u));
   simp->add_option("--octree-frames", o.octree_frames,
                    "octree with a triangle count: shifted frames tried, each its own build (default: 3 up to "
-                   "1M input triangles, 1 above)")
+                   "256K input triangles, 1 above)")
       ->check(CLI::Range(0u, 16u));
   simp->add_option("--max-depth", o.max_depth, "octree: finest level, 2^D cells per axis (default 10)")
       ->check(CLI::Range(1u, 21u));

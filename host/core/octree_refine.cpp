@@ -82,7 +82,11 @@ class Refiner {
     if (!(extent_ > 0)) extent_ = 1.0;
   }
 
-  Status init_scene() { return EmbreeScene::build(cl_.mesh(), &input_scene_); }
+  Status init(RefineShared* shared) {
+    shared_ = shared ? shared : &own_;
+    if (shared_->scene) return Status::success();
+    return EmbreeScene::build(cl_.mesh(), &shared_->scene);
+  }
 
   // The cut's clusters, filtered: run_ holds them, nodes_ names each cluster's cell.
   Status evaluate(const OctreeCut& cut, uint64_t* count) {
@@ -119,7 +123,7 @@ class Refiner {
     mo.element_distances = true;
     MeasureReport rep;
     const MeshView& in = cl_.mesh();
-    if (Status s = detail::measure_with_scenes(in, *input_scene_, out, *out_scene, mo, &rep); !s.ok()) return s;
+    if (Status s = detail::measure_with_scenes(in, *shared_->scene, out, *out_scene, mo, &rep, &shared_->plan); !s.ok()) return s;
     score->mean = rep.relative(rep.combined.mean);
     score->max = rep.relative(rep.combined.max);
     auto add = [&](uint32_t cluster, float d, float s) {
@@ -263,13 +267,13 @@ class Refiner {
     }
     // Still outside the tolerance (the prefixes step over it): single moves,
     // one candidate at a time from the top of the list, closest kept.
-    for (int polish = 0; polish < 4 && dist(*count) > tol_; ++polish) {
+    for (int polish = 0; polish < 2 && dist(*count) > tol_; ++polish) {
       const bool too_many = *count > o_.target;
       const std::vector<uint64_t> cand =
           too_many ? merge_candidates(*cut, ne, keep_split) : split_candidates(*cut, ne);
       OctreeCut trial, best_cut;
       uint64_t best_count = *count;
-      for (size_t i = 0; i < std::min<size_t>(cand.size(), 24); ++i) {
+      for (size_t i = 0; i < std::min<size_t>(cand.size(), 12); ++i) {
         trial = *cut;
         too_many ? merge(&trial, cand[i]) : split(&trial, cand[i]);
         uint64_t f;
@@ -296,17 +300,22 @@ class Refiner {
   ClusterRun* run_;
   double extent_ = 1.0;
   std::vector<std::vector<uint32_t>> first_child_;
-  std::unique_ptr<EmbreeScene> input_scene_;
+  RefineShared own_;
+  RefineShared* shared_ = nullptr;
 };
 
 }  // namespace
 
+RefineShared::RefineShared() = default;
+RefineShared::~RefineShared() = default;
+
 Status refine_octree_cut(Clusterer& clusterer, const Octree& tree, const RefineOptions& options,
-                         std::vector<OctreeCut> starts, ClusterRun* run, RefineInfo* info) {
+                         std::vector<OctreeCut> starts, ClusterRun* run, RefineInfo* info,
+                         RefineShared* shared) {
   *info = RefineInfo{};
   if (starts.empty()) return Status::error(StatusCode::kInvalidArgument, "refine: no starting cut");
   Refiner r(clusterer, tree, options, run);
-  if (Status s = r.init_scene(); !s.ok()) return s;
+  if (Status s = r.init(shared); !s.ok()) return s;
   const MeshView& in = clusterer.mesh();
   // Every measurement here uses one density, thinner than `quadcell
   // measure`'s 10 face samples per triangle (which a rerun with --measure

@@ -14,9 +14,11 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 
 #include "core/clusterer.h"
 #include "core/octree.h"
+#include "error/measure.h"
 
 namespace qc {
 
@@ -33,7 +35,7 @@ struct RefineOptions {
   // (`quadcell measure` uses 10; fewer keep the rounds cheap), and the most
   // face samples and vertices per direction (a large input's are thinned).
   double samples_per_face = 0.25;
-  uint64_t sample_budget = uint64_t(1) << 18;
+  uint64_t sample_budget = uint64_t(1) << 17;
   // Report the last start's error as given (before fitting) in
   // RefineInfo::reference_*: the uniform grid's, when that start is the
   // level equal to it.
@@ -53,12 +55,22 @@ struct RefineInfo {
   OctreeCut cut;  // the cut chosen (also left in `run`)
 };
 
+// What the calls on one input share: its Embree scene and its sample plan,
+// built by the first call that needs them.
+struct RefineShared {
+  std::unique_ptr<EmbreeScene> scene;
+  detail::SamplePlanCache plan;
+  RefineShared();
+  ~RefineShared();
+};
+
 // Fits `cut` to the target (merging the cheapest sibling groups or
 // splitting the cells of largest quadric error) and then refines it for
 // options.rounds rounds. `run` is left holding the chosen cut, filtered.
 // `starts` are alternative cuts (already near the target); the one with
 // the smallest measured error after fitting begins the rounds.
 Status refine_octree_cut(Clusterer& clusterer, const Octree& tree, const RefineOptions& options,
-                         std::vector<OctreeCut> starts, ClusterRun* run, RefineInfo* info);
+                         std::vector<OctreeCut> starts, ClusterRun* run, RefineInfo* info,
+                         RefineShared* shared = nullptr);
 
 }  // namespace qc

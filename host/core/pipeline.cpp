@@ -301,7 +301,8 @@ struct FrameResult {
 };
 
 Status octree_in_frame(Clusterer& clusterer, ComputeBackend& backend, const SimplifyOptions& options,
-                       const OctreeFrame& frame, const RefineOptions* refine, FrameResult* r) {
+                       const OctreeFrame& frame, const RefineOptions* refine, RefineShared* shared,
+                       FrameResult* r) {
   auto t0 = Clock::now();
   if (Status s = build_octree(clusterer, backend, options, frame.depth, &r->tree, &r->build_times, frame.base);
       !s.ok())
@@ -322,7 +323,8 @@ Status octree_in_frame(Clusterer& clusterer, ComputeBackend& backend, const Simp
     starts.emplace_back();
     level_cut(r->tree, frame.uniform_level, &starts.back());
   }
-  if (Status s = refine_octree_cut(clusterer, r->tree, *refine, std::move(starts), &r->run, &r->refine); !s.ok())
+  if (Status s = refine_octree_cut(clusterer, r->tree, *refine, std::move(starts), &r->run, &r->refine, shared);
+      !s.ok())
     return s;
   const uint64_t f = r->run.output_triangles(), target = refine->target;
   r->chosen.met = double(f > target ? f - target : target - f) <= refine->tolerance * double(target);
@@ -350,7 +352,8 @@ Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend, const Simp
   // probabilistic build's cells are samples (some unsampled, of unknown
   // error), so it keeps the paper's threshold cut.
   const bool refine = target > 0 && options.octree_refine > 0 && !clusterer.chunks() && !options.has_focus &&
-                      options.octree_build == OctreeBuild::kExact;
+                      options.octree_build == OctreeBuild::kExact &&
+                      clusterer.mesh().triangle_count <= kOctreeRefineUpTo;
   float resolution = 0;
   if (refine)
     if (Status s = uniform_resolution(clusterer, options, &resolution); !s.ok()) return s;
@@ -365,6 +368,7 @@ Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend, const Simp
   const uint32_t frames = refine && resolution >= 1.0f ? frames_asked : 1;
   const MeshBounds& bounds = clusterer.bounds();
   const double extent = bounds.box.longest_extent();
+  RefineShared shared;  // the input's Embree scene and sample plan, for every frame
   std::vector<std::unique_ptr<FrameResult>> results(frames);
   double ref_mean = 0, ref_max = 0;
   uint32_t measurements = 0;
@@ -377,7 +381,7 @@ Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend, const Simp
       // one a LOD chain cuts, so a single run equals that chain's level.
       const OctreeFrame frame =
           refine ? octree_frame(resolution, options.max_depth) : OctreeFrame{options.max_depth, 1.0f, 0};
-      if (Status s = octree_in_frame(clusterer, backend, options, frame, refine ? &ro : nullptr, r.get()); !s.ok())
+      if (Status s = octree_in_frame(clusterer, backend, options, frame, refine ? &ro : nullptr, &shared, r.get()); !s.ok())
         return s;
       ref_mean = r->refine.reference_mean;
       ref_max = r->refine.reference_max;
@@ -392,7 +396,7 @@ Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend, const Simp
       if (Status s = uniform_resolution(cj, options, &rj); !s.ok()) return s;
       const OctreeFrame frame = octree_frame(rj, options.max_depth);
       if (frame.uniform_level == 0) continue;
-      if (Status s = octree_in_frame(cj, backend, options, frame, &ro, r.get()); !s.ok()) return s;
+      if (Status s = octree_in_frame(cj, backend, options, frame, &ro, &shared, r.get()); !s.ok()) return s;
     }
     measurements += r->refine.measurements;
     results[j] = std::move(r);
@@ -419,12 +423,15 @@ Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend, const Simp
       t0 = Clock::now();
       Clusterer cb(clusterer.mesh(), options, backend, shifted[order[i]]);
       RefineOptions rounds = ro;
-      rounds.rounds = options.octree_refine;
+      rounds.rounds = clusterer.mesh().triangle_count <= kOctreeFramesUpTo
+                          ? options.octree_refine
+                          : std::max<uint32_t>(1, options.octree_refine / 4);
       rounds.measure_reference = false;
       rounds.reference_mean = ref_mean;
       rounds.reference_max = ref_max;
       const RefineInfo first = r.refine;
-      if (Status s = refine_octree_cut(cb, r.tree, rounds, {first.cut}, &r.run, &r.refine); !s.ok()) return s;
+      if (Status s = refine_octree_cut(cb, r.tree, rounds, {first.cut}, &r.run, &r.refine, &shared); !s.ok())
+        return s;
       r.refine.start_mean = first.start_mean;
       r.refine.start_max = first.start_max;
       r.refine_seconds += seconds_since(t0);

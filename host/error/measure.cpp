@@ -300,9 +300,20 @@ Status measure_distance(const MeshView& a, const MeshView& b, const MeasureOptio
   return s;
 }
 
+struct detail::SamplePlanCache::Data {
+  SamplePlan plan;
+  const float* positions = nullptr;
+  const uint32_t* indices = nullptr;
+  size_t vertex_count = 0, triangle_count = 0;
+  uint64_t n = 0;
+  uint32_t stride = 0;
+};
+detail::SamplePlanCache::SamplePlanCache() = default;
+detail::SamplePlanCache::~SamplePlanCache() = default;
+
 Status detail::measure_with_scenes(const MeshView& a, const EmbreeScene& scene_a_ref, const MeshView& b,
                                    const EmbreeScene& scene_b_ref, const MeasureOptions& options,
-                                   MeasureReport* report) {
+                                   MeasureReport* report, SamplePlanCache* cache_a) {
   const auto t0 = Clock::now();
   if (!report) return Status::error(StatusCode::kInvalidArgument, "measure: report is null");
   *report = MeasureReport{};
@@ -328,8 +339,29 @@ Status detail::measure_with_scenes(const MeshView& a, const EmbreeScene& scene_a
                              std::to_string(kMaxSamples) + "; lower --samples");
   const uint64_t n = std::max<uint64_t>(1, uint64_t(std::llround(n_real)));
 
-  SamplePlan plan_a, plan_b;
-  if (Status s = plan_samples(a, n, options.vertex_stride, &plan_a); !s.ok()) return Status::error(s.code, "A: " + s.message);
+  SamplePlan plan_b, own_plan_a;
+  SamplePlan* plan_a_ptr = &own_plan_a;
+  if (cache_a) {
+    auto& d = cache_a->data;
+    if (!d || d->positions != a.positions || d->indices != a.indices || d->vertex_count != a.vertex_count ||
+        d->triangle_count != a.triangle_count || d->n != n || d->stride != options.vertex_stride) {
+      d = std::make_unique<SamplePlanCache::Data>();
+      if (Status s = plan_samples(a, n, options.vertex_stride, &d->plan); !s.ok()) {
+        d.reset();
+        return Status::error(s.code, "A: " + s.message);
+      }
+      d->positions = a.positions;
+      d->indices = a.indices;
+      d->vertex_count = a.vertex_count;
+      d->triangle_count = a.triangle_count;
+      d->n = n;
+      d->stride = options.vertex_stride;
+    }
+    plan_a_ptr = &d->plan;
+  } else if (Status s = plan_samples(a, n, options.vertex_stride, &own_plan_a); !s.ok()) {
+    return Status::error(s.code, "A: " + s.message);
+  }
+  const SamplePlan& plan_a = *plan_a_ptr;
   if (Status s = plan_samples(b, n, options.vertex_stride, &plan_b); !s.ok()) return Status::error(s.code, "B: " + s.message);
 
   // Face distances of both directions in one array, so the pooled

@@ -13,6 +13,7 @@
 #include <quadcell/quadcell.h>
 
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 namespace qc {
@@ -99,11 +100,22 @@ Status measure_distance(const MeshView& a, const MeshView& b, const MeasureOptio
 
 class EmbreeScene;  // error/embree_scene.h
 namespace detail {
+// Mesh A's sample plan (its unique edges and where its samples go), kept
+// between calls with the same A, sample count and vertex stride: the octree
+// refinement measures many candidates against one input, and planning a
+// 10M-triangle input (sorting 30M edge keys) costs more than its queries.
+class SamplePlanCache {
+ public:
+  SamplePlanCache();
+  ~SamplePlanCache();
+  struct Data;
+  std::unique_ptr<Data> data;
+};
 // measure_distance over scenes already built from a and b (the compare
-// picture reuses them for its rays). Same results.
+// picture reuses them for its rays). Same results, with or without a cache.
 Status measure_with_scenes(const MeshView& a, const EmbreeScene& scene_a, const MeshView& b,
                            const EmbreeScene& scene_b, const MeasureOptions& options,
-                           MeasureReport* report);
+                           MeasureReport* report, SamplePlanCache* cache_a = nullptr);
 }  // namespace detail
 
 // Viridis colour (sRGB, each in [0, 1]) for t in [0, 1], clamped: the scale

@@ -113,7 +113,8 @@ enum class Backend {
 
 // How the grid size is chosen. Exactly one of grid / target_triangles /
 // ratio / target_error is used; the first that is set wins in that order.
-constexpr uint64_t kOctreeFramesUpTo = uint64_t(1) << 20;
+constexpr uint64_t kOctreeFramesUpTo = uint64_t(1) << 18;
+constexpr uint64_t kOctreeRefineUpTo = uint64_t(1) << 22;
 
 struct SimplifyOptions {
   // Cells along the longest bounding-box axis; cells are cubes. 1 .. 2^21.
@@ -158,13 +159,18 @@ struct SimplifyOptions {
   // measured refinement of the cut (core/octree_refine.h): each measures
   // the two-sided error, splits the cells where it is largest and merges
   // the cheapest elsewhere, kept only if neither mean nor max gets worse.
-  // 0: the threshold cut alone.
+  // 0: the threshold cut alone. Inputs over kOctreeFramesUpTo triangles run
+  // a quarter of the rounds (at least 1): every candidate there re-filters
+  // all the input's triangles several times while its count is fitted.
+  // Inputs over kOctreeRefineUpTo (4M) take the threshold cut: there the
+  // rounds cost several builds (10M blob: 17 s against a 3.3 s build) and
+  // kept no gain in our measurements.
   uint32_t octree_refine = 8;
   // With octree_refine: frames tried, each its own build (the uniform
   // grid's, and copies shifted by j/frames of a cell); the one whose result
   // beats the uniform grid's measured error by the most is kept. 0: 3 for
-  // inputs up to kOctreeFramesUpTo triangles, 1 above (each frame costs a
-  // build and its measurements).
+  // inputs up to kOctreeFramesUpTo triangles (256K), 1 above (each frame
+  // costs a build and its measurements).
   uint32_t octree_frames = 0;
   // View-dependent cuts: the error threshold scales with distance from
   // `focus` (model units): target_error at focus_falloff x bbox diagonal,

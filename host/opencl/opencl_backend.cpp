@@ -70,6 +70,11 @@ struct Buffer {
   size_t bytes = 0;
 };
 
+// The most scratch memory an idle backend keeps for the next simplify()
+// call; above it (a 10M-triangle run's tables) touching fresh memory again
+// costs less than holding it.
+constexpr uint64_t kIdleKeepBytes = uint64_t(256) << 20;
+
 class Backend final : public OpenClBackend {
  public:
   Backend(Runtime* rt, const BackendConfig& cfg) : rt_(rt), cfg_(cfg) {}
@@ -114,6 +119,43 @@ class Backend final : public OpenClBackend {
   }
 
   const char* name() const override { return "opencl"; }
+  const Runtime* runtime() const { return rt_; }
+  const BackendConfig& config() const { return cfg_; }
+
+  // Between loans (see IdleBackends): forget everything that names the
+  // caller's memory (the mesh, the referenced bits, the vertex cells'
+  // table), which the caller may free or reuse at the same address; keep
+  // the scratch buffers unless they hold more than kIdleKeepBytes.
+  void end_lease() {
+    clFinish(rt_->queue());
+    positions_.reset();
+    indices_.reset();
+    window_mems_.clear();
+    mesh_pos_ = nullptr;
+    mesh_idx_ = nullptr;
+    mesh_nv_ = mesh_nt_ = 0;
+    whole_ = false;
+    ref_buf_ = Buffer{};
+    ref_ptr_ = nullptr;
+    vcell_owner_ = nullptr;
+    vcell_data_ = nullptr;
+    vcell_n_ = 0;
+    events_.clear();
+    kernel_seconds_.clear();
+    Buffer* scratch[] = {&vcell_, &table_, &keys_list_, &counters_, &status_, &sorted_keys_, &slot_rank_,
+                         &quadrics_, &private_tables_, &locks_, &zero_area_, &sums_, &best_bits_,
+                         &best_vertex_, &solve_params_, &box_, &reps_, &errors_, &block_counts_,
+                         &survivors_, &survivor_scratch_, &dd_table_, &fates_, &used_, &block_counts3_, &remap_};
+    uint64_t held = 4 * uint64_t(dd_out_.words + survivors_host_.words);
+    for (const Buffer* b : scratch) held += b->bytes;
+    if (held > kIdleKeepBytes) {
+      for (Buffer* b : scratch) *b = Buffer{};
+      dd_out_ = HostOutput{};
+      survivors_host_ = HostOutput{};
+      last_key_count_ = 0;
+      dd_epoch_ = 0;  // fresh tables are zero-filled when made
+    }
+  }
   std::string device_name() const override { return rt_->device().name; }
   Accumulation last_accumulation() const override { return last_accumulation_; }
   std::vector<std::pair<std::string, double>> kernel_seconds() const override {
@@ -957,6 +999,81 @@ class Backend final : public OpenClBackend {
   HostOutput dd_out_, survivors_host_;
 };
 
+// Backends kept between simplify() calls: every call makes a backend, and a
+// fresh one allocates its scratch buffers again, which on CPU devices are
+// first touched by the kernels (about 2.5 ms per MiB on the CI VM). One idle
+// backend per (runtime, configuration) is kept; concurrent callers beyond it
+// get fresh ones. Never destroyed, like the runtimes (releasing cl objects
+// from static destructors races the ICD loader's teardown at exit).
+class IdleBackends {
+ public:
+  static IdleBackends& get() {
+    static IdleBackends* pool = new IdleBackends;
+    return *pool;
+  }
+  std::unique_ptr<Backend> take(const Runtime* rt, const BackendConfig& cfg) {
+    std::lock_guard<std::mutex> lock(m_);
+    for (auto it = idle_.begin(); it != idle_.end(); ++it)
+      if (same((*it)->runtime(), (*it)->config(), rt, cfg)) {
+        std::unique_ptr<Backend> b = std::move(*it);
+        idle_.erase(it);
+        return b;
+      }
+    return nullptr;
+  }
+  void give_back(std::unique_ptr<Backend> b) {
+    b->end_lease();
+    std::lock_guard<std::mutex> lock(m_);
+    for (const auto& other : idle_)
+      if (same(other->runtime(), other->config(), b->runtime(), b->config())) return;  // b is destroyed
+    idle_.push_back(std::move(b));
+  }
+
+ private:
+  static bool same(const Runtime* ra, const BackendConfig& a, const Runtime* rb, const BackendConfig& b) {
+    return ra == rb && a.max_alloc == b.max_alloc && a.accumulation == b.accumulation && a.dedupe == b.dedupe;
+  }
+  std::mutex m_;
+  std::vector<std::unique_ptr<Backend>> idle_;
+};
+
+// What create_backend hands out: a backend on loan, given back on destruction.
+class Lease final : public OpenClBackend {
+ public:
+  explicit Lease(std::unique_ptr<Backend> b) : b_(std::move(b)) {}
+  ~Lease() override { IdleBackends::get().give_back(std::move(b_)); }
+  const char* name() const override { return b_->name(); }
+  Status bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSpec& grid,
+                      CellTable* cells) override {
+    return b_->bin_vertices(mesh, referenced, grid, cells);
+  }
+  Status accumulate_quadrics(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
+                             CellTable* cells, uint64_t* zero_area) override {
+    return b_->accumulate_quadrics(mesh, first, count, grid, cells, zero_area);
+  }
+  Status solve_representatives(const MeshView& mesh, const GridSpec& grid, Representative mode,
+                               CellTable* cells) override {
+    return b_->solve_representatives(mesh, grid, mode, cells);
+  }
+  Status remap_filter_triangles(const MeshView& mesh, size_t first, size_t count, const CellTable& cells,
+                                TriangleCells* out) override {
+    return b_->remap_filter_triangles(mesh, first, count, cells, out);
+  }
+  Status dedupe_compact(const TriangleCells& triangles, size_t cell_count, bool drop_opposite,
+                        CompactMesh* out) override {
+    return b_->dedupe_compact(triangles, cell_count, drop_opposite, out);
+  }
+  // (Backend declares it among its private helpers; it is public in ComputeBackend.)
+  void cells_changed(const CellTable& cells) override { static_cast<ComputeBackend&>(*b_).cells_changed(cells); }
+  std::vector<std::pair<std::string, double>> kernel_seconds() const override { return b_->kernel_seconds(); }
+  void reset_profile() override { b_->reset_profile(); }
+  std::string device_name() const override { return b_->device_name(); }
+  Accumulation last_accumulation() const override { return b_->last_accumulation(); }
+
+ private:
+  std::unique_ptr<Backend> b_;
+};
+
 uint64_t env_u64(const char* name) {
   const char* v = std::getenv(name);
   if (!v || !*v) return 0;
@@ -988,10 +1105,13 @@ std::unique_ptr<OpenClBackend> create_backend(const BackendConfig& config, Statu
   Runtime* rt = nullptr;
   *status = Runtime::shared(cfg.device, &rt);
   if (!status->ok()) return nullptr;
-  auto b = std::make_unique<Backend>(rt, cfg);
-  *status = b->init();
-  if (!status->ok()) return nullptr;
-  return b;
+  std::unique_ptr<Backend> b = IdleBackends::get().take(rt, cfg);
+  if (!b) {
+    b = std::make_unique<Backend>(rt, cfg);
+    *status = b->init();
+    if (!status->ok()) return nullptr;
+  }
+  return std::make_unique<Lease>(std::move(b));
 }
 
 Status startup_report(const std::string& device, StartupReport* out) {

@@ -145,6 +145,22 @@ TEST_P(OpenCLMeshes, SameResultAsTheReference) {
 using test::mesh_test_name;
 INSTANTIATE_TEST_SUITE_P(All, OpenCLMeshes, ::testing::ValuesIn(meshes()), mesh_test_name);
 
+// The backend is kept between simplify() calls (one idle backend per
+// runtime): a later call must give the reference's result for a mesh
+// rewritten in place (same addresses, same sizes, other geometry), so
+// nothing cached from the last call (mesh buffers, referenced bits, vertex
+// cells, the dedupe tables' epochs) may survive into the next as if valid.
+TEST(OpenCLAgreement, ReusedBackendForgetsTheLastCallsMesh) {
+  Mesh m = generated(20000);
+  const Mesh original = m;
+  for (int round = 0; round < 4; ++round) {
+    const float s = round % 2 ? -1.5f : 1.0f;
+    for (size_t i = 0; i < m.positions.size(); ++i) m.positions[i] = s * original.positions[i] + 0.25f * float(round);
+    if (round % 2) std::reverse(m.indices.begin(), m.indices.end());
+    expect_same(m, grid(40 + 7 * round, Representative::kQuadric), "round " + std::to_string(round));
+  }
+}
+
 // ------------------------------------------------------------------ generated, large
 
 TEST(OpenCLAgreement, Generated1M) {

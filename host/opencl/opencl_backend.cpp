@@ -20,6 +20,7 @@
 #include <memory>
 #include <numeric>
 
+#include "core/idle_pool.h"
 #include "core/quadric.h"
 #include "core/radix_sort.h"
 #include "opencl/cl_runtime.h"
@@ -1012,29 +1013,22 @@ class IdleBackends {
     return *pool;
   }
   std::unique_ptr<Backend> take(const Runtime* rt, const BackendConfig& cfg) {
-    std::lock_guard<std::mutex> lock(m_);
-    for (auto it = idle_.begin(); it != idle_.end(); ++it)
-      if (same((*it)->runtime(), (*it)->config(), rt, cfg)) {
-        std::unique_ptr<Backend> b = std::move(*it);
-        idle_.erase(it);
-        return b;
-      }
-    return nullptr;
+    return pool_.take([&](const Backend& b) { return same(b, rt, cfg); });
   }
   void give_back(std::unique_ptr<Backend> b) {
     b->end_lease();
-    std::lock_guard<std::mutex> lock(m_);
-    for (const auto& other : idle_)
-      if (same(other->runtime(), other->config(), b->runtime(), b->config())) return;  // b is destroyed
-    idle_.push_back(std::move(b));
+    const Runtime* rt = b->runtime();
+    const BackendConfig cfg = b->config();
+    pool_.give_back(std::move(b), [&](const Backend& o) { return same(o, rt, cfg); });
   }
 
  private:
-  static bool same(const Runtime* ra, const BackendConfig& a, const Runtime* rb, const BackendConfig& b) {
-    return ra == rb && a.max_alloc == b.max_alloc && a.accumulation == b.accumulation && a.dedupe == b.dedupe;
+  static bool same(const Backend& b, const Runtime* rt, const BackendConfig& c) {
+    const BackendConfig& a = b.config();
+    return b.runtime() == rt && a.max_alloc == c.max_alloc && a.accumulation == c.accumulation &&
+           a.dedupe == c.dedupe;
   }
-  std::mutex m_;
-  std::vector<std::unique_ptr<Backend>> idle_;
+  IdlePool<Backend> pool_;
 };
 
 // What create_backend hands out: a backend on loan, given back on destruction.

@@ -15,6 +15,8 @@
 // host sort of the occupied keys), with timestamps at both ends.
 #include "vulkan/vulkan_backend.h"
 
+#include "core/idle_pool.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cstddef>
@@ -779,37 +781,20 @@ class IdleBackends {
     return *pool;
   }
   std::unique_ptr<Backend> take(const Runtime* rt) {
-    std::lock_guard<std::mutex> lock(m_);
-    for (auto it = idle_.begin(); it != idle_.end(); ++it)
-      if ((*it)->runtime() == rt) {
-        std::unique_ptr<Backend> b = std::move(*it);
-        idle_.erase(it);
-        return b;
-      }
-    return nullptr;
+    return pool_.take([rt](const Backend& b) { return b.runtime() == rt; });
   }
   void give_back(std::unique_ptr<Backend> b) {
     b->end_lease();
-    std::lock_guard<std::mutex> lock(m_);
-    if (closed_) return;  // b is destroyed on return
-    for (const auto& other : idle_)
-      if (other->runtime() == b->runtime()) return;
-    idle_.push_back(std::move(b));
+    const Runtime* rt = b->runtime();
+    pool_.give_back(std::move(b), [rt](const Backend& o) { return o.runtime() == rt; });
   }
 
  private:
   struct Drain {
     IdleBackends* pool;
-    ~Drain() {
-      std::vector<std::unique_ptr<Backend>> idle;
-      std::lock_guard<std::mutex> lock(pool->m_);
-      pool->closed_ = true;
-      idle.swap(pool->idle_);
-    }
+    ~Drain() { pool->pool_.close(); }
   };
-  std::mutex m_;
-  bool closed_ = false;
-  std::vector<std::unique_ptr<Backend>> idle_;
+  IdlePool<Backend> pool_;
 };
 
 // What create_backend hands out: a backend on loan, given back on destruction.

@@ -31,10 +31,7 @@ struct Score {
 // tie-break. Without one: Pareto, no worse on either and better on one.
 struct Judge {
   double ref_mean = 0, ref_max = 0;
-  double objective(const Score& s) const {
-    const double a = s.mean / ref_mean, b = s.max / ref_max;
-    return std::max(a, b) + 0.1 * std::min(a, b);
-  }
+  double objective(const Score& s) const { return reference_objective(s.mean, s.max, ref_mean, ref_max); }
   double worst(const Score& s) const { return std::max(s.mean / ref_mean, s.max / ref_max); }
   bool has_reference() const { return ref_mean > 0 && ref_max > 0; }
   bool better(const Score& s, const Score& o) const {
@@ -305,6 +302,18 @@ class Refiner {
 };
 
 }  // namespace
+
+double reference_objective(double mean, double max, double ref_mean, double ref_max) {
+  const double a = mean / ref_mean, b = max / ref_max;
+  return std::max(a, b) + 0.1 * std::min(a, b);
+}
+
+double reference_rank(double mean, double max, double ref_mean, double ref_max) {
+  const double worst = std::max(mean / ref_mean, max / ref_max);
+  // Objectives of results below the reference are under 1.1; minus 10, they
+  // all come before any worse ratio (>= 0).
+  return worst < 1.0 - kReferenceMargin ? reference_objective(mean, max, ref_mean, ref_max) - 10.0 : worst;
+}
 
 RefineShared::RefineShared() = default;
 RefineShared::~RefineShared() = default;

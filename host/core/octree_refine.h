@@ -27,6 +27,14 @@ namespace qc {
 // final measure's.
 constexpr double kReferenceMargin = 0.003;
 
+// A result's (mean, max) error against the reference's: the worse of the
+// two ratios plus a tenth of the other (lower is better), and a rank that
+// puts results below the reference on both by kReferenceMargin (by that
+// objective) before the others (by the worse ratio). The refinement keeps
+// its result by these, and the pipeline picks a frame by them.
+double reference_objective(double mean, double max, double ref_mean, double ref_max);
+double reference_rank(double mean, double max, double ref_mean, double ref_max);
+
 struct RefineOptions {
   uint64_t target = 0;        // output triangles
   double tolerance = 0.01;    // relative, on the count

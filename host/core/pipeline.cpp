@@ -401,14 +401,10 @@ Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend, const Simp
     measurements += r->refine.measurements;
     results[j] = std::move(r);
   }
-  // How a frame's result ranks against the uniform grid's error: first
-  // those below it on both measures by the margin (by the worse ratio plus a
-  // tenth of the other), then by the worse ratio.
+  // How a frame's result ranks against the uniform grid's error (lowest first).
   auto rank = [&](const FrameResult& r) {
     if (!refine || !(ref_mean > 0 && ref_max > 0)) return 0.0;
-    const double a = r.refine.mean / ref_mean, b = r.refine.max / ref_max;
-    const double worst = std::max(a, b);
-    return worst < 1.0 - kReferenceMargin ? std::max(a, b) + 0.1 * std::min(a, b) - 10.0 : worst;
+    return reference_rank(r.refine.mean, r.refine.max, ref_mean, ref_max);
   };
   // The rounds run in the kRefinedFrames frames whose fitted starts rank best.
   const size_t kRefinedFrames = 2;
@@ -464,7 +460,6 @@ Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend, const Simp
     stats->octree_frame = best_frame;
     stats->stage_times.push_back({"refine_cut", best->refine_seconds});
   }
-  (void)t0;
   run->grid = tree->leaf_grid;
   run->zero_area = 0;
   stats->grid_searches = chosen.evaluations;

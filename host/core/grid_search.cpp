@@ -102,42 +102,42 @@ Status search_count(double start, CountSearch* cs, Count&& count) {
 // A cheap estimate of the output count: corners of a sample of triangles
 // keyed directly from their positions, counting those in three distinct
 // cells. It ignores duplicates, so it only steers the exact search's start.
-// The search evaluates it up to 12 times, so the sampled corners are first
-// gathered into one flat array (every later evaluation streams it instead
-// of chasing indices into the whole vertex array); blocks of the sample run
-// on `threads` threads, and integer counts make the result the same for
-// any thread count.
+// The search evaluates it several times on a sample that can be a fifth of
+// the input (2000 survivors at a 1% target), so each evaluation must cost
+// far less than an exact one: the sampled corners are normalised once
+// (origin and scale do not depend on the resolution) into nine flat arrays,
+// one per corner and axis, and an evaluation is then a branch-free loop the
+// compiler vectorises: scale, truncate, clamp, compare. No Morton keys: two
+// corners share a cell exactly when their three coordinates do. Blocks run
+// on `threads` threads and integer counts make the result the same for any
+// thread count.
 class SampledCount {
  public:
-  SampledCount(const MeshView& mesh, size_t stride, unsigned threads)
-      : mesh_(mesh), stride_(stride), threads_(threads) {
-    const size_t n = (mesh.triangle_count + stride - 1) / stride;
+  SampledCount(const MeshView& mesh, const MeshBounds& bounds, size_t stride, unsigned threads)
+      : mesh_(mesh), stride_(stride), threads_(threads), n_((mesh.triangle_count + stride - 1) / stride) {
+    const GridSpec g = make_grid(bounds, 1.0f, mesh.vertex_count, Weight::kArea);
+    params_ = g.params;
     // A flat copy only while it stays small (36 B a sampled triangle).
-    if (n > (size_t(1) << 20)) return;
-    corners_.resize(9 * n);
-    cpu::parallel_for(threads_, blocks(n), [&](size_t blk, unsigned) {
-      for (size_t i = blk * kBlock, end = std::min(n, i + kBlock); i < end; ++i) {
+    if (n_ > (size_t(1) << 20)) return;
+    u_.resize(9 * n_);
+    cpu::parallel_for(threads_, blocks(n_), [&](size_t blk, unsigned) {
+      for (size_t i = blk * kBlock, end = std::min(n_, i + kBlock); i < end; ++i) {
         const uint32_t* tri = mesh.indices + 3 * (i * stride);
-        for (int k = 0; k < 3; ++k)
-          for (int a = 0; a < 3; ++a) corners_[9 * i + 3 * k + a] = mesh.positions[3 * size_t(tri[k]) + a];
+        for (int k = 0; k < 3; ++k) {
+          float u[3];
+          normalize_position(params_, mesh.positions + 3 * size_t(tri[k]), u);
+          for (int a = 0; a < 3; ++a) u_[(3 * k + a) * n_ + i] = u[a];
+        }
       }
     });
   }
 
   uint64_t operator()(const MeshBounds& b, float resolution, Weight weight) const {
     const GridSpec g = make_grid(b, resolution, mesh_.vertex_count, weight);
-    const size_t n = (mesh_.triangle_count + stride_ - 1) / stride_;
-    std::vector<uint64_t> kept(blocks(n), 0);
+    std::vector<uint64_t> kept(blocks(n_), 0);
     cpu::parallel_for(threads_, kept.size(), [&](size_t blk, unsigned) {
-      uint64_t k = 0;
-      for (size_t i = blk * kBlock, end = std::min(n, i + kBlock); i < end; ++i) {
-        uint64_t key[3];
-        for (int c = 0; c < 3; ++c)
-          key[c] = vertex_key(g.params, corners_.empty() ? mesh_.positions + 3 * size_t(mesh_.indices[3 * (i * stride_) + c])
-                                                         : corners_.data() + 9 * i + 3 * c);
-        k += key[0] != key[1] && key[1] != key[2] && key[0] != key[2];
-      }
-      kept[blk] = k;
+      const size_t begin = blk * kBlock, end = std::min(n_, begin + kBlock);
+      kept[blk] = u_.empty() ? count_indexed(g.params, begin, end) : count_flat(g.params, begin, end);
     });
     uint64_t total = 0;
     for (const uint64_t k : kept) total += k;
@@ -147,10 +147,49 @@ class SampledCount {
  private:
   static constexpr size_t kBlock = 16384;
   static size_t blocks(size_t n) { return (n + kBlock - 1) / kBlock; }
+
+  // cell_coordinate, clamped before the conversion so no value (a corner
+  // outside a --bounds box) can overflow it: on [0, last] truncation is floor.
+  static int32_t cell(float u, float resolution, float last) {
+    return int32_t(std::min(std::max(u * resolution, 0.0f), last));
+  }
+
+  uint64_t count_flat(const QcGridParams& g, size_t begin, size_t end) const {
+    const float r = g.resolution;
+    const float lx = float(g.dims[0] - 1), ly = float(g.dims[1] - 1), lz = float(g.dims[2] - 1);
+    const float* u = u_.data();
+    const size_t n = n_;
+    uint32_t k = 0;  // a block holds at most kBlock triangles
+    for (size_t i = begin; i < end; ++i) {
+      const int32_t x0 = cell(u[i], r, lx), y0 = cell(u[n + i], r, ly), z0 = cell(u[2 * n + i], r, lz);
+      const int32_t x1 = cell(u[3 * n + i], r, lx), y1 = cell(u[4 * n + i], r, ly), z1 = cell(u[5 * n + i], r, lz);
+      const int32_t x2 = cell(u[6 * n + i], r, lx), y2 = cell(u[7 * n + i], r, ly), z2 = cell(u[8 * n + i], r, lz);
+      const int32_t same01 = (x0 == x1) & (y0 == y1) & (z0 == z1);
+      const int32_t same12 = (x1 == x2) & (y1 == y2) & (z1 == z2);
+      const int32_t same02 = (x0 == x2) & (y0 == y2) & (z0 == z2);
+      k += uint32_t(1 - (same01 | same12 | same02));
+    }
+    return k;
+  }
+
+  // The same count straight from the indices, for samples too large to copy.
+  uint64_t count_indexed(const QcGridParams& g, size_t begin, size_t end) const {
+    uint64_t k = 0;
+    for (size_t i = begin; i < end; ++i) {
+      uint64_t key[3];
+      for (int c = 0; c < 3; ++c)
+        key[c] = vertex_key(g, mesh_.positions + 3 * size_t(mesh_.indices[3 * (i * stride_) + c]));
+      k += key[0] != key[1] && key[1] != key[2] && key[0] != key[2];
+    }
+    return k;
+  }
+
   const MeshView& mesh_;
   size_t stride_;
   unsigned threads_;
-  std::vector<float> corners_;
+  size_t n_;
+  QcGridParams params_{};
+  std::vector<float> u_;  // [(3 corner + axis) * n + triangle]
 };
 
 }  // namespace
@@ -200,7 +239,7 @@ Status search_triangles(Clusterer& clusterer, const SimplifyOptions& o, uint64_t
     pre.target = target;
     pre.tolerance = 0.01;
     pre.max_evaluations = 12;
-    const SampledCount sampled(*sample_view, view_stride, o.threads);
+    const SampledCount sampled(*sample_view, b, view_stride, o.threads);
     search_count(start, &pre, [&](double n, uint64_t* f) {
       *f = sampled(b, float(n), o.weight) * scale;
       return Status::success();

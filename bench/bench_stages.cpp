@@ -45,12 +45,14 @@ void finish(benchmark::State& state, const StageInput& in, bool ok, const char* 
   state.counters["grid"] = double(in.grid.resolution);
 }
 
-void BM_compute_bounds(benchmark::State& state) {
+// threads: 1 (the reference) or 0 (every core, as the OpenCL and Vulkan
+// paths run it: the bounds pass is host work on every backend).
+void BM_compute_bounds(benchmark::State& state, unsigned threads) {
   const StageInput* in = stage_input(state);
   if (!in) return;
   MeshBounds bounds;
   for (auto _ : state) {
-    bounds = compute_bounds(in->view, Weight::kArea);
+    bounds = compute_bounds(in->view, Weight::kArea, threads);
     benchmark::DoNotOptimize(bounds.box);
   }
   finish(state, *in, bounds.referenced_vertices == in->view.vertex_count,
@@ -131,7 +133,8 @@ void stage_sizes(benchmark::internal::Benchmark* b) {
   b->Arg(kSmall)->Arg(kLarge)->Unit(benchmark::kMillisecond)->UseRealTime();
 }
 
-BENCHMARK(BM_compute_bounds)->Name("BM_compute_bounds/cpu")->Apply(stage_sizes);
+BENCHMARK_CAPTURE(BM_compute_bounds, cpu, 1u)->Name("BM_compute_bounds/cpu")->Apply(stage_sizes);
+BENCHMARK_CAPTURE(BM_compute_bounds, all_cores, 0u)->Name("BM_compute_bounds/all_cores")->Apply(stage_sizes);
 BENCHMARK(BM_bin_vertices)->Name("BM_bin_vertices/cpu")->Apply(stage_sizes);
 BENCHMARK(BM_accumulate_quadrics)->Name("BM_accumulate_quadrics/cpu")->Apply(stage_sizes);
 BENCHMARK(BM_solve_representatives)->Name("BM_solve_representatives/cpu")->Apply(stage_sizes);

@@ -34,6 +34,47 @@ void BoundsPass::begin(size_t vertex_count, unsigned threads) {
   wsum_ = area_sum_ = open_weight_ = open_area_ = 0.0;
 }
 
+namespace {
+
+// One piece of the bounds pass: marks the corners referenced and sums the
+// triangles' areas and weights in double, in triangle order. Everything the
+// loop reads is a local or a restrict pointer, so the compiler keeps the sums
+// in registers instead of reloading the captures after every bit store
+// (measured: the lambda form spent a third of its time on such reloads).
+// Returns the first triangle with an out-of-range index, else SIZE_MAX.
+template <Weight kWeight>
+size_t add_triangles(const uint32_t* __restrict idx, const float* __restrict pos, size_t nv, size_t t0,
+                     size_t t1, uint64_t* __restrict used, BoundsPass::Piece* piece) {
+  double wsum = piece->weight, area_sum = piece->area;
+  size_t bad = SIZE_MAX;
+  for (size_t t = t0; t < t1; ++t) {
+    const uint32_t a = idx[3 * t], b = idx[3 * t + 1], c = idx[3 * t + 2];
+    if (a >= nv || b >= nv || c >= nv) {
+      bad = t;
+      break;
+    }
+    used[a >> 6] |= uint64_t(1) << (a & 63);
+    used[b >> 6] |= uint64_t(1) << (b & 63);
+    used[c >> 6] |= uint64_t(1) << (c & 63);
+    const float* p0 = pos + 3 * size_t(a);
+    const float* p1 = pos + 3 * size_t(b);
+    const float* p2 = pos + 3 * size_t(c);
+    const double e1[3] = {double(p1[0]) - p0[0], double(p1[1]) - p0[1], double(p1[2]) - p0[2]};
+    const double e2[3] = {double(p2[0]) - p0[0], double(p2[1]) - p0[1], double(p2[2]) - p0[2]};
+    const double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2],
+                         e1[0] * e2[1] - e1[1] * e2[0]};
+    // A squared length is never negative: no errno path is needed.
+    const double area = 0.5 * __builtin_sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    area_sum += area;
+    wsum += kWeight == Weight::kArea ? area : __builtin_sqrt(area);
+  }
+  piece->weight = wsum;
+  piece->area = area_sum;
+  return bad;
+}
+
+}  // namespace
+
 bool BoundsPass::add(const MeshView& mesh, size_t first, size_t count, size_t global_first, Weight weight) {
   const size_t nv = vertex_count_;
   const uint32_t* idx = mesh.indices;
@@ -48,29 +89,12 @@ bool BoundsPass::add(const MeshView& mesh, size_t first, size_t count, size_t gl
     uint64_t* used = worker == 0 ? bounds.referenced.data() : used_[worker - 1].data();
     Piece& piece = pieces_[i];
     // The first piece goes on with the block the last chunk left open.
-    double wsum = i == 0 ? open_weight_ : 0.0, area_sum = i == 0 ? open_area_ : 0.0;
-    for (size_t t = first + (g0 - global_first); t < first + (g1 - global_first); ++t) {
-      const uint32_t a = idx[3 * t], b = idx[3 * t + 1], c = idx[3 * t + 2];
-      if (a >= nv || b >= nv || c >= nv) {
-        piece.bad = global_first + (t - first);
-        return;
-      }
-      used[a >> 6] |= uint64_t(1) << (a & 63);
-      used[b >> 6] |= uint64_t(1) << (b & 63);
-      used[c >> 6] |= uint64_t(1) << (c & 63);
-      const float* p0 = pos + 3 * size_t(a);
-      const float* p1 = pos + 3 * size_t(b);
-      const float* p2 = pos + 3 * size_t(c);
-      const double e1[3] = {double(p1[0]) - p0[0], double(p1[1]) - p0[1], double(p1[2]) - p0[2]};
-      const double e2[3] = {double(p2[0]) - p0[0], double(p2[1]) - p0[1], double(p2[2]) - p0[2]};
-      const double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2],
-                           e1[0] * e2[1] - e1[1] * e2[0]};
-      const double area = 0.5 * std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-      area_sum += area;
-      wsum += weight == Weight::kArea ? area : std::sqrt(area);
-    }
-    piece.weight = wsum;
-    piece.area = area_sum;
+    piece.weight = i == 0 ? open_weight_ : 0.0;
+    piece.area = i == 0 ? open_area_ : 0.0;
+    const size_t t0 = first + (g0 - global_first), t1 = first + (g1 - global_first);
+    const size_t bad = weight == Weight::kArea ? add_triangles<Weight::kArea>(idx, pos, nv, t0, t1, used, &piece)
+                                               : add_triangles<Weight::kSqrtArea>(idx, pos, nv, t0, t1, used, &piece);
+    if (bad != SIZE_MAX) piece.bad = global_first + (bad - first);
   });
   for (size_t i = 0; i < pieces; ++i) {
     if (pieces_[i].bad != SIZE_MAX) {
@@ -103,20 +127,37 @@ void BoundsPass::finish(const float* pos) {
     uint64_t referenced = 0;
   };
   std::vector<Box> boxes(tasks);
-  // min and max are exact, so the blocks may combine in any order.
+  // min and max are exact, so the blocks may combine in any order. The box
+  // lives in locals (a Box& would alias `pos` and be stored every vertex),
+  // and a word of 64 referenced vertices takes the unconditional loop.
   cpu::parallel_for(threads_, tasks, [&](size_t k, unsigned) {
     const size_t w0 = k * kWords, w1 = std::min(words, w0 + kWords);
     for (const std::vector<uint64_t>& other : used_)
       for (size_t i = w0; i < w1; ++i) used[i] |= other[i];
-    Box& box = boxes[k];
-    for (size_t v = w0 * 64, end = std::min(nv, w1 * 64); v < end; ++v) {
-      if (!is_referenced(used, v)) continue;
-      ++box.referenced;
-      for (int a = 0; a < 3; ++a) {
-        box.lo[a] = std::min(box.lo[a], pos[3 * v + a]);
-        box.hi[a] = std::max(box.hi[a], pos[3 * v + a]);
+    float lo0 = INFINITY, lo1 = INFINITY, lo2 = INFINITY, hi0 = -INFINITY, hi1 = -INFINITY, hi2 = -INFINITY;
+    uint64_t referenced = 0;
+    auto take = [&](size_t v) {
+      const float* p = pos + 3 * v;
+      lo0 = std::min(lo0, p[0]), hi0 = std::max(hi0, p[0]);
+      lo1 = std::min(lo1, p[1]), hi1 = std::max(hi1, p[1]);
+      lo2 = std::min(lo2, p[2]), hi2 = std::max(hi2, p[2]);
+    };
+    for (size_t w = w0; w < w1; ++w) {
+      const uint64_t bits = used[w];
+      if (bits == 0) continue;
+      const size_t v0 = w * 64, v1 = std::min(nv, v0 + 64);
+      referenced += uint64_t(__builtin_popcountll(bits));
+      if (bits == ~uint64_t(0) && v1 == v0 + 64) {
+        for (size_t v = v0; v < v1; ++v) take(v);
+      } else {
+        for (size_t v = v0; v < v1; ++v)
+          if ((bits >> (v - v0)) & 1u) take(v);
       }
     }
+    Box& box = boxes[k];
+    box.referenced = referenced;
+    box.lo[0] = lo0, box.lo[1] = lo1, box.lo[2] = lo2;
+    box.hi[0] = hi0, box.hi[1] = hi1, box.hi[2] = hi2;
   });
   used_.clear();
   Box all;

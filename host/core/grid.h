@@ -55,12 +55,13 @@ class BoundsPass {
   bool add(const MeshView& mesh, size_t first, size_t count, size_t global_first, Weight weight);
   void finish(const float* positions);
   MeshBounds bounds;
-
- private:
+  // Sums of one block of triangles (or where a bad index was found).
   struct Piece {
     double weight = 0.0, area = 0.0;
     size_t bad = SIZE_MAX;
   };
+
+ private:
   size_t vertex_count_ = 0;
   unsigned threads_ = 1;
   double wsum_ = 0.0, area_sum_ = 0.0;            // the blocks completed

@@ -199,6 +199,31 @@ TEST(OctreeRefine, BeatsTheUniformGridOnRealMeshes) {
   }
 }
 
+// Small inputs try kOctreeManyFrames frames, shifted along each axis apart:
+// fandisk at 1% (129 triangles, ~70 cells) is the case where the three
+// diagonal frames found nothing below the uniform grid on both measures
+// (the result was the uniform grid's own cut, 0.922% / 5.55%).
+TEST(OctreeRefine, ManyFramesOnSmallInputs) {
+  const Mesh m = test::load(test::repo_data("cgal_fandisk.off"));
+  ASSERT_LE(m.triangle_count(), kOctreeManyFramesUpTo);
+  SimplifyOptions uniform;
+  uniform.target_triangles = m.triangle_count() / 100;
+  uniform.target_tolerance = 0.01;
+  SimplifyOptions octree = uniform;
+  octree.octree = true;
+  Mesh u, o;
+  SimplifyStats so;
+  ASSERT_TRUE(simplify(m, uniform, &u, nullptr).ok());
+  ASSERT_TRUE(simplify(m, octree, &o, &so).ok());
+  EXPECT_EQ(so.octree_frames, kOctreeManyFrames);
+  EXPECT_NEAR(double(o.triangle_count()), double(uniform.target_triangles), 0.01 * double(uniform.target_triangles));
+  MeasureReport eu, eo;
+  ASSERT_TRUE(measure_distance(m, u, MeasureOptions{}, &eu).ok());
+  ASSERT_TRUE(measure_distance(m, o, MeasureOptions{}, &eo).ok());
+  EXPECT_LT(eo.combined.mean, eu.combined.mean);
+  EXPECT_LT(eo.combined.max, eu.combined.max);
+}
+
 // The result is never worse than the uniform grid it starts from, in the
 // refinement's own measure: the uniform level itself is a candidate.
 TEST(OctreeRefine, NeverWorseThanTheUniformStart) {

@@ -313,8 +313,8 @@ int main(int argc, char** argv) {
                    "quarter of them above 256K input triangles, none above 4M; 0 = the threshold cut alone)")
       ->check(CLI::Range(0u, 1000u));
   simp->add_option("--octree-frames", o.octree_frames,
-                   "octree with a triangle count: shifted frames tried, each its own build (default: 3 up to "
-                   "256K input triangles, 1 above)")
+                   "octree with a triangle count: shifted frames tried, each its own build (default: 16 up to "
+                   "32K input triangles, 3 up to 256K, 1 above)")
       ->check(CLI::Range(0u, 16u));
   simp->add_option("--max-depth", o.max_depth, "octree: finest level, 2^D cells per axis (default 10)")
       ->check(CLI::Range(1u, 21u));

@@ -337,13 +337,35 @@ Status octree_in_frame(Clusterer& clusterer, ComputeBackend& backend, const Simp
   return Status::success();
 }
 
+// Frame j of `frames`: its shift along each axis, in cells of the uniform
+// grid. Up to three frames move along the diagonal by thirds (or halves);
+// more frames add shifts from the R3 low-discrepancy sequence (Roberts
+// 2018: fractional parts of j x (1/g, 1/g^2, 1/g^3), g the real root of
+// x^4 = x + 1), which spread over the cell's offsets on every axis apart
+// instead of only its diagonal. On inputs of a few thousand triangles
+// whose uniform grid has ~70 cells, the offset decides the error as much as
+// the cut (fandisk at 129 triangles: no diagonal offset beat the uniform
+// grid on both measures).
+void frame_shift(uint32_t j, uint32_t frames, double fraction[3]) {
+  if (frames <= 3 || j < 3) {
+    const double f = double(j) / double(std::min<uint32_t>(frames, 3));
+    fraction[0] = fraction[1] = fraction[2] = f;
+    return;
+  }
+  const double g = 1.2207440846057596;
+  const double alpha[3] = {1.0 / g, 1.0 / (g * g), 1.0 / (g * g * g)};
+  for (int a = 0; a < 3; ++a) {
+    const double x = 0.5 + alpha[a] * double(j);
+    fraction[a] = x - std::floor(x);
+  }
+}
+
 // The octree path: build every level once, then cut it. With a count
 // target (in-core, no focus) the cut is refined by measurement, in
-// options.octree_frames frames: the uniform grid's, and copies shifted by
-// j/frames of a cell along every axis (each its own build). Where a power-
-// of-two cell boundary falls decides a coarse result's error as much as
-// the cut does; the frame whose result beats the uniform grid's measured
-// error by the most is kept.
+// several frames: the uniform grid's, and copies shifted by a fraction of a
+// cell (frame_shift; each its own build). Where a cell boundary falls
+// decides a coarse result's error as much as the cut does; the frame whose
+// result beats the uniform grid's measured error by the most is kept.
 Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend, const SimplifyOptions& options,
                        Octree* tree, ClusterRun* run, SimplifyStats* stats) {
   auto t0 = Clock::now();
@@ -362,9 +384,11 @@ Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend, const Simp
   ro.target = target;
   ro.tolerance = std::min(options.target_tolerance, 0.01);
   ro.rounds = 0;  // frames are compared on their fitted starts; the rounds run in the best
-  const uint32_t frames_asked = options.octree_frames
-                                    ? options.octree_frames
-                                    : clusterer.mesh().triangle_count <= kOctreeFramesUpTo ? 3 : 1;
+  const uint64_t input_triangles = clusterer.mesh().triangle_count;
+  const uint32_t frames_asked = options.octree_frames            ? options.octree_frames
+                                : input_triangles <= kOctreeManyFramesUpTo ? kOctreeManyFrames
+                                : input_triangles <= kOctreeFramesUpTo     ? 3
+                                                                           : 1;
   const uint32_t frames = refine && resolution >= 1.0f ? frames_asked : 1;
   const MeshBounds& bounds = clusterer.bounds();
   const double extent = bounds.box.longest_extent();
@@ -387,8 +411,10 @@ Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend, const Simp
       ref_max = r->refine.reference_max;
     } else {
       // The same cells, moved: the box grows by the shift at its low corner.
-      const double shift = extent / double(resolution) * double(j) / double(frames);
-      for (int a = 0; a < 3; ++a) shifted[j].box.min[a] = float(double(bounds.box.min[a]) - shift);
+      double fraction[3];
+      frame_shift(j, frames, fraction);
+      for (int a = 0; a < 3; ++a)
+        shifted[j].box.min[a] = float(double(bounds.box.min[a]) - extent / double(resolution) * fraction[a]);
       // The shifted frame's own uniform grid for the target (its count
       // differs from the unshifted grid's): so its level needs no fitting.
       Clusterer cj(clusterer.mesh(), options, backend, shifted[j]);

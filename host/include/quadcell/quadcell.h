@@ -114,6 +114,8 @@ enum class Backend {
 // How the grid size is chosen. Exactly one of grid / target_triangles /
 // ratio / target_error is used; the first that is set wins in that order.
 constexpr uint64_t kOctreeFramesUpTo = uint64_t(1) << 18;
+constexpr uint64_t kOctreeManyFramesUpTo = uint64_t(1) << 15;  // kOctreeManyFrames frames up to here
+constexpr uint32_t kOctreeManyFrames = 16;
 constexpr uint64_t kOctreeRefineUpTo = uint64_t(1) << 22;
 
 struct SimplifyOptions {

@@ -176,6 +176,46 @@ TEST(VulkanAgreement, Above128MiB) {
               (unsigned long long)s.occupied_cells, quadric_mib);
 }
 
+// A mesh whose index buffer is larger than the device's largest allocation
+// (2 GiB on lavapipe, so 179M triangles) goes to the stages in chunks of
+// what one buffer holds, as a streamed file does, with the same result.
+// The allocation cap is lowered to 4 MiB so 400k triangles (4.8 MB of
+// indices, 2.4 MB of positions) take that path.
+TEST(VulkanAgreement, IndicesBeyondTheLargestAllocation) {
+  ScopedEnv env("QUADCELL_VK_MAX_ALLOCATION", std::to_string(4u << 20));
+  const Mesh in = generated(400000, 7);
+  ASSERT_GT(in.indices.size() * 4, size_t(4u << 20));
+  for (auto r : kReps) {
+    const SimplifyOptions o = grid(60, r);
+    expect_same(in, o, std::string("chunked indices, grid 60 ") + rep_name(r));
+    SimplifyOptions vo = o;
+    vo.backend = Backend::kVulkan;
+    Mesh out;
+    SimplifyStats st;
+    ASSERT_TRUE(simplify(in, vo, &out, &st).ok());
+    EXPECT_NE(st.input_mode.find("in chunks of"), std::string::npos) << st.input_mode;
+  }
+  SimplifyOptions o;
+  o.ratio = 0.02;
+  expect_same(in, o, "chunked indices, ratio 0.02");
+  // The octree's threshold cut: a chunked run has no whole index buffer to
+  // measure refinements on (as a streamed one), and the meshes that take
+  // this path for real (179M triangles and up) are far above
+  // kOctreeRefineUpTo, where no run refines.
+  o.octree = true;
+  o.octree_refine = 0;
+  o.max_depth = 6;  // its finest level's quadrics within the 4 MiB
+  expect_same(in, o, "chunked indices, octree ratio 0.02");
+  // Positions beyond the cap too: one clear error naming the buffer.
+  ScopedEnv tiny("QUADCELL_VK_MAX_ALLOCATION", std::to_string(1u << 20));
+  SimplifyOptions vo = grid(60);
+  vo.backend = Backend::kVulkan;
+  Mesh out;
+  const Status s = simplify(in, vo, &out, nullptr);
+  EXPECT_EQ(s.code, StatusCode::kOutOfMemory) << s.message;
+  EXPECT_NE(s.message.find("largest allocation"), std::string::npos) << s.message;
+}
+
 TEST(VulkanAgreement, Generated10M) {
   if (!slow_enabled()) GTEST_SKIP() << "slow: runs as VulkanAgreement.Generated10M.slow (QUADCELL_SLOW=1)";
   const Mesh in = generated(10000000);

@@ -94,6 +94,8 @@ json stats_json(const qc::SimplifyStats& s, const qc::SimplifyOptions& o, const 
                    {"peak_chunk_bytes", s.peak_chunk_bytes},
                    {"staged_vertex_bytes", s.staged_vertex_bytes},
                    {"mode", s.input_mode}};
+  else if (!s.input_mode.empty())
+    j["input"]["mode"] = s.input_mode;  // in memory, but in chunks (the device's largest buffer)
   if (s.octree_depth > 0)
     j["octree"] = {{"depth", s.octree_depth},
                    {"levels_used", {s.octree_level_min, s.octree_level_max}},

@@ -84,6 +84,13 @@ class ComputeBackend {
   // as the octree does level by level and cut by cut: any copy a backend
   // keeps on a device is stale and must be uploaded again on next use.
   virtual void cells_changed(const CellTable& cells) { (void)cells; }
+
+  // The most triangles one stage call can take: a device's largest buffer
+  // must hold a call's indices (and what it writes per triangle). simplify()
+  // hands a larger in-memory mesh to the stages in chunks of at most this
+  // many triangles, as the streaming path does (TriangleChunks), with the
+  // same result. No limit unless a backend says so.
+  virtual uint64_t max_triangles_per_call() const { return UINT64_MAX; }
 };
 
 // threads: 0 = every core, 1 = the single-threaded reference (the default

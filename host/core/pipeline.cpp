@@ -535,6 +535,51 @@ Status simplify_prepared(const MeshView& input, const SimplifyOptions& options, 
   return Status::success();
 }
 
+namespace {
+
+// An in-memory mesh handed to the stages in chunks, as the streaming path
+// hands out a file's: for a backend whose largest buffer cannot hold every
+// triangle (ComputeBackend::max_triangles_per_call). Each chunk is a view of
+// its own triangles (its indices pointer at the chunk), so a backend binds
+// only that much at a time; the result is the one-chunk result, as for a
+// streamed run.
+class InMemoryChunks final : public TriangleChunks {
+ public:
+  InMemoryChunks(const MeshView& mesh, size_t chunk) : mesh_(mesh), chunk_(chunk) {}
+  Status for_each(const Visit& visit) override {
+    for (size_t first = 0; first < mesh_.triangle_count; first += chunk_) {
+      MeshView view = mesh_;
+      view.indices = mesh_.indices + 3 * first;
+      view.triangle_count = std::min(chunk_, mesh_.triangle_count - first);
+      if (Status s = visit(view, 0, view.triangle_count); !s.ok()) return s;
+    }
+    return Status::success();
+  }
+  // The count search's sample, gathered once per stride.
+  const MeshView* sample(size_t stride) override {
+    if (stride == 0) return nullptr;
+    if (stride != sample_stride_) {
+      sample_indices_.clear();
+      for (size_t t = 0; t < mesh_.triangle_count; t += stride)
+        sample_indices_.insert(sample_indices_.end(), mesh_.indices + 3 * t, mesh_.indices + 3 * t + 3);
+      sample_view_ = mesh_;
+      sample_view_.indices = sample_indices_.data();
+      sample_view_.triangle_count = sample_indices_.size() / 3;
+      sample_stride_ = stride;
+    }
+    return &sample_view_;
+  }
+
+ private:
+  MeshView mesh_;
+  size_t chunk_;
+  size_t sample_stride_ = 0;
+  std::vector<uint32_t> sample_indices_;
+  MeshView sample_view_;
+};
+
+}  // namespace
+
 Status simplify(const MeshView& input, const SimplifyOptions& options, Mesh* output,
                 SimplifyStats* stats_out) {
   const auto t_start = Clock::now();
@@ -542,9 +587,32 @@ Status simplify(const MeshView& input, const SimplifyOptions& options, Mesh* out
   SimplifyStats stats;
   Prepared prep;
   if (Status s = prepare(input, options, &prep, &stats); !s.ok()) return s;
-  if (Status s = simplify_prepared(input, options, *prep.backend, prep.bounds, nullptr, nullptr, output, &stats);
-      !s.ok())
+  const uint64_t per_call = prep.backend->max_triangles_per_call();
+  if (input.triangle_count > per_call) {
+    if (per_call == 0)
+      return Status::error(StatusCode::kOutOfMemory, std::string(prep.backend->name()) +
+                                                         ": the device's largest buffer holds no triangles");
+    // The stages see only chunks; the vertices stay whole.
+    const size_t chunk = size_t(std::min<uint64_t>(per_call, options.chunk_triangles));
+    InMemoryChunks chunks(input, chunk);
+    MeshView vertices = input;
+    vertices.indices = nullptr;
+    std::vector<double> weights;
+    if (options.keep_attributes && (input.normals || input.uvs || input.colors)) {
+      weights.assign(input.vertex_count, 0.0);
+      add_vertex_weights(input, 0, input.triangle_count, weights.data());
+    }
+    stats.input_mode = "in memory, in chunks of " + std::to_string(chunk) + " triangles (the " +
+                       prep.backend->name() + " device's largest buffer holds " + std::to_string(per_call) + ")";
+    if (Status s = simplify_prepared(vertices, options, *prep.backend, prep.bounds, &chunks,
+                                     weights.empty() ? nullptr : weights.data(), output, &stats);
+        !s.ok())
+      return s;
+  } else if (Status s = simplify_prepared(input, options, *prep.backend, prep.bounds, nullptr, nullptr, output,
+                                          &stats);
+             !s.ok()) {
     return s;
+  }
   stats.total_seconds = seconds_since(t_start);
   if (stats_out) *stats_out = stats;
   return Status::success();

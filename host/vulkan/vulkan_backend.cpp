@@ -115,7 +115,22 @@ class Backend final : public VulkanBackend {
     // 65535-group limit) on small inputs.
     if (const char* g = std::getenv("QUADCELL_VK_MAX_GROUPS"); g && std::atoi(g) > 0)
       max_groups_ = std::min<uint32_t>(max_groups_, uint32_t(std::atoi(g)));
+    // And a smaller largest allocation, so a mesh of a few MB takes the
+    // chunked path that a mesh over 2 GiB of indices takes on lavapipe.
+    max_allocation_ = rt_->info().max_allocation;
+    if (const char* a = std::getenv("QUADCELL_VK_MAX_ALLOCATION"); a && std::atoll(a) > 0)
+      max_allocation_ = max_allocation_ ? std::min<VkDeviceSize>(max_allocation_, VkDeviceSize(std::atoll(a)))
+                                        : VkDeviceSize(std::atoll(a));
     reset_profile();
+  }
+
+  // A call's indices (imported, or copied into a buffer rounded up to 256
+  // bytes) and remap's 12 bytes a triangle must fit one allocation; an
+  // import covers whole pages around the caller's range.
+  uint64_t max_triangles_per_call() const override {
+    if (max_allocation_ == 0) return UINT64_MAX;
+    const VkDeviceSize margin = 2 * std::max<VkDeviceSize>(rt_->host_import_alignment(), 256);
+    return max_allocation_ > margin ? (max_allocation_ - margin) / 12 : 0;
   }
 
   // The caller is done: forget everything that points into its memory (the
@@ -482,12 +497,11 @@ class Backend final : public VulkanBackend {
     if (b->buffer && b->bytes >= bytes) return Status::success();
     release(b);
     bytes = (bytes + 255) / 256 * 256;
-    const DeviceInfo& info = rt_->info();
-    if (info.max_allocation && bytes > info.max_allocation)
+    if (max_allocation_ && bytes > max_allocation_)
       return Status::error(StatusCode::kOutOfMemory,
                            std::string("vulkan: ") + stage_ + " needs a buffer of " + std::to_string(bytes >> 20) +
                                " MiB, above the device's largest allocation (" +
-                               std::to_string(info.max_allocation >> 20) + " MiB)");
+                               std::to_string(max_allocation_ >> 20) + " MiB)");
     VkBufferCreateInfo bci{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
     bci.size = bytes;
     bci.usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_SHADER_DEVICE_ADDRESS_BIT |
@@ -553,7 +567,7 @@ class Backend final : public VulkanBackend {
     const uintptr_t begin = reinterpret_cast<uintptr_t>(p) / align * align;
     const uintptr_t end = (reinterpret_cast<uintptr_t>(p) + bytes + align - 1) / align * align;
     const VkDeviceSize size = end - begin;
-    if (rt_->info().max_allocation && size > rt_->info().max_allocation) return false;
+    if (max_allocation_ && size > max_allocation_) return false;
     void* base = reinterpret_cast<void*>(begin);
     VkMemoryHostPointerPropertiesEXT hpp{VK_STRUCTURE_TYPE_MEMORY_HOST_POINTER_PROPERTIES_EXT};
     if (rt_->host_pointer_properties()(dev_, VK_EXTERNAL_MEMORY_HANDLE_TYPE_HOST_ALLOCATION_BIT_EXT, base, &hpp) !=
@@ -610,29 +624,39 @@ class Backend final : public VulkanBackend {
 
   // The mesh's positions and indices: imported where the device can (no
   // copy), else copied in once per mesh.
+  // Positions and indices are bound apart: a chunked run (a streamed input,
+  // or an in-memory one too large for one buffer) changes only the indices
+  // from call to call.
   Status bind_mesh(const MeshView& mesh) {
-    if (mesh.positions == mesh_pos_ && mesh.vertex_count == mesh_nv_ && mesh.indices == mesh_idx_ &&
-        mesh.triangle_count == mesh_nt_ && positions_.buffer)
-      return Status::success();
+    const bool same_positions = mesh.positions == mesh_pos_ && mesh.vertex_count == mesh_nv_ && positions_.buffer;
+    const bool same_indices = mesh.indices == mesh_idx_ && mesh.triangle_count == mesh_nt_ && indices_.buffer;
+    if (same_positions && same_indices) return Status::success();
     if (mesh.vertex_count >= QC_VK_EMPTY / 3 || mesh.triangle_count >= QC_VK_EMPTY / 3)
       return Status::error(StatusCode::kInvalidArgument, "vulkan: more than 2^32/3 vertices or triangles");
-    mesh_pos_ = nullptr;
-    const auto t0 = Clock::now();
-    const bool pos_in = import_host(&positions_, mesh.positions, mesh.vertex_count * 12);
-    const bool idx_in = import_host(&indices_, mesh.indices, mesh.triangle_count * 12);
-    transfer_[stage_] += seconds_since(t0);
-    if (!pos_in) {
-      if (positions_.imported) release(&positions_);
-      if (Status s = upload(&positions_, mesh.positions, mesh.vertex_count * 12); !s.ok()) return s;
+    if (!same_positions) {
+      mesh_pos_ = nullptr;
+      const auto t0 = Clock::now();
+      const bool in = import_host(&positions_, mesh.positions, mesh.vertex_count * 12);
+      transfer_[stage_] += seconds_since(t0);
+      if (!in) {
+        if (positions_.imported) release(&positions_);
+        if (Status s = upload(&positions_, mesh.positions, mesh.vertex_count * 12); !s.ok()) return s;
+      }
+      mesh_pos_ = mesh.positions;
+      mesh_nv_ = mesh.vertex_count;
     }
-    if (!idx_in) {
-      if (indices_.imported) release(&indices_);
-      if (Status s = upload(&indices_, mesh.indices, mesh.triangle_count * 12); !s.ok()) return s;
+    if (!same_indices) {
+      mesh_idx_ = nullptr;
+      const auto t0 = Clock::now();
+      const bool in = import_host(&indices_, mesh.indices, mesh.triangle_count * 12);
+      transfer_[stage_] += seconds_since(t0);
+      if (!in) {
+        if (indices_.imported) release(&indices_);
+        if (Status s = upload(&indices_, mesh.indices, mesh.triangle_count * 12); !s.ok()) return s;
+      }
+      mesh_idx_ = mesh.indices;
+      mesh_nt_ = mesh.triangle_count;
     }
-    mesh_pos_ = mesh.positions;
-    mesh_nv_ = mesh.vertex_count;
-    mesh_idx_ = mesh.indices;
-    mesh_nt_ = mesh.triangle_count;
     return Status::success();
   }
 
@@ -743,6 +767,7 @@ class Backend final : public VulkanBackend {
   VkFence fence_ = VK_NULL_HANDLE;
   VkQueryPool queries_ = VK_NULL_HANDLE;
   uint32_t max_groups_ = 65535;
+  VkDeviceSize max_allocation_ = 0;  // the device's largest allocation (or the test cap); 0: none known
   const char* stage_ = "";
   std::map<std::string, double> gpu_, transfer_;
   double host_sort_seconds_ = 0;
@@ -826,6 +851,7 @@ class Lease final : public VulkanBackend {
   void reset_profile() override { b_->reset_profile(); }
   std::string device_name() const override { return b_->device_name(); }
   Startup startup() const override { return b_->startup(); }
+  uint64_t max_triangles_per_call() const override { return b_->max_triangles_per_call(); }
 
  private:
   std::unique_ptr<Backend> b_;

@@ -34,10 +34,31 @@ uint qc_element() { return pc.base + gl_GlobalInvocationID.x; }
 
 bool qc_is_referenced(U64s bits, uint v) { return ((bits.v[v >> 6] >> (v & 63u)) & 1ul) != 0ul; }
 
+// Vertex v's position. pc.buf[0] is the positions buffer, or, for a mesh
+// whose positions exceed the device's largest allocation, a table of the
+// device addresses of windows of pc.grid.position_windows vertices each
+// (the host splits them: host/vulkan/vulkan_backend.cpp bind_mesh).
+// `pos` is F32s(pc.buf[0]), made once by the caller (so the usual case
+// reads as directly as before the windows existed).
+// The windowed form is its own pipeline (specialisation constant
+// QC_WINDOWED): compiled into every pipeline, even an untaken branch made
+// lavapipe's accumulate ~10% slower.
+layout(constant_id = 1) const bool QC_WINDOWED = false;
+vec3 qc_position(F32s pos, uint v) {
+  if (QC_WINDOWED) {
+    const uint per = pc.grid.position_windows;
+    const uint w = v / per;
+    pos = F32s(U64s(pc.buf[0]).v[w]);
+    v -= w * per;
+  }
+  return vec3(pos.v[3u * v + 0u], pos.v[3u * v + 1u], pos.v[3u * v + 2u]);
+}
+
 void qc_normalize_position(F32s pos, uint v, out float u[3]) {
-  precise float u0 = (pos.v[3u * v + 0u] - pc.grid.origin[0]) * pc.grid.scale;
-  precise float u1 = (pos.v[3u * v + 1u] - pc.grid.origin[1]) * pc.grid.scale;
-  precise float u2 = (pos.v[3u * v + 2u] - pc.grid.origin[2]) * pc.grid.scale;
+  const vec3 p = qc_position(pos, v);
+  precise float u0 = (p.x - pc.grid.origin[0]) * pc.grid.scale;
+  precise float u1 = (p.y - pc.grid.origin[1]) * pc.grid.scale;
+  precise float u2 = (p.z - pc.grid.origin[2]) * pc.grid.scale;
   u[0] = u0;
   u[1] = u1;
   u[2] = u2;

@@ -267,7 +267,10 @@ void main() {
     const uint c = e;
     const uint v = U32s(pc.buf[6]).v[c];
     F32s reps = F32s(pc.buf[1]);
-    for (int a = 0; a < 3; ++a) reps.v[3u * c + uint(a)] = pos.v[3u * v + uint(a)];
+    const vec3 p = qc_position(pos, v);
+    reps.v[3u * c] = p.x;
+    reps.v[3u * c + 1u] = p.y;
+    reps.v[3u * c + 2u] = p.z;
     const QuadricD q = quadric_from_fixed(I64s(pc.buf[4]), c);
     const double best = from_order_bits(U64s(pc.buf[5]).v[c]);
     precise double ratio = best / q.w;

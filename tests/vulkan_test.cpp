@@ -176,44 +176,67 @@ TEST(VulkanAgreement, Above128MiB) {
               (unsigned long long)s.occupied_cells, quadric_mib);
 }
 
-// A mesh whose index buffer is larger than the device's largest allocation
-// (2 GiB on lavapipe, so 179M triangles) goes to the stages in chunks of
-// what one buffer holds, as a streamed file does, with the same result.
-// The allocation cap is lowered to 4 MiB so 400k triangles (4.8 MB of
-// indices, 2.4 MB of positions) take that path.
-TEST(VulkanAgreement, IndicesBeyondTheLargestAllocation) {
-  ScopedEnv env("QUADCELL_VK_MAX_ALLOCATION", std::to_string(4u << 20));
+// Buffers larger than the device's largest allocation (2 GiB on lavapipe):
+// a mesh's indices (179M triangles) go to the stages in chunks that fit, as
+// a streamed file's do, and its positions (179M vertices) are split into
+// windows the shaders index through a table; the result is the same. The
+// allocation cap is lowered so 400k triangles (4.8 MB of indices, 2.4 MB of
+// positions) take those paths: at 4 MiB the indices are chunked, at 1 MiB
+// the positions are windowed too.
+TEST(VulkanAgreement, BuffersBeyondTheLargestAllocation) {
   const Mesh in = generated(400000, 7);
-  ASSERT_GT(in.indices.size() * 4, size_t(4u << 20));
-  for (auto r : kReps) {
-    const SimplifyOptions o = grid(60, r);
-    expect_same(in, o, std::string("chunked indices, grid 60 ") + rep_name(r));
-    SimplifyOptions vo = o;
-    vo.backend = Backend::kVulkan;
-    Mesh out;
-    SimplifyStats st;
-    ASSERT_TRUE(simplify(in, vo, &out, &st).ok());
-    EXPECT_NE(st.input_mode.find("in chunks of"), std::string::npos) << st.input_mode;
+  for (const uint32_t cap : {4u << 20, 1u << 20}) {
+    ScopedEnv env("QUADCELL_VK_MAX_ALLOCATION", std::to_string(cap));
+    const std::string at = "cap " + std::to_string(cap >> 20) + " MiB, ";
+    ASSERT_GT(in.indices.size() * 4, size_t(cap));
+    for (auto r : kReps) {
+      const SimplifyOptions o = grid(60, r);
+      expect_same(in, o, at + "grid 60 " + rep_name(r));
+      SimplifyOptions vo = o;
+      vo.backend = Backend::kVulkan;
+      Mesh out;
+      SimplifyStats st;
+      ASSERT_TRUE(simplify(in, vo, &out, &st).ok());
+      EXPECT_NE(st.input_mode.find("in chunks of"), std::string::npos) << st.input_mode;
+    }
+    SimplifyOptions o;
+    o.ratio = 0.02;
+    expect_same(in, o, at + "ratio 0.02");
+    // The octree's threshold cut: a chunked run has no whole index buffer to
+    // measure refinements on (as a streamed one), and the meshes that take
+    // this path for real (179M triangles and up) are far above
+    // kOctreeRefineUpTo, where no run refines.
+    o.octree = true;
+    o.octree_refine = 0;
+    o.max_depth = 6;  // its finest level's quadrics within the cap
+    expect_same(in, o, at + "octree ratio 0.02");
   }
-  SimplifyOptions o;
-  o.ratio = 0.02;
-  expect_same(in, o, "chunked indices, ratio 0.02");
-  // The octree's threshold cut: a chunked run has no whole index buffer to
-  // measure refinements on (as a streamed one), and the meshes that take
-  // this path for real (179M triangles and up) are far above
-  // kOctreeRefineUpTo, where no run refines.
-  o.octree = true;
-  o.octree_refine = 0;
-  o.max_depth = 6;  // its finest level's quadrics within the 4 MiB
-  expect_same(in, o, "chunked indices, octree ratio 0.02");
-  // Positions beyond the cap too: one clear error naming the buffer.
-  ScopedEnv tiny("QUADCELL_VK_MAX_ALLOCATION", std::to_string(1u << 20));
+  // Streamed under the 1 MiB cap: chunks no larger than one call takes
+  // (the default 1M-triangle chunks would not fit), windowed positions.
+  {
+    ScopedEnv env("QUADCELL_VK_MAX_ALLOCATION", std::to_string(1u << 20));
+    const std::string path = test::temp_dir() + "/g400k.ply";
+    ASSERT_TRUE(write_mesh(path, in).ok());
+    Mesh cpu, vk;
+    SimplifyOptions o = grid(60);
+    o.keep_attributes = false;
+    ASSERT_TRUE(simplify(in, o, &cpu, nullptr).ok());
+    o.backend = Backend::kVulkan;
+    const Status st = simplify_stream(path, o, StreamOptions{}, &vk, nullptr);
+    ASSERT_TRUE(st.ok()) << st.message;
+    EXPECT_EQ(vk.indices, cpu.indices);
+    EXPECT_EQ(vk.positions, cpu.positions);
+  }
+  // A per-vertex buffer beyond the cap (the vertex cells): one clear error.
+  // (A larger mesh than above, so the kept backend's buffers do not already
+  // hold it: the cap is checked when a buffer is made.)
+  ScopedEnv tiny("QUADCELL_VK_MAX_ALLOCATION", std::to_string(256u << 10));
   SimplifyOptions vo = grid(60);
   vo.backend = Backend::kVulkan;
   Mesh out;
-  const Status s = simplify(in, vo, &out, nullptr);
+  const Status s = simplify(generated(600000, 3), vo, &out, nullptr);
   EXPECT_EQ(s.code, StatusCode::kOutOfMemory) << s.message;
-  EXPECT_NE(s.message.find("largest allocation"), std::string::npos) << s.message;
+  EXPECT_NE(s.message.find("above the device's largest allocation (256 KiB)"), std::string::npos) << s.message;
 }
 
 TEST(VulkanAgreement, Generated10M) {

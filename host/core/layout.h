@@ -58,7 +58,7 @@ typedef struct QcGridParams {
   float quadric_factor; /* 2^quadric_shift: quadric terms to fixed point */
   float position_factor;/* 2^position_shift: positions to fixed point */
   qc_u32 weight_mode;   /* 0: area, 1: sqrt(area) */
-  qc_u32 pad;
+  qc_u32 position_windows; /* Vulkan only: 0 positions in one buffer, else vertices per window (others: 0) */
 } QcGridParams;
 
 #endif /* QUADCELL_LAYOUT_H */

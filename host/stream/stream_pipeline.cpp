@@ -287,6 +287,11 @@ Status simplify_stream(const std::string& path, const SimplifyOptions& options, 
   Status status;
   std::unique_ptr<ComputeBackend> backend = make_backend(options, &status);
   if (!backend) return status;
+  // Chunks the backend can take in one call (its largest buffer), with room
+  // for quads: a chunk may go past its size to keep a polygon's fan whole.
+  size_t chunk_triangles = so.chunk_triangles;
+  if (const uint64_t per_call = backend->max_triangles_per_call(); per_call != UINT64_MAX)
+    chunk_triangles = size_t(std::max<uint64_t>(1, std::min<uint64_t>(chunk_triangles, per_call / 2)));
 
   std::unique_ptr<stream::TriangleStream> in = stream::make_triangle_stream(path, &status);
   if (!in) return status;
@@ -324,8 +329,8 @@ Status simplify_stream(const std::string& path, const SimplifyOptions& options, 
   size_t done = 0;
   progress.start("pass 1");
   ChunkBuffers buffers;
-  buffers.reserve(so.chunk_triangles, known);
-  PassRunner pass1(*in, so.chunk_triangles, buffers, progress);
+  buffers.reserve(chunk_triangles, known);
+  PassRunner pass1(*in, chunk_triangles, buffers, progress);
   if (Status s = pass1.run([&](const std::vector<uint32_t>& chunk) {
         const size_t n = chunk.size() / 3;
         MeshView view = input;
@@ -375,7 +380,7 @@ Status simplify_stream(const std::string& path, const SimplifyOptions& options, 
   }
   stats.stage_times.push_back({"bounds", seconds_since(t0)});
 
-  StreamChunks chunks(*in, input, so.chunk_triangles, buffers, progress);
+  StreamChunks chunks(*in, input, chunk_triangles, buffers, progress);
   // Polygons fan into more triangles than the header's faces: the sample
   // was taken at the wrong stride, so the search starts without it.
   if (stride > 0 && stride == count_sample_stride(done, target_count(options, done))) chunks.set_sample(stride, sample);

@@ -298,6 +298,8 @@ Runtime::~Runtime() {
   if (device_) {
     for (VkPipeline p : pipelines_)
       if (p) vkDestroyPipeline(device_, p, nullptr);
+    for (VkPipeline p : windowed_)
+      if (p) vkDestroyPipeline(device_, p, nullptr);
     if (layout_) vkDestroyPipelineLayout(device_, layout_, nullptr);
     if (cache_) vkDestroyPipelineCache(device_, cache_, nullptr);
     vkDestroyDevice(device_, nullptr);
@@ -437,6 +439,72 @@ Status Runtime::init(const std::string& want) {
   return Status::success();
 }
 
+namespace {
+struct PipeDef {
+  const char* file;
+  int pass;
+};
+const PipeDef kPipeDefs[] = {
+    {"bin_vertices.spv", 0}, {"bin_vertices.spv", 1}, {"bin_vertices.spv", 2},
+    {"accumulate_quadrics.spv", 0},
+    {"solve_representatives.spv", 0}, {"solve_representatives.spv", 1}, {"solve_representatives.spv", 2},
+    {"solve_representatives.spv", 3}, {"solve_representatives.spv", 4},
+    {"remap_filter_triangles.spv", 0}, {"remap_filter_triangles.spv", 1},
+    {"dedupe_compact.spv", 0}, {"dedupe_compact.spv", 1}, {"dedupe_compact.spv", 2}, {"dedupe_compact.spv", 3},
+    {"scan.spv", 0}, {"scan.spv", 1}};
+static_assert(sizeof(kPipeDefs) / sizeof(kPipeDefs[0]) == size_t(Pipe::kCount));
+}  // namespace
+
+// Pipeline i of kPipeDefs: specialisation constant 0 is its pass, 1 whether
+// it reads positions through the window table (shaders that do not read
+// positions ignore it).
+Status Runtime::make_pipeline(size_t i, bool windowed, VkPipeline* out) {
+  const PipeDef& def = kPipeDefs[i];
+  const EmbeddedFile* f = nullptr;
+  for (size_t k = 0; k < kEmbeddedFileCount; ++k)
+    if (std::strcmp(kEmbeddedFiles[k].name, def.file) == 0) f = &kEmbeddedFiles[k];
+  if (!f) return Status::error(StatusCode::kBackendError, std::string("vulkan: shader ") + def.file + " is not embedded");
+  std::vector<uint32_t> code((f->size + 3) / 4);
+  std::memcpy(code.data(), f->data, f->size);
+  VkShaderModuleCreateInfo sci{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
+  sci.codeSize = f->size;
+  sci.pCode = code.data();
+  VkShaderModule mod = VK_NULL_HANDLE;
+  if (VkResult r = vkCreateShaderModule(device_, &sci, nullptr, &mod); r != VK_SUCCESS)
+    return vk_error(std::string("vkCreateShaderModule(") + def.file + ")", r);
+  const int32_t constants[2] = {def.pass, windowed ? 1 : 0};
+  const VkSpecializationMapEntry entries[2] = {{0, 0, sizeof(int32_t)}, {1, sizeof(int32_t), sizeof(int32_t)}};
+  VkSpecializationInfo spec{2, entries, sizeof constants, constants};
+  VkComputePipelineCreateInfo cci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
+  cci.stage.sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
+  cci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
+  cci.stage.module = mod;
+  cci.stage.pName = "main";
+  cci.stage.pSpecializationInfo = &spec;
+  cci.layout = layout_;
+  const VkResult r = vkCreateComputePipelines(device_, cache_, 1, &cci, nullptr, out);
+  vkDestroyShaderModule(device_, mod, nullptr);
+  if (r != VK_SUCCESS) {
+    *out = VK_NULL_HANDLE;
+    return vk_error(std::string("vkCreateComputePipelines(") + pipe_name(Pipe(i)) + (windowed ? ", windowed)" : ")"), r);
+  }
+  return Status::success();
+}
+
+Status Runtime::windowed_pipelines() {
+  std::lock_guard<std::mutex> lock(windowed_mutex_);
+  if (!windowed_.empty()) return Status::success();
+  std::vector<VkPipeline> made(size_t(Pipe::kCount), VK_NULL_HANDLE);
+  for (size_t i = 0; i < made.size(); ++i)
+    if (Status s = make_pipeline(i, true, &made[i]); !s.ok()) {
+      for (VkPipeline p : made)
+        if (p) vkDestroyPipeline(device_, p, nullptr);
+      return s;
+    }
+  windowed_ = std::move(made);
+  return Status::success();
+}
+
 Status Runtime::create_pipelines() {
   // The pipeline cache, keyed by device; the driver checks the data too.
   VkPhysicalDeviceProperties props;
@@ -474,62 +542,9 @@ Status Runtime::create_pipelines() {
   if (VkResult r = vkCreatePipelineLayout(device_, &lci, nullptr, &layout_); r != VK_SUCCESS)
     return vk_error("vkCreatePipelineLayout", r);
 
-  struct Def {
-    const char* file;
-    int pass;
-  };
-  static const Def defs[] = {
-      {"bin_vertices.spv", 0}, {"bin_vertices.spv", 1}, {"bin_vertices.spv", 2},
-      {"accumulate_quadrics.spv", 0},
-      {"solve_representatives.spv", 0}, {"solve_representatives.spv", 1}, {"solve_representatives.spv", 2},
-      {"solve_representatives.spv", 3}, {"solve_representatives.spv", 4},
-      {"remap_filter_triangles.spv", 0}, {"remap_filter_triangles.spv", 1},
-      {"dedupe_compact.spv", 0}, {"dedupe_compact.spv", 1}, {"dedupe_compact.spv", 2}, {"dedupe_compact.spv", 3},
-      {"scan.spv", 0}, {"scan.spv", 1}};
-  static_assert(sizeof(defs) / sizeof(defs[0]) == size_t(Pipe::kCount));
-  std::map<std::string, VkShaderModule> modules;
-  Status status;
   pipelines_.assign(size_t(Pipe::kCount), VK_NULL_HANDLE);
-  for (size_t i = 0; i < size_t(Pipe::kCount) && status.ok(); ++i) {
-    VkShaderModule& mod = modules[defs[i].file];
-    if (!mod) {
-      const EmbeddedFile* f = nullptr;
-      for (size_t k = 0; k < kEmbeddedFileCount; ++k)
-        if (std::strcmp(kEmbeddedFiles[k].name, defs[i].file) == 0) f = &kEmbeddedFiles[k];
-      if (!f) {
-        status = Status::error(StatusCode::kBackendError, std::string("vulkan: shader ") + defs[i].file + " is not embedded");
-        break;
-      }
-      std::vector<uint32_t> code((f->size + 3) / 4);
-      std::memcpy(code.data(), f->data, f->size);
-      VkShaderModuleCreateInfo sci{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
-      sci.codeSize = f->size;
-      sci.pCode = code.data();
-      if (VkResult r = vkCreateShaderModule(device_, &sci, nullptr, &mod); r != VK_SUCCESS) {
-        mod = VK_NULL_HANDLE;
-        status = vk_error(std::string("vkCreateShaderModule(") + defs[i].file + ")", r);
-        break;
-      }
-    }
-    const int32_t pass = defs[i].pass;
-    VkSpecializationMapEntry entry{0, 0, sizeof(int32_t)};
-    VkSpecializationInfo spec{1, &entry, sizeof(int32_t), &pass};
-    VkComputePipelineCreateInfo cci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
-    cci.stage.sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
-    cci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
-    cci.stage.module = mod;
-    cci.stage.pName = "main";
-    cci.stage.pSpecializationInfo = &spec;
-    cci.layout = layout_;
-    if (VkResult r = vkCreateComputePipelines(device_, cache_, 1, &cci, nullptr, &pipelines_[i]); r != VK_SUCCESS) {
-      pipelines_[i] = VK_NULL_HANDLE;
-      status = vk_error(std::string("vkCreateComputePipelines(") + pipe_name(Pipe(i)) + ")", r);
-    }
-  }
-  for (auto& [name, mod] : modules)
-    if (mod) vkDestroyShaderModule(device_, mod, nullptr);
-  if (!status.ok()) return status;
-
+  for (size_t i = 0; i < size_t(Pipe::kCount); ++i)
+    if (Status st = make_pipeline(i, false, &pipelines_[i]); !st.ok()) return st;
   // Save the cache for the next process (best effort).
   if (!file.empty()) {
     size_t size = 0;

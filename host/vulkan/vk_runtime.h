@@ -100,6 +100,11 @@ class Runtime {
   uint32_t queue_family() const { return queue_family_; }
   uint32_t memory_type() const { return memory_type_; }
   VkPipeline pipeline(Pipe p) const { return pipelines_[size_t(p)]; }
+  // The variant that reads positions through a window table (shaders/
+  // common.glsl QC_WINDOWED), for meshes whose positions exceed one
+  // allocation; made on first use (null before windowed_pipelines()).
+  VkPipeline windowed_pipeline(Pipe p) const { return windowed_.empty() ? VK_NULL_HANDLE : windowed_[size_t(p)]; }
+  Status windowed_pipelines();
   VkPipelineLayout layout() const { return layout_; }
   const DeviceInfo& info() const { return info_; }
   double timestamp_period_ns() const { return timestamp_period_; }
@@ -123,7 +128,9 @@ class Runtime {
   uint32_t memory_type_ = 0;
   VkPipelineLayout layout_ = VK_NULL_HANDLE;
   VkPipelineCache cache_ = VK_NULL_HANDLE;
-  std::vector<VkPipeline> pipelines_;
+  std::vector<VkPipeline> pipelines_, windowed_;
+  std::mutex windowed_mutex_;
+  Status make_pipeline(size_t i, bool windowed, VkPipeline* out);
   DeviceInfo info_;
   double timestamp_period_ = 1;
   bool timestamps_ = false;

@@ -48,6 +48,10 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
+std::string size_text(uint64_t bytes) {
+  return bytes >= (uint64_t(1) << 20) ? std::to_string(bytes >> 20) + " MiB" : std::to_string(bytes >> 10) + " KiB";
+}
+
 uint64_t next_pow2(uint64_t v) {
   uint64_t p = 1;
   while (p < v) p <<= 1;
@@ -76,6 +80,7 @@ class Backend final : public VulkanBackend {
   explicit Backend(std::shared_ptr<Runtime> rt) : rt_(std::move(rt)), dev_(rt_->device()) {}
 
   ~Backend() override {
+    release_windows();
     for (Buffer* b : all_buffers()) release(b);
     if (fence_) vkDestroyFence(dev_, fence_, nullptr);
     if (queries_) vkDestroyQueryPool(dev_, queries_, nullptr);
@@ -138,6 +143,7 @@ class Backend final : public VulkanBackend {
   // the buffers this backend owns for the next caller, unless they are so
   // large that holding them idle costs more than touching them again.
   void end_lease() {
+    release_windows();
     if (positions_.imported) release(&positions_);
     if (indices_.imported) release(&indices_);
     mesh_pos_ = nullptr;
@@ -197,7 +203,7 @@ class Backend final : public VulkanBackend {
       mask = uint32_t(cap - 1);
       if (Status s = ensure(&table_, cap * 8); !s.ok()) return s;
       if (Status s = ensure(&key_list_, cap / 2 * 8); !s.ok()) return s;
-      pc.buf[0] = positions_.address;
+      set_positions(&pc);
       pc.buf[1] = referenced_.address;
       pc.buf[2] = table_.address;
       pc.buf[3] = key_list_.address;
@@ -257,7 +263,7 @@ class Backend final : public VulkanBackend {
     if (Status s = ensure(&quadrics_, std::max<size_t>(nc, 1) * sizeof(QcCellQuadric)); !s.ok()) return s;
     if (Status s = ensure(&counters_, 16); !s.ok()) return s;
     QcVkPush pc = push(grid);
-    pc.buf[0] = positions_.address;
+    set_positions(&pc);
     pc.buf[1] = indices_.address;
     pc.buf[2] = vcell_.address;
     pc.buf[3] = quadrics_.address;
@@ -304,7 +310,7 @@ class Backend final : public VulkanBackend {
       if (Status s = ensure(&best_vertex_, nc * 4); !s.ok()) return s;
     }
     QcVkPush pc = push(grid);
-    pc.buf[0] = positions_.address;
+    set_positions(&pc);
     pc.buf[2] = vcell_.address;
     pc.buf[3] = sums_.address;
     if (Status s = begin(); !s.ok()) return s;
@@ -450,9 +456,21 @@ class Backend final : public VulkanBackend {
 
  private:
   std::vector<Buffer*> all_buffers() {
-    return {&positions_, &indices_, &referenced_, &vcell_, &table_, &slot_rank_, &key_list_, &counters_,
+    return {&positions_, &window_table_, &indices_, &referenced_, &vcell_, &table_, &slot_rank_, &key_list_, &counters_,
             &sorted_keys_, &quadrics_, &sums_, &reps_, &errors_, &best_key_, &best_vertex_, &flags_,
             &scan_scratch_, &out_cells_, &remap_scratch_, &tris_, &tri_table_, &used_, &out_idx_, &out_vcells_};
+  }
+
+  // The mesh's positions as the shaders read them (shaders/common.glsl
+  // qc_position): one buffer, or the window table.
+  void set_positions(QcVkPush* pc) const {
+    pc->buf[0] = window_vertices_ ? window_table_.address : positions_.address;
+    pc->grid.position_windows = window_vertices_;
+  }
+  void release_windows() {
+    for (Buffer& b : position_windows_) release(&b);
+    position_windows_.clear();
+    window_vertices_ = 0;
   }
 
   QcVkPush push(const GridSpec& grid) {
@@ -498,10 +516,9 @@ class Backend final : public VulkanBackend {
     release(b);
     bytes = (bytes + 255) / 256 * 256;
     if (max_allocation_ && bytes > max_allocation_)
-      return Status::error(StatusCode::kOutOfMemory,
-                           std::string("vulkan: ") + stage_ + " needs a buffer of " + std::to_string(bytes >> 20) +
-                               " MiB, above the device's largest allocation (" +
-                               std::to_string(max_allocation_ >> 20) + " MiB)");
+      return Status::error(StatusCode::kOutOfMemory, std::string("vulkan: ") + stage_ + " needs a buffer of " +
+                                                         size_text(bytes) + ", above the device's largest allocation (" +
+                                                         size_text(max_allocation_) + ")");
     VkBufferCreateInfo bci{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
     bci.size = bytes;
     bci.usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_SHADER_DEVICE_ADDRESS_BIT |
@@ -635,15 +652,45 @@ class Backend final : public VulkanBackend {
       return Status::error(StatusCode::kInvalidArgument, "vulkan: more than 2^32/3 vertices or triangles");
     if (!same_positions) {
       mesh_pos_ = nullptr;
-      const auto t0 = Clock::now();
-      const bool in = import_host(&positions_, mesh.positions, mesh.vertex_count * 12);
-      transfer_[stage_] += seconds_since(t0);
-      if (!in) {
-        if (positions_.imported) release(&positions_);
-        if (Status s = upload(&positions_, mesh.positions, mesh.vertex_count * 12); !s.ok()) return s;
+      release_windows();
+      const size_t nv = mesh.vertex_count;
+      // What one buffer of positions may hold, imported (whole pages around
+      // the range) or copied (rounded up to 256 bytes).
+      const VkDeviceSize margin = 2 * std::max<VkDeviceSize>(rt_->host_import_alignment(), 256);
+      const uint64_t per_buffer =
+          max_allocation_ == 0 ? UINT64_MAX : max_allocation_ > margin ? (max_allocation_ - margin) / 12 : 0;
+      if (per_buffer == 0) return Status::error(StatusCode::kOutOfMemory, "vulkan: the largest allocation holds no vertex");
+      if (nv <= per_buffer) {
+        const auto t0 = Clock::now();
+        const bool in = import_host(&positions_, mesh.positions, nv * 12);
+        transfer_[stage_] += seconds_since(t0);
+        if (!in) {
+          if (positions_.imported) release(&positions_);
+          if (Status s = upload(&positions_, mesh.positions, nv * 12); !s.ok()) return s;
+        }
+      } else {
+        // Windows of whole vertices, each its own buffer: the shaders find
+        // vertex v in window v / W (a scan of 500M triangles has ~250M
+        // vertices, 3 GB of positions, over lavapipe's 2 GiB).
+        const size_t per = size_t(std::min<uint64_t>(per_buffer, uint64_t(1) << 31));
+        const size_t count = (nv + per - 1) / per;
+        position_windows_.resize(count);
+        std::vector<uint64_t> addresses(count);
+        for (size_t w = 0; w < count; ++w) {
+          const size_t first = w * per, n = std::min(per, nv - first);
+          const auto t0 = Clock::now();
+          const bool in = import_host(&position_windows_[w], mesh.positions + 3 * first, n * 12);
+          transfer_[stage_] += seconds_since(t0);
+          if (!in)
+            if (Status s = upload(&position_windows_[w], mesh.positions + 3 * first, n * 12); !s.ok()) return s;
+          addresses[w] = position_windows_[w].address;
+        }
+        if (Status s = upload(&window_table_, addresses.data(), count * 8); !s.ok()) return s;
+        if (Status s = rt_->windowed_pipelines(); !s.ok()) return s;
+        window_vertices_ = uint32_t(per);
       }
       mesh_pos_ = mesh.positions;
-      mesh_nv_ = mesh.vertex_count;
+      mesh_nv_ = nv;
     }
     if (!same_indices) {
       mesh_idx_ = nullptr;
@@ -678,7 +725,8 @@ class Backend final : public VulkanBackend {
   // `count` elements of the pass, `per_item` to an invocation.
   void dispatch(Pipe p, QcVkPush pc, uint32_t count, uint32_t per_item = 1) {
     if (count == 0) return;
-    vkCmdBindPipeline(cmd_, VK_PIPELINE_BIND_POINT_COMPUTE, rt_->pipeline(p));
+    vkCmdBindPipeline(cmd_, VK_PIPELINE_BIND_POINT_COMPUTE,
+                      window_vertices_ ? rt_->windowed_pipeline(p) : rt_->pipeline(p));
     pc.count = count;
     const uint64_t items = (uint64_t(count) + per_item - 1) / per_item;
     const uint64_t groups = (items + kGroup - 1) / kGroup;
@@ -767,7 +815,11 @@ class Backend final : public VulkanBackend {
   VkFence fence_ = VK_NULL_HANDLE;
   VkQueryPool queries_ = VK_NULL_HANDLE;
   uint32_t max_groups_ = 65535;
-  VkDeviceSize max_allocation_ = 0;  // the device's largest allocation (or the test cap); 0: none known
+  VkDeviceSize max_allocation_ = 0;
+  // Positions too large for one allocation: windows of window_vertices_
+  // vertices each (imported or copied), their addresses in window_table_.
+  std::vector<Buffer> position_windows_;
+  uint32_t window_vertices_ = 0;  // the device's largest allocation (or the test cap); 0: none known
   const char* stage_ = "";
   std::map<std::string, double> gpu_, transfer_;
   double host_sort_seconds_ = 0;
@@ -781,7 +833,7 @@ class Backend final : public VulkanBackend {
   const uint32_t* mesh_idx_ = nullptr;
   size_t mesh_nv_ = 0, mesh_nt_ = 0;
 
-  Buffer positions_, indices_, referenced_, vcell_, table_, slot_rank_, key_list_, counters_, sorted_keys_;
+  Buffer positions_, window_table_, indices_, referenced_, vcell_, table_, slot_rank_, key_list_, counters_, sorted_keys_;
   Buffer quadrics_, sums_, reps_, errors_, best_key_, best_vertex_, flags_, scan_scratch_, out_cells_;
   Buffer remap_scratch_;  // 3 cells a triangle; each run's survivors at the run's start
   Buffer tris_, tri_table_, used_, out_idx_, out_vcells_;

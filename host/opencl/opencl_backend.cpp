@@ -21,6 +21,7 @@
 #include <numeric>
 
 #include "core/idle_pool.h"
+#include "core/resident_cells.h"
 #include "core/quadric.h"
 #include "core/radix_sort.h"
 #include "opencl/cl_runtime.h"
@@ -138,9 +139,7 @@ class Backend final : public OpenClBackend {
     whole_ = false;
     ref_buf_ = Buffer{};
     ref_ptr_ = nullptr;
-    vcell_owner_ = nullptr;
-    vcell_data_ = nullptr;
-    vcell_n_ = 0;
+    resident_.forget();
     events_.clear();
     kernel_seconds_.clear();
     Buffer* scratch[] = {&vcell_, &table_, &keys_list_, &counters_, &status_, &sorted_keys_, &slot_rank_,
@@ -172,7 +171,7 @@ class Backend final : public OpenClBackend {
     const size_t nv = mesh.vertex_count;
     cells->vertex_cell.resize(nv);
     cells->keys.clear();
-    vcell_owner_ = nullptr;
+    resident_.forget();
     if (nv == 0) return Status::success();
     const size_t ref_words = (nv + 63) / 64;
     if (Status s = bind_host(&ref_buf_, &ref_ptr_, referenced, ref_words * 8); !s.ok()) return s;
@@ -270,7 +269,7 @@ class Backend final : public OpenClBackend {
         return s;
       if (Status s = read(map->mem.get(), 0, w.count * 4, cells->vertex_cell.data() + w.first); !s.ok()) return s;
     }
-    if (whole) mark_resident(*cells);
+    if (whole) resident_.mark(*cells);
     return finish_stage();
   }
 
@@ -825,7 +824,7 @@ class Backend final : public OpenClBackend {
       return Status::success();
     positions_.reset();
     indices_.reset();
-    vcell_owner_ = nullptr;
+    resident_.forget();
     mesh_pos_ = mesh.positions;
     mesh_nv_ = mesh.vertex_count;
     mesh_idx_ = mesh.indices;
@@ -877,23 +876,17 @@ class Backend final : public OpenClBackend {
   }
 
   void cells_changed(const CellTable& cells) override {
-    if (vcell_owner_ == &cells) vcell_owner_ = nullptr;
+    resident_.forget(cells);
   }
 
-  void mark_resident(const CellTable& cells) {
-    vcell_owner_ = &cells;
-    vcell_data_ = cells.vertex_cell.data();
-    vcell_n_ = cells.vertex_cell.size();
-  }
   // The vertex -> cell map on the device, uploaded unless bin_vertices left
   // this very table's there (the stages are called in order on one table).
   Status resident_cells(const CellTable& cells) {
-    if (vcell_owner_ == &cells && vcell_data_ == cells.vertex_cell.data() && vcell_n_ == cells.vertex_cell.size())
-      return Status::success();
+    if (resident_.holds(cells)) return Status::success();
     const size_t n = cells.vertex_cell.size();
     if (Status s = ensure(&vcell_, n * 4); !s.ok()) return s;
     if (Status s = write(vcell_.mem.get(), 0, n * 4, cells.vertex_cell.data()); !s.ok()) return s;
-    mark_resident(cells);
+    resident_.mark(cells);
     return Status::success();
   }
 
@@ -980,9 +973,7 @@ class Backend final : public OpenClBackend {
 
   // Resident vertex -> cell map.
   Buffer vcell_;
-  const CellTable* vcell_owner_ = nullptr;
-  const uint32_t* vcell_data_ = nullptr;
-  size_t vcell_n_ = 0;
+  ResidentCells resident_;  // whose vertex_cell vcell_ holds
 
   // Scratch, reused.
   Buffer table_, keys_list_, counters_, status_, sorted_keys_, slot_rank_;

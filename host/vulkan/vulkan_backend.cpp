@@ -16,6 +16,7 @@
 #include "vulkan/vulkan_backend.h"
 
 #include "core/idle_pool.h"
+#include "core/resident_cells.h"
 
 #include <algorithm>
 #include <chrono>
@@ -149,7 +150,7 @@ class Backend final : public VulkanBackend {
     mesh_pos_ = nullptr;
     mesh_idx_ = nullptr;
     mesh_nv_ = mesh_nt_ = 0;
-    vcell_owner_ = nullptr;
+    resident_.forget();
     size_t owned = 0;
     for (Buffer* b : all_buffers()) owned += b->bytes;
     if (owned > kIdleBytes)
@@ -182,7 +183,7 @@ class Backend final : public VulkanBackend {
     if (Status s = bind_mesh(mesh); !s.ok()) return s;
     const size_t words = (nv + 63) / 64;
     if (Status s = upload(&referenced_, referenced, words * 8); !s.ok()) return s;
-    vcell_owner_ = nullptr;
+    resident_.forget();
     if (Status s = ensure(&vcell_, nv * 4); !s.ok()) return s;
     if (Status s = ensure(&counters_, 16); !s.ok()) return s;
 
@@ -246,7 +247,7 @@ class Backend final : public VulkanBackend {
     dispatch(Pipe::kBinAssign, pc, uint32_t(nv));
     if (Status s = submit(); !s.ok()) return s;
     download(cells->vertex_cell.data(), vcell_, nv * 4);
-    mark_resident(*cells);
+    resident_.mark(*cells);
     return Status::success();
   }
 
@@ -451,7 +452,7 @@ class Backend final : public VulkanBackend {
   }
 
   void cells_changed(const CellTable& cells) override {
-    if (vcell_owner_ == &cells) vcell_owner_ = nullptr;
+    resident_.forget(cells);
   }
 
  private:
@@ -485,20 +486,12 @@ class Backend final : public VulkanBackend {
     return pc;
   }
 
-  // --- the vertex -> cell map stays on the device between the stages: the
-  // driver calls them in order on one table, accumulating and filtering a
-  // chunk at a time, and copying 4 B a vertex in again for every chunk cost
-  // more than some of the stages.
-  void mark_resident(const CellTable& cells) {
-    vcell_owner_ = &cells;
-    vcell_data_ = cells.vertex_cell.data();
-    vcell_n_ = cells.vertex_cell.size();
-  }
+  // The vertex -> cell map on the device, uploaded unless bin_vertices left
+  // this very table's there (core/resident_cells.h says why).
   Status resident_cells(const CellTable& cells) {
-    if (vcell_owner_ == &cells && vcell_data_ == cells.vertex_cell.data() && vcell_n_ == cells.vertex_cell.size())
-      return Status::success();
+    if (resident_.holds(cells)) return Status::success();
     if (Status s = upload(&vcell_, cells.vertex_cell.data(), cells.vertex_cell.size() * 4); !s.ok()) return s;
-    mark_resident(cells);
+    resident_.mark(cells);
     return Status::success();
   }
 
@@ -825,9 +818,7 @@ class Backend final : public VulkanBackend {
   double host_sort_seconds_ = 0;
 
   uint64_t last_key_count_ = 0;  // occupied cells of the last bin_vertices (sizes the next key table)
-  const CellTable* vcell_owner_ = nullptr;  // whose vertex_cell vcell_ holds (null: nobody's)
-  const uint32_t* vcell_data_ = nullptr;
-  size_t vcell_n_ = 0;
+  ResidentCells resident_;  // whose vertex_cell vcell_ holds
 
   const float* mesh_pos_ = nullptr;
   const uint32_t* mesh_idx_ = nullptr;

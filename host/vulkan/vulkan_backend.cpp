@@ -130,14 +130,16 @@ class Backend final : public VulkanBackend {
     reset_profile();
   }
 
-  // A call's indices (imported, or copied into a buffer rounded up to 256
-  // bytes) and remap's 12 bytes a triangle must fit one allocation; an
-  // import covers whole pages around the caller's range.
-  uint64_t max_triangles_per_call() const override {
+  // How many elements of `bytes` each one buffer holds, imported (an import
+  // covers whole pages around the caller's range) or copied (rounded up to
+  // 256 bytes).
+  uint64_t elements_per_buffer(size_t bytes) const {
     if (max_allocation_ == 0) return UINT64_MAX;
     const VkDeviceSize margin = 2 * std::max<VkDeviceSize>(rt_->host_import_alignment(), 256);
-    return max_allocation_ > margin ? (max_allocation_ - margin) / 12 : 0;
+    return max_allocation_ > margin ? (max_allocation_ - margin) / bytes : 0;
   }
+  // A call's indices and remap's 12 bytes a triangle must fit one allocation.
+  uint64_t max_triangles_per_call() const override { return elements_per_buffer(12); }
 
   // The caller is done: forget everything that points into its memory (the
   // imported mesh, which it may free next; whose cells vcell_ holds), keep
@@ -647,11 +649,7 @@ class Backend final : public VulkanBackend {
       mesh_pos_ = nullptr;
       release_windows();
       const size_t nv = mesh.vertex_count;
-      // What one buffer of positions may hold, imported (whole pages around
-      // the range) or copied (rounded up to 256 bytes).
-      const VkDeviceSize margin = 2 * std::max<VkDeviceSize>(rt_->host_import_alignment(), 256);
-      const uint64_t per_buffer =
-          max_allocation_ == 0 ? UINT64_MAX : max_allocation_ > margin ? (max_allocation_ - margin) / 12 : 0;
+      const uint64_t per_buffer = elements_per_buffer(12);  // vertices
       if (per_buffer == 0) return Status::error(StatusCode::kOutOfMemory, "vulkan: the largest allocation holds no vertex");
       if (nv <= per_buffer) {
         const auto t0 = Clock::now();

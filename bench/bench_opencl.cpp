@@ -118,7 +118,9 @@ void BM_accumulate_quadrics_opencl(benchmark::State& state) {
              [&] {
                cells.quadrics.assign(cells.cell_count(), QcCellQuadric{});
                uint64_t zero = 0;
-               return in->backend->accumulate_quadrics(in->view, 0, in->view.triangle_count, in->grid, &cells, &zero).ok();
+               return in->backend->begin_accumulate(cells).ok() &&
+                      in->backend->accumulate_quadrics(in->view, 0, in->view.triangle_count, in->grid, &cells, &zero).ok() &&
+                      in->backend->end_accumulate(&cells, &zero).ok();
              },
              [](const StageInput& i, bool) {
                return std::equal(cells.quadrics.begin(), cells.quadrics.end(), i.cells.quadrics.begin(),

@@ -221,12 +221,18 @@ void expect_same_stages(const Mesh& mesh, float resolution, ocl::Accumulation ac
   a.quadrics.assign(a.cell_count(), QcCellQuadric{});
   c.quadrics.assign(c.cell_count(), QcCellQuadric{});
   uint64_t za = 0, zc = 0;
+  ASSERT_TRUE(cpu->begin_accumulate(a).ok());
+  st = cl->begin_accumulate(c);
+  ASSERT_TRUE(st.ok()) << st.message;
   for (size_t first = 0; first < mesh.triangle_count(); first += chunk) {
     const size_t n = std::min(chunk, mesh.triangle_count() - first);
     ASSERT_TRUE(cpu->accumulate_quadrics(mesh, first, n, g, &a, &za).ok());
     st = cl->accumulate_quadrics(mesh, first, n, g, &c, &zc);
     ASSERT_TRUE(st.ok()) << st.message;
   }
+  ASSERT_TRUE(cpu->end_accumulate(&a, &za).ok());
+  st = cl->end_accumulate(&c, &zc);
+  ASSERT_TRUE(st.ok()) << st.message;
   if (acc != ocl::Accumulation::kAuto) {
     EXPECT_EQ(cl->last_accumulation(), acc);
   }

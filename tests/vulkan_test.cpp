@@ -267,12 +267,18 @@ void expect_same_stages(const Mesh& mesh, float resolution, size_t chunk) {
   a.quadrics.assign(a.cell_count(), QcCellQuadric{});
   c.quadrics.assign(c.cell_count(), QcCellQuadric{});
   uint64_t za = 0, zc = 0;
+  ASSERT_TRUE(cpu->begin_accumulate(a).ok());
+  st = vk->begin_accumulate(c);
+  ASSERT_TRUE(st.ok()) << st.message;
   for (size_t first = 0; first < mesh.triangle_count(); first += chunk) {
     const size_t n = std::min(chunk, mesh.triangle_count() - first);
     ASSERT_TRUE(cpu->accumulate_quadrics(mesh, first, n, g, &a, &za).ok());
     st = vk->accumulate_quadrics(mesh, first, n, g, &c, &zc);
     ASSERT_TRUE(st.ok()) << st.message;
   }
+  ASSERT_TRUE(cpu->end_accumulate(&a, &za).ok());
+  st = vk->end_accumulate(&c, &zc);
+  ASSERT_TRUE(st.ok()) << st.message;
   EXPECT_EQ(za, zc);
   for (size_t i = 0; i < a.cell_count(); ++i)
     for (int k = 0; k < QC_QUADRIC_TERMS; ++k) ASSERT_EQ(a.quadrics[i].q[k], c.quadrics[i].q[k]) << "cell " << i;
@@ -337,7 +343,9 @@ TEST(VulkanStages, KeyTableGrowsWhenTheCellsOutgrowIt) {
     ASSERT_TRUE(st.ok()) << st.message;
     EXPECT_EQ(a.keys, c.keys) << "grid " << res;
     EXPECT_EQ(a.vertex_cell, c.vertex_cell) << "grid " << res;
-    if (res > 100) EXPECT_GT(a.cell_count(), 64 * std::max<size_t>(last, 16)) << "grid " << res << ": no overflow to test";
+    if (res > 100) {
+      EXPECT_GT(a.cell_count(), 64 * std::max<size_t>(last, 16)) << "grid " << res << ": no overflow to test";
+    }
     last = a.cell_count();
   }
 }

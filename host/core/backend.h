@@ -22,7 +22,7 @@ struct CellTable {
   // bin_vertices
   std::vector<uint32_t> vertex_cell;       // per input vertex: cell index, or QC_NO_CELL
   std::vector<uint64_t> keys;              // per cell: Morton key, ascending
-  // accumulate_quadrics (may be called once per triangle chunk; it adds)
+  // accumulate_quadrics (called once per triangle chunk; it adds)
   std::vector<QcCellQuadric> quadrics;     // per cell
   // solve_representatives
   std::vector<QcCellSums> position_sums;   // per cell: fixed-point sum of normalised positions
@@ -57,12 +57,27 @@ class ComputeBackend {
   virtual Status bin_vertices(const MeshView& mesh, const uint64_t* referenced,
                               const GridSpec& grid, CellTable* cells) = 0;
 
+  // One accumulation is begin_accumulate, accumulate_quadrics once per
+  // triangle chunk, then end_accumulate: the chunks' plane quadrics are added
+  // to cells->quadrics (which holds cell_count() entries before begin: zeros,
+  // or sums to add to) and the triangles with no area to *zero_area. Only
+  // after end_accumulate are both complete: a device backend keeps its sums
+  // on the device between chunks, so a 10-chunk run pays one table upload,
+  // merge and read-back, not ten.
+  virtual Status begin_accumulate(const CellTable& cells) {
+    (void)cells;
+    return Status::success();
+  }
   // Adds the plane quadric of triangles [first, first + count) to the cells of
-  // their corners. cells->quadrics must already hold cell_count() entries
-  // (zeroed before the first chunk). Counts triangles with no area.
+  // their corners. The chunk's memory may be reused once this returns.
   virtual Status accumulate_quadrics(const MeshView& mesh, size_t first, size_t count,
                                      const GridSpec& grid, CellTable* cells,
                                      uint64_t* zero_area) = 0;
+  virtual Status end_accumulate(CellTable* cells, uint64_t* zero_area) {
+    (void)cells;
+    (void)zero_area;
+    return Status::success();
+  }
 
   // One representative per cell (and its error), from the cell's quadric and
   // the mean of its vertices.

@@ -85,8 +85,9 @@ class Clusterer {
   Status bin(ClusterRun* run);
   Status solve(ClusterRun* run);
   // Pieces of solve and filter, so a streamed run can do both in one pass.
-  void begin_accumulate(ClusterRun* run);
+  Status begin_accumulate(ClusterRun* run, bool add);
   Status accumulate_chunk(const MeshView& m, size_t first, size_t count, ClusterRun* run);
+  Status end_accumulate(ClusterRun* run);
   Status finish_solve(ClusterRun* run);
   void begin_filter(ClusterRun* run);
   Status filter_chunk(const MeshView& m, size_t first, size_t count, ClusterRun* run);

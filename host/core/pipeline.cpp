@@ -79,14 +79,28 @@ Status Clusterer::for_chunks(const TriangleChunks::Visit& visit) {
   return Status::success();
 }
 
-void Clusterer::begin_accumulate(ClusterRun* run) {
-  run->cells.quadrics.assign(run->cells.cell_count(), QcCellQuadric{});
-  run->zero_area = 0;
+// add: keep the sums already in the table (the octree adds a second pass).
+Status Clusterer::begin_accumulate(ClusterRun* run, bool add) {
+  const auto t0 = Clock::now();
+  if (!add) {
+    run->cells.quadrics.assign(run->cells.cell_count(), QcCellQuadric{});
+    run->zero_area = 0;
+  }
+  Status s = backend_.begin_accumulate(run->cells);
+  times_.accumulate_quadrics += seconds_since(t0);
+  return s;
 }
 
 Status Clusterer::accumulate_chunk(const MeshView& m, size_t first, size_t count, ClusterRun* run) {
   const auto t0 = Clock::now();
   Status s = backend_.accumulate_quadrics(m, first, count, run->grid, &run->cells, &run->zero_area);
+  times_.accumulate_quadrics += seconds_since(t0);
+  return s;
+}
+
+Status Clusterer::end_accumulate(ClusterRun* run) {
+  const auto t0 = Clock::now();
+  Status s = backend_.end_accumulate(&run->cells, &run->zero_area);
   times_.accumulate_quadrics += seconds_since(t0);
   return s;
 }
@@ -123,10 +137,13 @@ Status Clusterer::finish_filter(ClusterRun* run) {
 Status Clusterer::accumulate(ClusterRun* run, bool add) {
   // accumulate_quadrics consumes triangles chunk by chunk, as the streaming
   // path does, so both paths run the same code.
-  if (!add) begin_accumulate(run);
-  return for_chunks([&](const MeshView& m, size_t first, size_t count) {
-    return accumulate_chunk(m, first, count, run);
-  });
+  if (Status s = begin_accumulate(run, add); !s.ok()) return s;
+  if (Status s = for_chunks([&](const MeshView& m, size_t first, size_t count) {
+        return accumulate_chunk(m, first, count, run);
+      });
+      !s.ok())
+    return s;
+  return end_accumulate(run);
 }
 
 Status Clusterer::solve(ClusterRun* run) {
@@ -156,7 +173,7 @@ Status Clusterer::run(float resolution, Need need, ClusterRun* run) {
     // Streaming: every pass reads the file, so accumulation and filtering
     // share one (they are independent: one writes quadrics, the other reads
     // only the vertex cells). The results are those of the two loops.
-    begin_accumulate(run);
+    if (Status s = begin_accumulate(run, false); !s.ok()) return s;
     begin_filter(run);
     if (Status s = for_chunks([&](const MeshView& m, size_t first, size_t count) {
           if (Status st = accumulate_chunk(m, first, count, run); !st.ok()) return st;
@@ -164,6 +181,7 @@ Status Clusterer::run(float resolution, Need need, ClusterRun* run) {
         });
         !s.ok())
       return s;
+    if (Status s = end_accumulate(run); !s.ok()) return s;
     if (Status s = finish_solve(run); !s.ok()) return s;
     return finish_filter(run);
   }

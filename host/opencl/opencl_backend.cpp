@@ -140,6 +140,7 @@ class Backend final : public OpenClBackend {
     ref_buf_ = Buffer{};
     ref_ptr_ = nullptr;
     resident_.forget();
+    acc_ = AccumulationState{};
     events_.clear();
     kernel_seconds_.clear();
     Buffer* scratch[] = {&vcell_, &table_, &keys_list_, &counters_, &status_, &sorted_keys_, &slot_rank_,
@@ -274,20 +275,23 @@ class Backend final : public OpenClBackend {
   }
 
   // ------------------------------------------------------------ accumulate_quadrics
-  Status accumulate_quadrics(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
-                             CellTable* cells, uint64_t* zero_area) override {
+  // The sums stay on the device from begin_accumulate to end_accumulate: the
+  // chunks add into the private tables (or atomically into quadrics_), and
+  // the merge and read-back happen once. At 10M triangles in 1M chunks the
+  // per-chunk upload, merge and read-back had cost ~25 ms of ~250.
+  Status begin_accumulate(const CellTable& cells) override {
     stage_ = "accumulate_quadrics";
-    const size_t nc = cells->cell_count();
-    if (count == 0 || nc == 0) return Status::success();
-    if (cells->quadrics.size() != nc)
+    acc_ = AccumulationState{};
+    const size_t nc = cells.cell_count();
+    if (nc == 0) return Status::success();
+    if (cells.quadrics.size() != nc)
       return Status::error(StatusCode::kInvalidArgument, "accumulate_quadrics: quadrics not sized to the cells");
-    if (Status s = bind_mesh(mesh); !s.ok()) return s;
     const size_t table_bytes = nc * sizeof(QcCellQuadric);
     if (table_bytes > device_max_alloc_)
       return Status::error(StatusCode::kOutOfMemory, "opencl: cell table of " + std::to_string(nc) +
                                                          " cells exceeds the device's largest allocation");
     if (Status s = ensure(&quadrics_, table_bytes); !s.ok()) return s;
-    if (Status s = write(quadrics_.mem.get(), 0, table_bytes, cells->quadrics.data()); !s.ok()) return s;
+    if (Status s = write(quadrics_.mem.get(), 0, table_bytes, cells.quadrics.data()); !s.ok()) return s;
     if (Status s = ensure(&zero_area_, 8); !s.ok()) return s;
     const cl_ulong zero64 = 0;
     if (Status s = fill(&zero_area_, &zero64, 8, 8); !s.ok()) return s;
@@ -302,21 +306,36 @@ class Backend final : public OpenClBackend {
     if (use_private) {
       const bool fresh = private_tables_.bytes < private_bytes;
       if (Status s = ensure(&private_tables_, private_bytes); !s.ok()) return s;
-      // Invariant: the private tables are all zero between calls (merge clears them).
-      if (fresh) {
+      // Invariant: the private tables are all zero outside an accumulation
+      // (the merge clears them); one left open by an error is cleared here.
+      if (fresh || tables_dirty_) {
         if (Status s = fill(&private_tables_, &zero64, 8, private_tables_.bytes); !s.ok()) return s;
+        tables_dirty_ = false;
       }
       if (Status s = ensure(&locks_, 4 * copies); !s.ok()) return s;
       const cl_uint zero = 0;
       if (Status s = fill(&locks_, &zero, 4, 4 * copies); !s.ok()) return s;
     }
+    acc_ = AccumulationState{true, use_private, nc, copies};
+    return finish_stage();
+  }
 
+  Status accumulate_quadrics(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
+                             CellTable* cells, uint64_t* zero_area) override {
+    (void)zero_area;  // counted on the device, read by end_accumulate
+    stage_ = "accumulate_quadrics";
+    const size_t nc = cells->cell_count();
+    if (count == 0 || nc == 0) return Status::success();
+    if (!acc_.open || acc_.cells != nc)
+      return Status::error(StatusCode::kInvalidArgument, "accumulate_quadrics: no begin_accumulate for these cells");
+    if (Status s = bind_mesh(mesh); !s.ok()) return s;
     std::vector<TriBatch> batches;
     std::vector<Mem> keep;
     if (Status s = triangle_batches(mesh, first, count, *cells, &batches, &keep); !s.ok()) return s;
     const cl_ulong table_longs = nc * QC_QUADRIC_TERMS;
+    const cl_uint copies = acc_.copies;
     for (const TriBatch& b : batches) {
-      if (use_private) {
+      if (acc_.use_private) {
         // A few items per table, so a busy core does not hold the rest up.
         const size_t items = std::clamp<size_t>((b.count + 4095) / 4096, 1, size_t(8) * copies);
         const cl_uint per_item = cl_uint((b.count + items - 1) / items);
@@ -325,6 +344,7 @@ class Backend final : public OpenClBackend {
                                 table_longs, locks_.mem.get(), zero_area_.mem.get());
             !s.ok())
           return s;
+        tables_dirty_ = true;
         if (Status s = enqueue(k_acc_private_.get(), items, 1); !s.ok()) return s;
       } else {
         const cl_uint per_item = 1024;
@@ -335,16 +355,30 @@ class Backend final : public OpenClBackend {
         if (Status s = enqueue(k_acc_atomic_.get(), (b.count + per_item - 1) / per_item, kRange); !s.ok()) return s;
       }
     }
-    if (use_private) {
-      if (Status s = set_args(k_merge_tables_.get(), quadrics_.mem.get(), private_tables_.mem.get(), copies,
+    // Waits: the chunk's triangles (a streamed buffer) may be reused on return.
+    return finish_stage();
+  }
+
+  Status end_accumulate(CellTable* cells, uint64_t* zero_area) override {
+    stage_ = "accumulate_quadrics";
+    if (!acc_.open) return Status::success();  // no cells: nothing was added
+    const size_t nc = acc_.cells;
+    acc_.open = false;
+    if (cells->cell_count() != nc || cells->quadrics.size() != nc)
+      return Status::error(StatusCode::kInvalidArgument, "end_accumulate: not the cells begin_accumulate had");
+    const cl_ulong table_longs = nc * QC_QUADRIC_TERMS;
+    if (acc_.use_private) {
+      if (Status s = set_args(k_merge_tables_.get(), quadrics_.mem.get(), private_tables_.mem.get(), acc_.copies,
                               table_longs);
           !s.ok())
         return s;
       if (Status s = enqueue(k_merge_tables_.get(), table_longs); !s.ok()) return s;
     }
-    if (Status s = read(quadrics_.mem.get(), 0, table_bytes, cells->quadrics.data()); !s.ok()) return s;
+    if (Status s = read(quadrics_.mem.get(), 0, nc * sizeof(QcCellQuadric), cells->quadrics.data()); !s.ok())
+      return s;
     cl_ulong z = 0;
     if (Status s = read(zero_area_.mem.get(), 0, 8, &z); !s.ok()) return s;
+    if (acc_.use_private) tables_dirty_ = false;
     *zero_area += z;
     return finish_stage();
   }
@@ -956,6 +990,15 @@ class Backend final : public OpenClBackend {
   std::vector<Event> events_;
   std::map<std::string, double> kernel_seconds_;
   Accumulation last_accumulation_ = Accumulation::kAuto;
+  // The accumulation between begin_accumulate and end_accumulate.
+  struct AccumulationState {
+    bool open = false;
+    bool use_private = false;
+    size_t cells = 0;
+    cl_uint copies = 1;
+  };
+  AccumulationState acc_;
+  bool tables_dirty_ = false;  // private tables hold sums not yet merged (an accumulation cut short)
 
   Kernel k_insert_keys_, k_rank_keys_, k_cells_from_slots_, k_acc_private_, k_merge_tables_, k_acc_atomic_,
       k_position_sums_, k_solve_cells_, k_vertex_min_, k_vertex_pick_, k_block_survivors_, k_gather_survivors_,
@@ -1032,9 +1075,13 @@ class Lease final : public OpenClBackend {
                       CellTable* cells) override {
     return b_->bin_vertices(mesh, referenced, grid, cells);
   }
+  Status begin_accumulate(const CellTable& cells) override { return b_->begin_accumulate(cells); }
   Status accumulate_quadrics(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
                              CellTable* cells, uint64_t* zero_area) override {
     return b_->accumulate_quadrics(mesh, first, count, grid, cells, zero_area);
+  }
+  Status end_accumulate(CellTable* cells, uint64_t* zero_area) override {
+    return b_->end_accumulate(cells, zero_area);
   }
   Status solve_representatives(const MeshView& mesh, const GridSpec& grid, Representative mode,
                                CellTable* cells) override {

@@ -153,6 +153,7 @@ class Backend final : public VulkanBackend {
     mesh_idx_ = nullptr;
     mesh_nv_ = mesh_nt_ = 0;
     resident_.forget();
+    acc_open_ = false;
     size_t owned = 0;
     for (Buffer* b : all_buffers()) owned += b->bytes;
     if (owned > kIdleBytes)
@@ -254,16 +255,34 @@ class Backend final : public VulkanBackend {
   }
 
   // ----------------------------------------------------- accumulate_quadrics
+  // The device table gathers every chunk's sums from begin_accumulate to
+  // end_accumulate, which adds it to the caller's table once (integer sums:
+  // any order), instead of a 4.4 MB clear and host add per 1M-triangle chunk.
+  Status begin_accumulate(const CellTable& cells) override {
+    stage_ = "accumulate_quadrics";
+    const size_t nc = cells.cell_count();
+    acc_open_ = false;
+    if (nc == 0) return Status::success();
+    if (cells.quadrics.size() != nc)
+      return Status::error(StatusCode::kInvalidArgument, "vulkan: accumulate_quadrics: quadrics not sized to the cells");
+    if (Status s = ensure(&quadrics_, nc * sizeof(QcCellQuadric)); !s.ok()) return s;
+    acc_open_ = true;
+    acc_cells_ = nc;
+    acc_cleared_ = false;  // the first chunk's commands clear the table
+    acc_zero_area_ = 0;
+    return Status::success();
+  }
+
   Status accumulate_quadrics(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
                              CellTable* cells, uint64_t* zero_area) override {
+    (void)zero_area;  // added by end_accumulate
     stage_ = "accumulate_quadrics";
     const size_t nc = cells->cell_count();
-    if (count == 0) return Status::success();
-    if (cells->quadrics.size() != nc)
-      return Status::error(StatusCode::kInvalidArgument, "vulkan: accumulate_quadrics: quadrics not sized to the cells");
+    if (count == 0 || nc == 0) return Status::success();
+    if (!acc_open_ || acc_cells_ != nc)
+      return Status::error(StatusCode::kInvalidArgument, "vulkan: accumulate_quadrics: no begin_accumulate for these cells");
     if (Status s = bind_mesh(mesh); !s.ok()) return s;
     if (Status s = resident_cells(*cells); !s.ok()) return s;
-    if (Status s = ensure(&quadrics_, std::max<size_t>(nc, 1) * sizeof(QcCellQuadric)); !s.ok()) return s;
     if (Status s = ensure(&counters_, 16); !s.ok()) return s;
     QcVkPush pc = push(grid);
     set_positions(&pc);
@@ -273,18 +292,30 @@ class Backend final : public VulkanBackend {
     pc.buf[4] = counters_.address;
     pc.arg = uint32_t(first);
     if (Status s = begin(); !s.ok()) return s;
-    fill(quadrics_, 0, nc * sizeof(QcCellQuadric), 0);
+    if (!acc_cleared_) fill(quadrics_, 0, nc * sizeof(QcCellQuadric), 0);
     fill(counters_, 0, 16, 0);
     barrier();
     dispatch(Pipe::kAccumulate, pc, uint32_t(count), QC_VK_ACCUMULATE_RUN);
     if (Status s = submit(); !s.ok()) return s;
-    // This chunk's sums, added to the table's (integer sums: any order).
+    acc_cleared_ = true;
+    acc_zero_area_ += counters_.as<uint32_t>()[0];
+    return Status::success();
+  }
+
+  Status end_accumulate(CellTable* cells, uint64_t* zero_area) override {
+    stage_ = "accumulate_quadrics";
+    if (!acc_open_) return Status::success();
+    acc_open_ = false;
+    const size_t nc = acc_cells_;
+    if (cells->cell_count() != nc || cells->quadrics.size() != nc)
+      return Status::error(StatusCode::kInvalidArgument, "vulkan: end_accumulate: not the cells begin_accumulate had");
+    *zero_area += acc_zero_area_;
+    if (!acc_cleared_) return Status::success();  // no chunk had triangles
     const auto t0 = Clock::now();
     const int64_t* src = quadrics_.as<int64_t>();
     int64_t* dst = cells->quadrics.data()->q;
     for (size_t i = 0; i < nc * QC_QUADRIC_TERMS; ++i) dst[i] += src[i];
     transfer_[stage_] += seconds_since(t0);
-    *zero_area += counters_.as<uint32_t>()[0];
     return Status::success();
   }
 
@@ -824,6 +855,10 @@ class Backend final : public VulkanBackend {
 
   Buffer positions_, window_table_, indices_, referenced_, vcell_, table_, slot_rank_, key_list_, counters_, sorted_keys_;
   Buffer quadrics_, sums_, reps_, errors_, best_key_, best_vertex_, flags_, scan_scratch_, out_cells_;
+  // The accumulation between begin_accumulate and end_accumulate.
+  bool acc_open_ = false, acc_cleared_ = false;
+  size_t acc_cells_ = 0;
+  uint64_t acc_zero_area_ = 0;
   Buffer remap_scratch_;  // 3 cells a triangle; each run's survivors at the run's start
   Buffer tris_, tri_table_, used_, out_idx_, out_vcells_;
   std::vector<uint32_t> sort_ids_, sort_scratch_ids_;
@@ -872,10 +907,12 @@ class Lease final : public VulkanBackend {
   Status bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSpec& grid, CellTable* cells) override {
     return b_->bin_vertices(mesh, referenced, grid, cells);
   }
+  Status begin_accumulate(const CellTable& cells) override { return b_->begin_accumulate(cells); }
   Status accumulate_quadrics(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid, CellTable* cells,
                              uint64_t* zero_area) override {
     return b_->accumulate_quadrics(mesh, first, count, grid, cells, zero_area);
   }
+  Status end_accumulate(CellTable* cells, uint64_t* zero_area) override { return b_->end_accumulate(cells, zero_area); }
   Status solve_representatives(const MeshView& mesh, const GridSpec& grid, Representative mode, CellTable* cells) override {
     return b_->solve_representatives(mesh, grid, mode, cells);
   }

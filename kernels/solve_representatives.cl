@@ -14,12 +14,28 @@
 
 #define QC_EIGEN_CUTOFF 1e-3
 
-/* Sums of vertices [begin, end) of this window; runs of vertices in one cell
- * are added locally and flushed with one atom_add per term. */
-__kernel void position_sums(__global const float* positions, __global const uint* vertex_cell, ulong count,
-                            uint per_item, const QcGridParams g, __global volatile long* sums) {
-  ulong begin, end;
-  qc_range(count, per_item, &begin, &end);
+/* dst[0..3] += (s0, s1, s2, n): plain adds into a table this item owns, or
+ * atom_add into the shared one. */
+inline void qc_add_sums(__global volatile long* dst, long s0, long s1, long s2, long n, int atomic) {
+  if (!atomic) {
+    __global long* d = (__global long*)dst;
+    d[0] += s0;
+    d[1] += s1;
+    d[2] += s2;
+    d[3] += n;
+    return;
+  }
+  atom_add(&dst[0], s0);
+  atom_add(&dst[1], s1);
+  atom_add(&dst[2], s2);
+  atom_add(&dst[3], n);
+}
+
+/* Sums of vertices [begin, end) of this window into `sums` (see
+ * qc_add_sums); runs of vertices in one cell are added locally and flushed
+ * once. `atomic` is a constant at each call. */
+inline void qc_position_sums_range(__global const float* positions, __global const uint* vertex_cell, ulong begin,
+                                   ulong end, const QcGridParams g, __global volatile long* sums, int atomic) {
   uint cur = QC_NO_CELL;
   long s0 = 0, s1 = 0, s2 = 0, n = 0;
   const float pf = g.position_factor;
@@ -27,12 +43,7 @@ __kernel void position_sums(__global const float* positions, __global const uint
     const uint c = vertex_cell[v];
     if (c == QC_NO_CELL) continue;
     if (c != cur) {
-      if (cur != QC_NO_CELL) {
-        atom_add(&sums[4 * (ulong)cur + 0], s0);
-        atom_add(&sums[4 * (ulong)cur + 1], s1);
-        atom_add(&sums[4 * (ulong)cur + 2], s2);
-        atom_add(&sums[4 * (ulong)cur + 3], n);
-      }
+      if (cur != QC_NO_CELL) qc_add_sums(sums + 4 * (ulong)cur, s0, s1, s2, n, atomic);
       cur = c;
       s0 = s1 = s2 = n = 0;
     }
@@ -42,12 +53,36 @@ __kernel void position_sums(__global const float* positions, __global const uint
     s2 += (long)(u.z * pf);
     n += 1;
   }
-  if (cur != QC_NO_CELL) {
-    atom_add(&sums[4 * (ulong)cur + 0], s0);
-    atom_add(&sums[4 * (ulong)cur + 1], s1);
-    atom_add(&sums[4 * (ulong)cur + 2], s2);
-    atom_add(&sums[4 * (ulong)cur + 3], n);
+  if (cur != QC_NO_CELL) qc_add_sums(sums + 4 * (ulong)cur, s0, s1, s2, n, atomic);
+}
+
+__kernel void position_sums(__global const float* positions, __global const uint* vertex_cell, ulong count,
+                            uint per_item, const QcGridParams g, __global volatile long* sums) {
+  ulong begin, end;
+  qc_range(count, per_item, &begin, &end);
+  qc_position_sums_range(positions, vertex_cell, begin, end, g, sums, 1);
+}
+
+/* CPU devices: as accumulate_private, each item takes one of a few private
+ * tables (a spin lock per table; local size 1) and adds without atomics;
+ * merge_tables then adds the tables into the sums. A run of one cell is a
+ * few vertices here (input order is not cell order), and on PoCL the
+ * atom_add per run cost more than the rest of the stage. */
+__kernel void position_sums_private(__global const float* positions, __global const uint* vertex_cell, ulong count,
+                                    uint per_item, const QcGridParams g, __global long* tables, uint table_count,
+                                    ulong table_longs, __global volatile uint* locks) {
+  ulong begin, end;
+  qc_range(count, per_item, &begin, &end);
+  if (begin >= end) return;
+  uint k = 0;
+  for (;;) {
+    if (atomic_cmpxchg(&locks[k], 0u, 1u) == 0u) break;
+    k = k + 1 == table_count ? 0 : k + 1;
   }
+  mem_fence(CLK_GLOBAL_MEM_FENCE);
+  qc_position_sums_range(positions, vertex_cell, begin, end, g, tables + (ulong)k * table_longs, 0);
+  mem_fence(CLK_GLOBAL_MEM_FENCE);
+  atomic_xchg(&locks[k], 0u);
 }
 
 typedef struct {

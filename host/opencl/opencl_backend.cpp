@@ -98,6 +98,7 @@ class Backend final : public OpenClBackend {
         {"accumulate_quadrics.cl", "merge_tables", &k_merge_tables_},
         {"accumulate_quadrics.cl", "accumulate_atomic", &k_acc_atomic_},
         {"solve_representatives.cl", "position_sums", &k_position_sums_},
+        {"solve_representatives.cl", "position_sums_private", &k_position_sums_private_},
         {"solve_representatives.cl", "solve_cells", &k_solve_cells_},
         {"solve_representatives.cl", "vertex_min_error", &k_vertex_min_},
         {"solve_representatives.cl", "vertex_pick", &k_vertex_pick_},
@@ -296,28 +297,56 @@ class Backend final : public OpenClBackend {
     const cl_ulong zero64 = 0;
     if (Status s = fill(&zero_area_, &zero64, 8, 8); !s.ok()) return s;
 
-    const DeviceInfo& d = rt_->device();
-    const cl_uint copies = std::max<cl_uint>(1, d.compute_units);
-    const uint64_t private_bytes = uint64_t(copies) * table_bytes;
-    bool use_private = (d.type & CL_DEVICE_TYPE_CPU) && private_bytes <= std::min<uint64_t>(device_max_alloc_, 1ull << 30);
-    if (cfg_.accumulation == Accumulation::kPrivate) use_private = private_bytes <= device_max_alloc_;
-    if (cfg_.accumulation == Accumulation::kAtomic) use_private = false;
+    bool use_private = false;
+    if (Status s = prepare_private_tables(table_bytes, &use_private); !s.ok()) return s;
     last_accumulation_ = use_private ? Accumulation::kPrivate : Accumulation::kAtomic;
-    if (use_private) {
-      const bool fresh = private_tables_.bytes < private_bytes;
-      if (Status s = ensure(&private_tables_, private_bytes); !s.ok()) return s;
-      // Invariant: the private tables are all zero outside an accumulation
-      // (the merge clears them); one left open by an error is cleared here.
-      if (fresh || tables_dirty_) {
-        if (Status s = fill(&private_tables_, &zero64, 8, private_tables_.bytes); !s.ok()) return s;
-        tables_dirty_ = false;
-      }
-      if (Status s = ensure(&locks_, 4 * copies); !s.ok()) return s;
-      const cl_uint zero = 0;
-      if (Status s = fill(&locks_, &zero, 4, 4 * copies); !s.ok()) return s;
-    }
-    acc_ = AccumulationState{true, use_private, nc, copies};
+    acc_ = AccumulationState{true, use_private, nc, table_copies()};
     return finish_stage();
+  }
+
+  // Sums on a CPU device go into private tables, one per compute unit: an
+  // item claims one with a spin lock, adds without atomics, and
+  // merge_tables adds them into the shared table in a fixed order (integer
+  // sums: the same bits). On PoCL that was 6-8x faster than atom_add
+  // (../shared/research/probe-pocl-lavapipe.md). GPUs use atomics.
+  cl_uint table_copies() const { return std::max<cl_uint>(1, rt_->device().compute_units); }
+  // Whether a table of `table_bytes` takes the private tables; if so they
+  // are zero and their locks free on return.
+  Status prepare_private_tables(size_t table_bytes, bool* use_private) {
+    const DeviceInfo& d = rt_->device();
+    const cl_uint copies = table_copies();
+    const uint64_t private_bytes = uint64_t(copies) * table_bytes;
+    bool use = (d.type & CL_DEVICE_TYPE_CPU) && private_bytes <= std::min<uint64_t>(device_max_alloc_, 1ull << 30);
+    if (cfg_.accumulation == Accumulation::kPrivate) use = private_bytes <= device_max_alloc_;
+    if (cfg_.accumulation == Accumulation::kAtomic) use = false;
+    *use_private = use;
+    if (!use) return Status::success();
+    const bool fresh = private_tables_.bytes < private_bytes;
+    if (Status s = ensure(&private_tables_, private_bytes); !s.ok()) return s;
+    // Invariant: the private tables are all zero outside a use (the merge
+    // clears them); one cut short by an error is cleared here.
+    if (fresh || tables_dirty_) {
+      const cl_ulong zero64 = 0;
+      if (Status s = fill(&private_tables_, &zero64, 8, private_tables_.bytes); !s.ok()) return s;
+      tables_dirty_ = false;
+    }
+    if (Status s = ensure(&locks_, 4 * copies); !s.ok()) return s;
+    const cl_uint zero = 0;
+    return fill(&locks_, &zero, 4, 4 * copies);
+  }
+  // Items for `count` elements on the private tables: a few per table, so a
+  // busy core does not hold the rest up.
+  static size_t private_items(size_t count, cl_uint copies) {
+    return std::clamp<size_t>((count + 4095) / 4096, 1, size_t(8) * copies);
+  }
+  // dst += every private table (table_longs longs each), which go back to zero.
+  Status merge_private_tables(cl_mem dst, cl_ulong table_longs) {
+    if (Status s = set_args(k_merge_tables_.get(), dst, private_tables_.mem.get(), table_copies(), table_longs);
+        !s.ok())
+      return s;
+    if (Status s = enqueue(k_merge_tables_.get(), table_longs); !s.ok()) return s;
+    tables_dirty_ = false;
+    return Status::success();
   }
 
   Status accumulate_quadrics(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
@@ -336,8 +365,7 @@ class Backend final : public OpenClBackend {
     const cl_uint copies = acc_.copies;
     for (const TriBatch& b : batches) {
       if (acc_.use_private) {
-        // A few items per table, so a busy core does not hold the rest up.
-        const size_t items = std::clamp<size_t>((b.count + 4095) / 4096, 1, size_t(8) * copies);
+        const size_t items = private_items(b.count, copies);
         const cl_uint per_item = cl_uint((b.count + items - 1) / items);
         if (Status s = set_args(k_acc_private_.get(), b.indices, b.tri_begin, b.count, per_item, b.vbase, b.soup,
                                 b.positions, b.vertex_cell, grid.params, private_tables_.mem.get(), copies,
@@ -367,18 +395,12 @@ class Backend final : public OpenClBackend {
     if (cells->cell_count() != nc || cells->quadrics.size() != nc)
       return Status::error(StatusCode::kInvalidArgument, "end_accumulate: not the cells begin_accumulate had");
     const cl_ulong table_longs = nc * QC_QUADRIC_TERMS;
-    if (acc_.use_private) {
-      if (Status s = set_args(k_merge_tables_.get(), quadrics_.mem.get(), private_tables_.mem.get(), acc_.copies,
-                              table_longs);
-          !s.ok())
-        return s;
-      if (Status s = enqueue(k_merge_tables_.get(), table_longs); !s.ok()) return s;
-    }
+    if (acc_.use_private)
+      if (Status s = merge_private_tables(quadrics_.mem.get(), table_longs); !s.ok()) return s;
     if (Status s = read(quadrics_.mem.get(), 0, nc * sizeof(QcCellQuadric), cells->quadrics.data()); !s.ok())
       return s;
     cl_ulong z = 0;
     if (Status s = read(zero_area_.mem.get(), 0, 8, &z); !s.ok()) return s;
-    if (acc_.use_private) tables_dirty_ = false;
     *zero_area += z;
     return finish_stage();
   }
@@ -406,7 +428,22 @@ class Backend final : public OpenClBackend {
     if (Status s = ensure(&sums_, sums_bytes); !s.ok()) return s;
     const cl_ulong zero64 = 0;
     if (Status s = fill(&sums_, &zero64, 8, sums_bytes); !s.ok()) return s;
+    bool use_private = false;
+    if (Status s = prepare_private_tables(sums_bytes, &use_private); !s.ok()) return s;
+    const cl_uint copies = table_copies();
+    const cl_ulong sums_longs = nc * 4;
     for (const Window& w : windows) {
+      if (use_private) {
+        const size_t items = private_items(w.count, copies);
+        const cl_uint per_item = cl_uint((w.count + items - 1) / items);
+        if (Status s = set_args(k_position_sums_private_.get(), w.positions, w.vertex_cell, cl_ulong(w.count),
+                                per_item, g, private_tables_.mem.get(), copies, sums_longs, locks_.mem.get());
+            !s.ok())
+          return s;
+        tables_dirty_ = true;
+        if (Status s = enqueue(k_position_sums_private_.get(), items, 1); !s.ok()) return s;
+        continue;
+      }
       if (Status s = set_args(k_position_sums_.get(), w.positions, w.vertex_cell, cl_ulong(w.count), kVertexBlock,
                               g, sums_.mem.get());
           !s.ok())
@@ -414,6 +451,8 @@ class Backend final : public OpenClBackend {
       if (Status s = enqueue(k_position_sums_.get(), (w.count + kVertexBlock - 1) / kVertexBlock, kRange); !s.ok())
         return s;
     }
+    if (use_private)
+      if (Status s = merge_private_tables(sums_.mem.get(), sums_longs); !s.ok()) return s;
     if (Status s = read(sums_.mem.get(), 0, sums_bytes, cells->position_sums.data()); !s.ok()) return s;
 
     const size_t table_bytes = nc * sizeof(QcCellQuadric);
@@ -1001,7 +1040,7 @@ class Backend final : public OpenClBackend {
   bool tables_dirty_ = false;  // private tables hold sums not yet merged (an accumulation cut short)
 
   Kernel k_insert_keys_, k_rank_keys_, k_cells_from_slots_, k_acc_private_, k_merge_tables_, k_acc_atomic_,
-      k_position_sums_, k_solve_cells_, k_vertex_min_, k_vertex_pick_, k_block_survivors_, k_gather_survivors_,
+      k_position_sums_, k_position_sums_private_, k_solve_cells_, k_vertex_min_, k_vertex_pick_, k_block_survivors_, k_gather_survivors_,
       k_insert_tris_, k_insert_owned_, k_classify_, k_number_used_, k_write_kept_;
 
   // The mesh.

@@ -86,6 +86,35 @@ TEST(OpenCL, BadDeviceIsOneClearError) {
   EXPECT_TRUE(s.ok()) << s.message;
 }
 
+TEST(OpenCL, PreparedBackendServesTheNextSimplify) {
+  SimplifyOptions o = grid(8);
+  o.backend = Backend::kOpenCL;
+  o.device = "no-such-device-xyz";
+  Status s = prepare_backend(o);
+  EXPECT_EQ(s.code, StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message.find("no device matches 'no-such-device-xyz'"), std::string::npos) << s.message;
+  o.device = "";
+  s = prepare_backend(o);
+  ASSERT_TRUE(s.ok()) << s.message;
+  Mesh in = generated(1000), out, ref;
+  SimplifyStats stats;
+  s = simplify(in, o, &out, &stats);
+  ASSERT_TRUE(s.ok()) << s.message;
+  EXPECT_TRUE(std::any_of(stats.stage_times.begin(), stats.stage_times.end(),
+                          [](const StageTime& t) { return t.stage == "backend_setup"; }));
+  SimplifyOptions c = o;
+  c.backend = Backend::kCpu;
+  ASSERT_TRUE(simplify(in, c, &ref, nullptr).ok());
+  EXPECT_EQ(out.indices, ref.indices);
+  EXPECT_EQ(out.positions, ref.positions);
+  // The CLI starts the backend beside the read and says how long it took.
+  const std::string dst = test::temp_dir() + "/o.ply";
+  std::string text;
+  const int rc = run_tool_env("", "simplify " + test::repo_data("cgal_cow.off") + " " + dst + " --backend opencl", &text);
+  EXPECT_EQ(rc, 0) << text;
+  EXPECT_NE(text.find("backend start-up"), std::string::npos) << text;
+}
+
 TEST(OpenCL, KernelBuildFailureNamesTheFileAndCarriesTheLog) {
   Status s = ocl::build_kernel_source("", "broken_stage.cl",
                                       "#include \"layout.h\"\n__kernel void k(__global int* x) {\n  x[0] = undeclared_thing;\n}\n");

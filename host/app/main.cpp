@@ -9,6 +9,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <thread>
 #include <unistd.h>
 
 #include "app/error_commands.h"
@@ -134,6 +135,8 @@ int cmd_simplify(const std::string& in, const std::string& out, qc::SimplifyOpti
   qc::Mesh result;
   qc::SimplifyStats stats;
   double read_s = 0.0;
+  double setup_s = -1.0;      // backend start-up, run beside the read; < 0: none
+  double setup_wait_s = 0.0;  // how long it outlasted the read
   if (stream) {  // reading is part of every pass: its time is in the stage times
     if (qc::Status s = qc::simplify_stream(in, o, *stream, &result, &stats); !s.ok()) {
       const bool named = s.message.rfind(in + ":", 0) == 0 || s.message.rfind("<stdin>:", 0) == 0;
@@ -141,8 +144,21 @@ int cmd_simplify(const std::string& in, const std::string& out, qc::SimplifyOpti
     }
     if (stats.input_triangles == 0) return fail(in + ": mesh has no triangles");
   } else {
-    if (qc::Status s = qc::read_mesh(in, &mesh); !s.ok()) return fail(s.message);
+    // A device backend starts while the file is read (it takes 0.1-0.3 s);
+    // simplify() then finds it in the idle pool.
+    std::thread setup;
+    if (o.backend != qc::Backend::kCpu)
+      setup = std::thread([&o, &setup_s] {
+        const auto s0 = std::chrono::steady_clock::now();
+        (void)qc::prepare_backend(o);  // an error comes again from simplify()
+        setup_s = since(s0);
+      });
+    qc::Status read = qc::read_mesh(in, &mesh);
     read_s = since(t0);
+    const auto w0 = std::chrono::steady_clock::now();
+    if (setup.joinable()) setup.join();
+    setup_wait_s = since(w0);
+    if (!read.ok()) return fail(read.message);
     if (mesh.triangle_count() == 0) return fail(in + ": mesh has no triangles");
     if (qc::Status s = qc::simplify(mesh, o, &result, &stats); !s.ok()) return fail(in + ": " + s.message);
   }
@@ -159,6 +175,10 @@ int cmd_simplify(const std::string& in, const std::string& out, qc::SimplifyOpti
 
   if (!stats_path.empty()) {
     json j = stats_json(stats, o, in, out, read_s, write_s);
+    if (setup_s >= 0) {
+      j["seconds"]["backend_startup_beside_read"] = setup_s;
+      j["seconds"]["backend_startup_after_read"] = setup_wait_s;
+    }
     if (measure) j["error"] = qc::app::measure_json(error);
     if (qc::Status s = write_text_atomically(stats_path, j.dump(2) + "\n"); !s.ok()) {
       std::remove(out.c_str());  // all or nothing: a run that fails writes nothing
@@ -186,7 +206,11 @@ int cmd_simplify(const std::string& in, const std::string& out, qc::SimplifyOpti
       std::snprintf(buf, sizeof buf, " %s %.1f", st.stage.c_str(), st.seconds * 1e3);
       times += buf;
     }
-    std::fprintf(stderr, "  ms: read %.1f,%s, write %.1f (simplify %.1f)\n", read_s * 1e3,
+    char setup[64] = "";
+    if (setup_s >= 0)
+      std::snprintf(setup, sizeof setup, ", backend start-up %.1f beside it (%.1f after it)", setup_s * 1e3,
+                    setup_wait_s * 1e3);
+    std::fprintf(stderr, "  ms: read %.1f%s,%s, write %.1f (simplify %.1f)\n", read_s * 1e3, setup,
                  times.c_str(), write_s * 1e3, stats.total_seconds * 1e3);
     if (measure) qc::app::print_measure(stderr, error, "  ");
   }

@@ -11,6 +11,14 @@ const char* backend_name(Backend b) {
   return "unknown";
 }
 
+// The backend goes back to its idle pool when the handle is dropped, where
+// the next make_backend for the same device takes it.
+Status prepare_backend(const SimplifyOptions& options) {
+  Status status;
+  std::unique_ptr<ComputeBackend> b = make_backend(options, &status);
+  return b ? Status::success() : status;
+}
+
 std::unique_ptr<ComputeBackend> make_backend(const SimplifyOptions& options, Status* status) {
   *status = Status::success();
   const Backend kind = options.backend;

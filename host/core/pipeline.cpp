@@ -236,9 +236,14 @@ Status prepare(const MeshView& input, const SimplifyOptions& options, Prepared* 
   stats->input_triangles = input.triangle_count;
   stats->backend = backend_name(options.backend);
 
+  // The device backends' start-up (context, device, programs or pipelines;
+  // once per process: later calls reuse an idle backend) is its own line, so
+  // a one-shot run does not hide it in the first stage.
   Status status;
+  const auto setup_t0 = Clock::now();
   p->backend = make_backend(options, &status);
   if (!p->backend) return status;
+  stats->stage_times.push_back({"backend_setup", seconds_since(setup_t0)});
 
   // Bounds, with the input check folded into the same pass.
   const auto t0 = Clock::now();

@@ -256,6 +256,14 @@ struct SimplifyStats {
 Status simplify(const MeshView& input, const SimplifyOptions& options, Mesh* output,
                 SimplifyStats* stats);
 
+// Starts the backend options.backend names (on options.device): the OpenCL
+// context and programs, or the Vulkan instance, device and pipelines, which
+// take 0.1-0.3 s on first use in a process. The next simplify() then finds it
+// ready. Optional: simplify() starts it itself when needed. Meant to run on
+// another thread while the input is read (the CLI does); an error here
+// (no device) is reported again by simplify().
+Status prepare_backend(const SimplifyOptions& options);
+
 // A chain of levels of detail from one accumulation (an octree is built
 // once; each target is a cut of it): lods[i] gets about targets[i]
 // triangles. options.octree is implied; its size fields are ignored.

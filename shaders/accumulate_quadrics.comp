@@ -6,7 +6,7 @@
 // with atomicAdd on int64. Integer sums are associative, so the cells' bits
 // equal the reference's in any order. Atomics are what is slow on lavapipe
 // (it runs them lane by lane), so each invocation walks a run of
-// QC_VK_ACCUMULATE_RUN consecutive triangles and sums corners into two
+// QC_RUN consecutive triangles and sums corners into two
 // local accumulators (the two cells seen last), flushing one (11 atomics)
 // only when a third cell comes: coherent meshes change cells rarely. (Summing in
 // the subgroup instead was measured slower: lavapipe's int64 subgroupAdd
@@ -17,6 +17,9 @@
 #version 460
 #extension GL_GOOGLE_include_directive : require
 #include "common.glsl"
+
+// Triangles per invocation, set by the host per device (vk_push.h).
+layout(constant_id = 2) const uint QC_RUN = QC_VK_ACCUMULATE_RUN;
 
 // The fixed-point quadric of triangle t and its corners' cells; false for
 // a triangle with no area.
@@ -72,9 +75,9 @@ void flush(I64s quadrics, uint cell, int64_t acc[QC_QUADRIC_TERMS]) {
 
 void main() {
   const uint run = qc_element();
-  const uint first = run * uint(QC_VK_ACCUMULATE_RUN);
+  const uint first = run * QC_RUN;
   if (first >= pc.count) return;
-  const uint last = min(first + uint(QC_VK_ACCUMULATE_RUN), pc.count);
+  const uint last = min(first + QC_RUN, pc.count);
   I64s quadrics = I64s(pc.buf[3]);
   // Two accumulators, most recent first: triangles along a cell boundary
   // alternate between two cells, which one accumulator would flush on

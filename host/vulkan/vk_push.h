@@ -15,8 +15,12 @@
 /* Invocations per workgroup of every quadcell shader (the scan's block). */
 #define QC_VK_GROUP 256
 /* Triangles per invocation in accumulate_quadrics (a loop well under
- * lavapipe's 65535-iteration limit). */
+ * lavapipe's 65535-iteration limit): on a GPU short runs keep enough
+ * invocations in flight; on a CPU device (lavapipe) longer runs flush the
+ * local sums less often (64 against 16: 6-12% less time in 5 of 6
+ * alternating pairs at 10M). Specialisation constant 2 of the pipeline. */
 #define QC_VK_ACCUMULATE_RUN 16
+#define QC_VK_ACCUMULATE_RUN_CPU 64
 /* Vertices per invocation in bin_vertices' insert pass. */
 #define QC_VK_BIN_RUN 16
 /* Vertices per invocation in solve_representatives' position sums. */

@@ -457,7 +457,7 @@ static_assert(sizeof(kPipeDefs) / sizeof(kPipeDefs[0]) == size_t(Pipe::kCount));
 
 // Pipeline i of kPipeDefs: specialisation constant 0 is its pass, 1 whether
 // it reads positions through the window table (shaders that do not read
-// positions ignore it).
+// positions ignore it), 2 accumulate's run length (accumulate_run()).
 Status Runtime::make_pipeline(size_t i, bool windowed, VkPipeline* out) {
   const PipeDef& def = kPipeDefs[i];
   const EmbeddedFile* f = nullptr;
@@ -472,9 +472,10 @@ Status Runtime::make_pipeline(size_t i, bool windowed, VkPipeline* out) {
   VkShaderModule mod = VK_NULL_HANDLE;
   if (VkResult r = vkCreateShaderModule(device_, &sci, nullptr, &mod); r != VK_SUCCESS)
     return vk_error(std::string("vkCreateShaderModule(") + def.file + ")", r);
-  const int32_t constants[2] = {def.pass, windowed ? 1 : 0};
-  const VkSpecializationMapEntry entries[2] = {{0, 0, sizeof(int32_t)}, {1, sizeof(int32_t), sizeof(int32_t)}};
-  VkSpecializationInfo spec{2, entries, sizeof constants, constants};
+  const int32_t constants[3] = {def.pass, windowed ? 1 : 0, int32_t(accumulate_run())};
+  const VkSpecializationMapEntry entries[3] = {
+      {0, 0, sizeof(int32_t)}, {1, sizeof(int32_t), sizeof(int32_t)}, {2, 2 * sizeof(int32_t), sizeof(int32_t)}};
+  VkSpecializationInfo spec{3, entries, sizeof constants, constants};
   VkComputePipelineCreateInfo cci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
   cci.stage.sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
   cci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;

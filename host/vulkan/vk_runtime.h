@@ -11,6 +11,8 @@
 #define VK_NO_PROTOTYPES
 #include <vulkan/vulkan.h>
 
+#include "vulkan/vk_push.h"
+
 #include <quadcell/quadcell.h>
 
 #include <cstdint>
@@ -107,6 +109,8 @@ class Runtime {
   Status windowed_pipelines();
   VkPipelineLayout layout() const { return layout_; }
   const DeviceInfo& info() const { return info_; }
+  // Triangles per accumulate invocation on this device (vk_push.h).
+  uint32_t accumulate_run() const { return info_.type == "CPU" ? QC_VK_ACCUMULATE_RUN_CPU : QC_VK_ACCUMULATE_RUN; }
   double timestamp_period_ns() const { return timestamp_period_; }
   bool timestamps() const { return timestamps_; }
   const StartupTimes& startup() const { return startup_; }

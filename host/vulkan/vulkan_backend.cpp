@@ -295,7 +295,7 @@ class Backend final : public VulkanBackend {
     if (!acc_cleared_) fill(quadrics_, 0, nc * sizeof(QcCellQuadric), 0);
     fill(counters_, 0, 16, 0);
     barrier();
-    dispatch(Pipe::kAccumulate, pc, uint32_t(count), QC_VK_ACCUMULATE_RUN);
+    dispatch(Pipe::kAccumulate, pc, uint32_t(count), rt_->accumulate_run());
     if (Status s = submit(); !s.ok()) return s;
     acc_cleared_ = true;
     acc_zero_area_ += counters_.as<uint32_t>()[0];

@@ -394,27 +394,27 @@ class Backend final : public VulkanBackend {
     if (Status s = ensure(&flags_, (runs + 1) * 4); !s.ok()) return s;
     if (Status s = ensure(&scan_scratch_, scan_scratch_bytes(runs + 1)); !s.ok()) return s;
     if (Status s = ensure(&remap_scratch_, count * 12); !s.ok()) return s;
+    // The output at its largest size, so the gather goes in the same
+    // submission as the runs and the scan (one host wait a chunk, not two):
+    // only survivors are written, so the rest is never touched.
+    if (Status s = ensure(&out_cells_, count * 12); !s.ok()) return s;
     QcVkPush pc = push();
     pc.buf[1] = indices_.address;
     pc.buf[2] = vcell_.address;
     pc.buf[3] = flags_.address;  // survivors per run, then their offsets
     pc.buf[4] = remap_scratch_.address;
+    pc.buf[5] = out_cells_.address;
     pc.arg = uint32_t(first);
     if (Status s = begin(); !s.ok()) return s;
     fill(flags_, runs * 4, 4, 0);
     barrier();
     dispatch(Pipe::kRemapRuns, pc, uint32_t(count), QC_VK_REMAP_RUN);
     barrier();
-    scan(flags_.address, uint32_t(runs + 1), scan_scratch_.address);
+    scan(flags_.address, uint32_t(runs + 1), scan_scratch_.address);  // ends with a barrier
+    dispatch(Pipe::kRemapGather, pc, uint32_t(count), QC_VK_REMAP_RUN);
     if (Status s = submit(); !s.ok()) return s;
     const uint32_t kept = flags_.as<uint32_t>()[runs];
-    if (kept > 0) {
-      if (Status s = ensure(&out_cells_, size_t(kept) * 12); !s.ok()) return s;
-      pc.buf[5] = out_cells_.address;
-      if (Status s = begin(); !s.ok()) return s;
-      dispatch(Pipe::kRemapGather, pc, uint32_t(count), QC_VK_REMAP_RUN);
-      if (Status s = submit(); !s.ok()) return s;
-    }
+    if (kept > count) return Status::error(StatusCode::kBackendError, "vulkan: survivor count out of range");
     const size_t old = out->cells.size();
     out->cells.resize(old + 3 * size_t(kept));
     download(out->cells.data() + old, out_cells_, size_t(kept) * 12);

@@ -18,9 +18,6 @@
 #extension GL_GOOGLE_include_directive : require
 #include "common.glsl"
 
-// Triangles per invocation, set by the host per device (vk_push.h).
-layout(constant_id = 2) const uint QC_RUN = QC_VK_ACCUMULATE_RUN;
-
 // The fixed-point quadric of triangle t and its corners' cells; false for
 // a triangle with no area.
 bool fixed_quadric(uint t, out int64_t fx[QC_QUADRIC_TERMS], out uvec3 cells) {

@@ -44,6 +44,9 @@ bool qc_is_referenced(U64s bits, uint v) { return ((bits.v[v >> 6] >> (v & 63u))
 // QC_WINDOWED): compiled into every pipeline, even an untaken branch made
 // lavapipe's accumulate ~10% slower.
 layout(constant_id = 1) const bool QC_WINDOWED = false;
+// Elements per invocation of a pass that walks runs (accumulate, position
+// sums), set per pipeline and device by the host (Runtime::run_length).
+layout(constant_id = 2) const uint QC_RUN = 16u;
 vec3 qc_position(F32s pos, uint v) {
   if (QC_WINDOWED) {
     const uint per = pc.grid.position_windows;

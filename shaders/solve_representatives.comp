@@ -192,12 +192,12 @@ void main() {
   F32s pos = F32s(pc.buf[0]);
 
   if (PASS == 0) {
-    // A run of QC_VK_SUMS_RUN vertices per invocation, summed locally while
+    // A run of QC_RUN vertices per invocation, summed locally while
     // they stay in one cell and flushed (4 atomics) when the cell changes:
     // atomics are what is slow on lavapipe, and consecutive vertices mostly
     // share a cell.
-    const uint first = e * uint(QC_VK_SUMS_RUN);
-    const uint last = min(first + uint(QC_VK_SUMS_RUN), pc.count);
+    const uint first = e * QC_RUN;
+    const uint last = min(first + QC_RUN, pc.count);
     U32s vcell = U32s(pc.buf[2]);
     I64s sums = I64s(pc.buf[3]);
     uint cur = QC_NO_CELL;

@@ -14,17 +14,19 @@
 
 /* Invocations per workgroup of every quadcell shader (the scan's block). */
 #define QC_VK_GROUP 256
-/* Triangles per invocation in accumulate_quadrics (a loop well under
- * lavapipe's 65535-iteration limit): on a GPU short runs keep enough
- * invocations in flight; on a CPU device (lavapipe) longer runs flush the
- * local sums less often (64 against 16: 6-12% less time in 5 of 6
- * alternating pairs at 10M). Specialisation constant 2 of the pipeline. */
+/* Elements per invocation of the passes that walk runs and flush local
+ * sums when the cell changes (loops well under lavapipe's 65535-iteration
+ * limit). On a GPU short runs keep enough invocations in flight; on a CPU
+ * device (lavapipe) longer runs flush less often: 64 against 16 took less
+ * time in 11 of 12 alternating pairs for accumulate and in 7 of 8 for the
+ * position sums at 10M (typically 5-15% and 4-9%). The pipeline gets its
+ * run as specialisation constant 2 (QC_RUN; Runtime::run_length). */
 #define QC_VK_ACCUMULATE_RUN 16
 #define QC_VK_ACCUMULATE_RUN_CPU 64
+#define QC_VK_SUMS_RUN 16
+#define QC_VK_SUMS_RUN_CPU 64
 /* Vertices per invocation in bin_vertices' insert pass. */
 #define QC_VK_BIN_RUN 16
-/* Vertices per invocation in solve_representatives' position sums. */
-#define QC_VK_SUMS_RUN 16
 /* Triangles per invocation in remap_filter_triangles (the gather copies at
  * most 3x this many values). */
 #define QC_VK_REMAP_RUN 64

@@ -455,9 +455,18 @@ const PipeDef kPipeDefs[] = {
 static_assert(sizeof(kPipeDefs) / sizeof(kPipeDefs[0]) == size_t(Pipe::kCount));
 }  // namespace
 
+uint32_t Runtime::run_length(Pipe p) const {
+  const bool cpu = info_.type == "CPU";
+  switch (p) {
+    case Pipe::kAccumulate: return cpu ? QC_VK_ACCUMULATE_RUN_CPU : QC_VK_ACCUMULATE_RUN;
+    case Pipe::kPositionSums: return cpu ? QC_VK_SUMS_RUN_CPU : QC_VK_SUMS_RUN;
+    default: return 1;
+  }
+}
+
 // Pipeline i of kPipeDefs: specialisation constant 0 is its pass, 1 whether
 // it reads positions through the window table (shaders that do not read
-// positions ignore it), 2 accumulate's run length (accumulate_run()).
+// positions ignore it), 2 its run length (run_length; ignored by the rest).
 Status Runtime::make_pipeline(size_t i, bool windowed, VkPipeline* out) {
   const PipeDef& def = kPipeDefs[i];
   const EmbeddedFile* f = nullptr;
@@ -472,7 +481,7 @@ Status Runtime::make_pipeline(size_t i, bool windowed, VkPipeline* out) {
   VkShaderModule mod = VK_NULL_HANDLE;
   if (VkResult r = vkCreateShaderModule(device_, &sci, nullptr, &mod); r != VK_SUCCESS)
     return vk_error(std::string("vkCreateShaderModule(") + def.file + ")", r);
-  const int32_t constants[3] = {def.pass, windowed ? 1 : 0, int32_t(accumulate_run())};
+  const int32_t constants[3] = {def.pass, windowed ? 1 : 0, int32_t(run_length(Pipe(i)))};
   const VkSpecializationMapEntry entries[3] = {
       {0, 0, sizeof(int32_t)}, {1, sizeof(int32_t), sizeof(int32_t)}, {2, 2 * sizeof(int32_t), sizeof(int32_t)}};
   VkSpecializationInfo spec{3, entries, sizeof constants, constants};

@@ -109,8 +109,9 @@ class Runtime {
   Status windowed_pipelines();
   VkPipelineLayout layout() const { return layout_; }
   const DeviceInfo& info() const { return info_; }
-  // Triangles per accumulate invocation on this device (vk_push.h).
-  uint32_t accumulate_run() const { return info_.type == "CPU" ? QC_VK_ACCUMULATE_RUN_CPU : QC_VK_ACCUMULATE_RUN; }
+  // Elements per invocation of pipeline p's run-walking pass on this device
+  // (vk_push.h); 1 for the passes that take one element an invocation.
+  uint32_t run_length(Pipe p) const;
   double timestamp_period_ns() const { return timestamp_period_; }
   bool timestamps() const { return timestamps_; }
   const StartupTimes& startup() const { return startup_; }

@@ -295,7 +295,7 @@ class Backend final : public VulkanBackend {
     if (!acc_cleared_) fill(quadrics_, 0, nc * sizeof(QcCellQuadric), 0);
     fill(counters_, 0, 16, 0);
     barrier();
-    dispatch(Pipe::kAccumulate, pc, uint32_t(count), rt_->accumulate_run());
+    dispatch(Pipe::kAccumulate, pc, uint32_t(count), rt_->run_length(Pipe::kAccumulate));
     if (Status s = submit(); !s.ok()) return s;
     acc_cleared_ = true;
     acc_zero_area_ += counters_.as<uint32_t>()[0];
@@ -354,7 +354,7 @@ class Backend final : public VulkanBackend {
       fill(best_vertex_, 0, nc * 4, QC_VK_EMPTY);
     }
     barrier();
-    dispatch(Pipe::kPositionSums, pc, uint32_t(nv), QC_VK_SUMS_RUN);
+    dispatch(Pipe::kPositionSums, pc, uint32_t(nv), rt_->run_length(Pipe::kPositionSums));
     barrier();
     pc.buf[4] = quadrics_.address;
     if (vertex) {

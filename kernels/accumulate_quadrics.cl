@@ -123,19 +123,11 @@ __kernel void accumulate_private(__global const uint* indices, ulong tri_begin, 
   ulong begin, end;
   qc_range(count, per_item, &begin, &end);
   if (begin >= end) return;
-  /* Take a free table. Items never wait on each other for long: a holder is
-   * a running item that releases when its range is done. */
-  uint k = 0;
-  for (;;) {
-    if (atomic_cmpxchg(&locks[k], 0u, 1u) == 0u) break;
-    k = k + 1 == table_count ? 0 : k + 1;
-  }
-  mem_fence(CLK_GLOBAL_MEM_FENCE);
+  const uint k = qc_claim_table(locks, table_count);
   __global long* table = tables + (ulong)k * table_longs;
   const ulong zero =
       qc_accumulate_range(indices, tri_begin, begin, end, vbase, soup, positions, vertex_cell, g, table, 0);
-  mem_fence(CLK_GLOBAL_MEM_FENCE);
-  atomic_xchg(&locks[k], 0u);
+  qc_release_table(locks, k);
   if (zero) atom_add(zero_area, zero);
 }
 

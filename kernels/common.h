@@ -43,6 +43,24 @@ __attribute__((always_inline)) inline ulong qc_vertex_key(const QcGridParams g, 
          qc_morton_spread(qc_cell_coordinate(u.z, g.resolution, g.dims[2])) << 2;
 }
 
+/* The private tables of CPU devices (accumulate_private,
+ * position_sums_private): an item takes a free one of `table_count` tables
+ * by spin lock and gives it back when its range is done. Items never wait on
+ * each other for long: a holder is a running item. */
+inline uint qc_claim_table(__global volatile uint* locks, uint table_count) {
+  uint k = 0;
+  for (;;) {
+    if (atomic_cmpxchg(&locks[k], 0u, 1u) == 0u) break;
+    k = k + 1 == table_count ? 0 : k + 1;
+  }
+  mem_fence(CLK_GLOBAL_MEM_FENCE);
+  return k;
+}
+inline void qc_release_table(__global volatile uint* locks, uint k) {
+  mem_fence(CLK_GLOBAL_MEM_FENCE);
+  atomic_xchg(&locks[k], 0u);
+}
+
 /* Work split: item `gid` handles elements [begin, end) of `count`. */
 inline void qc_range(ulong count, uint per_item, ulong* begin, ulong* end) {
   const ulong b = (ulong)get_global_id(0) * per_item;

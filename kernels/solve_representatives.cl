@@ -74,15 +74,9 @@ __kernel void position_sums_private(__global const float* positions, __global co
   ulong begin, end;
   qc_range(count, per_item, &begin, &end);
   if (begin >= end) return;
-  uint k = 0;
-  for (;;) {
-    if (atomic_cmpxchg(&locks[k], 0u, 1u) == 0u) break;
-    k = k + 1 == table_count ? 0 : k + 1;
-  }
-  mem_fence(CLK_GLOBAL_MEM_FENCE);
+  const uint k = qc_claim_table(locks, table_count);
   qc_position_sums_range(positions, vertex_cell, begin, end, g, tables + (ulong)k * table_longs, 0);
-  mem_fence(CLK_GLOBAL_MEM_FENCE);
-  atomic_xchg(&locks[k], 0u);
+  qc_release_table(locks, k);
 }
 
 typedef struct {

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <memory>
 
 namespace qc {
 namespace {
@@ -119,7 +120,10 @@ class SampledCount {
     params_ = g.params;
     // A flat copy only while it stays small (36 B a sampled triangle).
     if (n_ > (size_t(1) << 20)) return;
-    u_.resize(9 * n_);
+    // Not value-initialised: every element is written below, and zeroing
+    // 7.2 MB first (a 200k-triangle sample) was a single-threaded pass of
+    // its own.
+    u_.reset(new float[9 * n_]);
     cpu::parallel_for(threads_, blocks(n_), [&](size_t blk, unsigned) {
       for (size_t i = blk * kBlock, end = std::min(n_, i + kBlock); i < end; ++i) {
         const uint32_t* tri = mesh.indices + 3 * (i * stride);
@@ -137,7 +141,7 @@ class SampledCount {
     std::vector<uint64_t> kept(blocks(n_), 0);
     cpu::parallel_for(threads_, kept.size(), [&](size_t blk, unsigned) {
       const size_t begin = blk * kBlock, end = std::min(n_, begin + kBlock);
-      kept[blk] = u_.empty() ? count_indexed(g.params, begin, end) : count_flat(g.params, begin, end);
+      kept[blk] = !u_ ? count_indexed(g.params, begin, end) : count_flat(g.params, begin, end);
     });
     uint64_t total = 0;
     for (const uint64_t k : kept) total += k;
@@ -157,7 +161,7 @@ class SampledCount {
   uint64_t count_flat(const QcGridParams& g, size_t begin, size_t end) const {
     const float r = g.resolution;
     const float lx = float(g.dims[0] - 1), ly = float(g.dims[1] - 1), lz = float(g.dims[2] - 1);
-    const float* u = u_.data();
+    const float* u = u_.get();
     const size_t n = n_;
     uint32_t k = 0;  // a block holds at most kBlock triangles
     for (size_t i = begin; i < end; ++i) {
@@ -189,7 +193,7 @@ class SampledCount {
   unsigned threads_;
   size_t n_;
   QcGridParams params_{};
-  std::vector<float> u_;  // [(3 corner + axis) * n + triangle]
+  std::unique_ptr<float[]> u_;  // [(3 corner + axis) * n + triangle]
 };
 
 }  // namespace

@@ -300,7 +300,7 @@ class Backend final : public OpenClBackend {
     bool use_private = false;
     if (Status s = prepare_private_tables(table_bytes, &use_private); !s.ok()) return s;
     last_accumulation_ = use_private ? Accumulation::kPrivate : Accumulation::kAtomic;
-    acc_ = AccumulationState{true, use_private, nc, table_copies()};
+    acc_ = AccumulationState{true, use_private, nc};
     return finish_stage();
   }
 
@@ -362,7 +362,7 @@ class Backend final : public OpenClBackend {
     std::vector<Mem> keep;
     if (Status s = triangle_batches(mesh, first, count, *cells, &batches, &keep); !s.ok()) return s;
     const cl_ulong table_longs = nc * QC_QUADRIC_TERMS;
-    const cl_uint copies = acc_.copies;
+    const cl_uint copies = table_copies();
     for (const TriBatch& b : batches) {
       if (acc_.use_private) {
         const size_t items = private_items(b.count, copies);
@@ -1034,7 +1034,6 @@ class Backend final : public OpenClBackend {
     bool open = false;
     bool use_private = false;
     size_t cells = 0;
-    cl_uint copies = 1;
   };
   AccumulationState acc_;
   bool tables_dirty_ = false;  // private tables hold sums not yet merged (an accumulation cut short)

@@ -91,9 +91,11 @@ Pool& pool() {
 
 unsigned resolve_threads(unsigned requested) {
   if (requested > 0) return std::min(requested, 256u);
-  return std::max(1u, std::thread::hardware_concurrency());
+  // Asked once: glibc counts the online CPUs from /sys on every call.
+  static const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
+  return cores;
 }
 
-void parallel_for(unsigned threads, size_t tasks, const TaskFn& fn) { pool().run(threads, tasks, fn); }
+void parallel_for(unsigned threads, size_t tasks, const TaskFn& fn) { pool().run(resolve_threads(threads), tasks, fn); }
 
 }  // namespace qc::cpu

@@ -23,7 +23,8 @@ namespace qc::cpu {
 unsigned resolve_threads(unsigned requested);
 
 // Calls fn(task, worker) once for every task in [0, tasks), on up to
-// `threads` threads; worker is in [0, threads), the calling thread is worker
+// `threads` threads (0: every core, as resolve_threads says); worker is in
+// [0, threads), the calling thread is worker
 // 0, and each worker takes tasks in increasing order (claimed one at a time,
 // so a thread the scheduler slows down -- the streaming reader shares the
 // cores -- just takes fewer). Returns when every task is done. A call made

@@ -14,9 +14,17 @@
 //  buf: 0 positions, 1 indices, 2 vertex cell, 3 cell quadrics (i64, 11 per
 //  cell), 4 counters (u32: [0] zero-area triangles); arg = first triangle;
 //  count = triangles in this chunk; element = run of triangles.
+//  PASS 1 also does remap_filter_triangles.comp's runs pass on the indices
+//  and vertex cells it has loaded anyway (on lavapipe every load is a loop
+//  over the lanes, so the second pass cost about as much again as its
+//  loads): buf 5 run counts (u32, runs + 1), 6 scratch (u32 x 3 per
+//  triangle); the gather pass of that shader, with this run length,
+//  finishes them.
 #version 460
 #extension GL_GOOGLE_include_directive : require
 #include "common.glsl"
+
+layout(constant_id = 0) const int PASS = 0;
 
 // The fixed-point quadric of triangle t and its corners' cells; false for
 // a triangle with no area.
@@ -24,6 +32,8 @@ bool fixed_quadric(uint t, out int64_t fx[QC_QUADRIC_TERMS], out uvec3 cells) {
   U32s idx = U32s(pc.buf[1]);
   F32s pos = F32s(pc.buf[0]);
   const uint v0 = idx.v[3u * t], v1 = idx.v[3u * t + 1u], v2 = idx.v[3u * t + 2u];
+  U32s vcell = U32s(pc.buf[2]);
+  if (PASS == 1) cells = uvec3(vcell.v[v0], vcell.v[v1], vcell.v[v2]);  // the filter needs every triangle's
   float u0[3], u1[3], u2[3];
   qc_normalize_position(pos, v0, u0);
   qc_normalize_position(pos, v1, u1);
@@ -60,8 +70,7 @@ bool fixed_quadric(uint t, out int64_t fx[QC_QUADRIC_TERMS], out uvec3 cells) {
     precise float scaled = q[k] * pc.grid.quadric_factor;
     fx[k] = int64_t(scaled);
   }
-  U32s vcell = U32s(pc.buf[2]);
-  cells = uvec3(vcell.v[v0], vcell.v[v1], vcell.v[v2]);
+  if (PASS == 0) cells = uvec3(vcell.v[v0], vcell.v[v1], vcell.v[v2]);
   return true;
 }
 
@@ -86,10 +95,19 @@ void main() {
     acc1[k] = 0l;
   }
   uint zero_area = 0u;
+  U32s scratch = U32s(pc.buf[6]);
+  uint o = 3u * first;  // this run's survivors, at its own start
   for (uint i = first; i < last; ++i) {
     int64_t fx[QC_QUADRIC_TERMS];
     uvec3 c;
-    if (!fixed_quadric(pc.arg + i, fx, c)) {
+    const bool has_area = fixed_quadric(pc.arg + i, fx, c);
+    if (PASS == 1 && c.x != c.y && c.y != c.z && c.x != c.z) {
+      scratch.v[o] = c.x;
+      scratch.v[o + 1u] = c.y;
+      scratch.v[o + 2u] = c.z;
+      o += 3u;
+    }
+    if (!has_area) {
       ++zero_area;
       continue;
     }
@@ -112,4 +130,5 @@ void main() {
   flush(quadrics, cell0, acc0);
   flush(quadrics, cell1, acc1);
   if (zero_area != 0u) atomicAdd(U32s(pc.buf[4]).v[0], zero_area);
+  if (PASS == 1) U32s(pc.buf[5]).v[run] = (o - 3u * first) / 3u;
 }

@@ -1,11 +1,14 @@
 // Stage 4 (mirrors host/cpu/remap_filter_triangles.cpp): triangles become
 // cell triples; those whose corners fall in fewer than 3 distinct cells are
 // dropped; survivors keep input order. One pass over the triangles: each
-// invocation walks a run of QC_VK_REMAP_RUN triangles and writes its
-// survivors at the run's own start in a scratch array, with their count;
-// after an exclusive scan of the run counts (scan.comp, over runs, not
-// triangles), the gather pass copies each run's survivors to its offset,
-// touching only survivors (about 1% of the input at a 1% target).
+// invocation walks a run of QC_RUN triangles (QC_VK_REMAP_RUN) and writes
+// its survivors at the run's own start in a scratch array, with their
+// count; after an exclusive scan of the run counts (scan.comp, over runs,
+// not triangles), the gather pass copies each run's survivors to its
+// offset, touching only survivors (about 1% of the input at a 1% target).
+// accumulate_quadrics.comp's filtering pass writes the same runs (of its
+// own length) while it accumulates; this gather, made with that run
+// length, then finishes them.
 //  PASS 0 runs: buf: 1 indices, 2 vertex cell, 3 run counts (u32, runs +
 //    1), 4 scratch (u32 x 3 per triangle); arg = first triangle; count =
 //    triangles in this chunk; element = run.
@@ -19,12 +22,12 @@ layout(constant_id = 0) const int PASS = 0;
 
 void main() {
   const uint run = qc_element();
-  const uint first = run * uint(QC_VK_REMAP_RUN);
+  const uint first = run * QC_RUN;
   if (first >= pc.count) return;
   U32s counts = U32s(pc.buf[3]);
   U32s scratch = U32s(pc.buf[4]);
   if (PASS == 0) {
-    const uint last = min(first + uint(QC_VK_REMAP_RUN), pc.count);
+    const uint last = min(first + QC_RUN, pc.count);
     U32s idx = U32s(pc.buf[1]);
     U32s vcell = U32s(pc.buf[2]);
     uint o = 3u * first;

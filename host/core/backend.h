@@ -89,6 +89,20 @@ class ComputeBackend {
   virtual Status remap_filter_triangles(const MeshView& mesh, size_t first, size_t count,
                                         const CellTable& cells, TriangleCells* out) = 0;
 
+  // Both of the above over one chunk, inside an accumulation (between
+  // begin_accumulate and end_accumulate): the quadrics added and the
+  // survivors appended exactly as the two calls would. A backend whose two
+  // passes read the same indices and vertex cells may do both in one pass
+  // (accumulates_while_filtering), and then the pipeline lets the grid
+  // search's likely last evaluation accumulate as it filters.
+  virtual bool accumulates_while_filtering() const { return false; }
+  virtual Status accumulate_and_filter(const MeshView& mesh, size_t first, size_t count,
+                                       const GridSpec& grid, CellTable* cells, uint64_t* zero_area,
+                                       TriangleCells* out) {
+    if (Status s = accumulate_quadrics(mesh, first, count, grid, cells, zero_area); !s.ok()) return s;
+    return remap_filter_triangles(mesh, first, count, *cells, out);
+  }
+
   // Drops repeated triangles (same cells, same winding; with drop_opposite
   // also the opposite winding of an earlier one), keeping first occurrences
   // in order, then keeps only cells that survivors use, renumbered in cell order.

@@ -12,7 +12,11 @@ namespace qc {
 
 // What a caller needs from a run: cells and triangles only (to count the
 // output), cells and quadrics only (to measure error), or everything.
-enum class Need { kTopology, kQuadrics, kAll, kCells };  // kCells: binning only
+// What a run must hold when Clusterer::run returns. kCells: binning only.
+// kTopologyWithSums: the output triangles, and the cells' quadric sums too
+// where the backend accumulates while it filters (the grid search's likely
+// last evaluation: the final pass then only solves); elsewhere kTopology.
+enum class Need { kTopology, kTopologyWithSums, kQuadrics, kAll, kCells };
 
 struct ClusterRun {
   GridSpec grid;
@@ -21,7 +25,7 @@ struct ClusterRun {
   CompactMesh compact;
   uint64_t zero_area = 0;
   uint32_t level_min = 0, level_max = 0;  // octree cuts: levels used
-  bool binned = false, solved = false, filtered = false;
+  bool binned = false, accumulated = false, solved = false, filtered = false;
 
   void reset();
   uint64_t output_triangles() const;
@@ -92,6 +96,9 @@ class Clusterer {
   void begin_filter(ClusterRun* run);
   Status filter_chunk(const MeshView& m, size_t first, size_t count, ClusterRun* run);
   Status finish_filter(ClusterRun* run);
+  // Accumulation and filtering in one pass over the chunks (a streamed file
+  // read once, or a backend that does both in one kernel).
+  Status accumulate_and_filter(ClusterRun* run);
   Status for_chunks(const TriangleChunks::Visit& visit);
 
   const MeshView mesh_;  // a view: pointers, copied so a temporary view cannot dangle

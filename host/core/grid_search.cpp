@@ -217,7 +217,7 @@ namespace {
 // Unlike meshoptimizer's search, the count that must meet the target is
 // taken after duplicate removal: it is what the user gets.
 Status search_triangles(Clusterer& clusterer, const SimplifyOptions& o, uint64_t target,
-                        ClusterRun* run, SearchResult* r) {
+                        bool final_pass_follows, ClusterRun* run, SearchResult* r) {
   const MeshBounds& b = clusterer.bounds();
   const MeshView& mesh = clusterer.mesh();
   const double extent = b.box.longest_extent();
@@ -237,7 +237,8 @@ Status search_triangles(Clusterer& clusterer, const SimplifyOptions& o, uint64_t
     sample_view = clusterer.chunks() ? clusterer.chunks()->sample(stride) : nullptr;
     view_stride = 1;
   }
-  if (stride > 0 && sample_view) {
+  const bool estimated = stride > 0 && sample_view;
+  if (estimated) {
     const size_t scale = stride / view_stride;
     CountSearch pre;
     pre.target = target;
@@ -254,8 +255,12 @@ Status search_triangles(Clusterer& clusterer, const SimplifyOptions& o, uint64_t
   CountSearch cs;
   cs.target = target;
   cs.tolerance = o.target_tolerance;
+  // From a sampled estimate the first exact grid is nearly always kept.
+  bool first = final_pass_follows && estimated;
   if (Status s = search_count(start, &cs, [&](double n, uint64_t* f) {
-        if (Status st = clusterer.run(float(n), Need::kTopology, run); !st.ok()) return st;
+        const Need need = first ? Need::kTopologyWithSums : Need::kTopology;
+        first = false;
+        if (Status st = clusterer.run(float(n), need, run); !st.ok()) return st;
         *f = run->output_triangles();
         return Status::success();
       });
@@ -425,7 +430,7 @@ OctreeFrame octree_frame(double resolution, uint32_t max_depth) {
 }
 
 Status choose_resolution(Clusterer& clusterer, const SimplifyOptions& o, ClusterRun* run,
-                         SearchResult* result) {
+                         SearchResult* result, bool final_pass_follows) {
   *result = SearchResult{};
   if (o.grid > 0) {
     result->resolution = float(o.grid);
@@ -436,7 +441,7 @@ Status choose_resolution(Clusterer& clusterer, const SimplifyOptions& o, Cluster
     if (target == 0)
       target = std::max<uint64_t>(
           1, uint64_t(std::llround(o.ratio * double(clusterer.mesh().triangle_count))));
-    return search_triangles(clusterer, o, target, run, result);
+    return search_triangles(clusterer, o, target, final_pass_follows, run, result);
   }
   return search_error(clusterer, o.target_error, run, result);
 }

@@ -19,8 +19,13 @@ struct SearchResult {
 
 // `run` is left holding the last evaluation (its buffers are reused); the
 // driver's Clusterer::run keeps it when its resolution is the chosen one.
+// final_pass_follows: the caller finishes `run` at the chosen resolution
+// (Need::kAll), so the count search's first exact evaluation, which the
+// sampled estimate makes the last one in nearly every run, asks for the
+// quadric sums too (Need::kTopologyWithSums: free where a backend
+// accumulates while it filters; a miss costs that one accumulation).
 Status choose_resolution(Clusterer& clusterer, const SimplifyOptions& options, ClusterRun* run,
-                         SearchResult* result);
+                         SearchResult* result, bool final_pass_follows = false);
 
 // The target count a size option asks for on `triangles` input triangles
 // (target_triangles, or ratio x triangles), 0 when neither is set.

@@ -102,6 +102,7 @@ Status Clusterer::end_accumulate(ClusterRun* run) {
   const auto t0 = Clock::now();
   Status s = backend_.end_accumulate(&run->cells, &run->zero_area);
   times_.accumulate_quadrics += seconds_since(t0);
+  run->accumulated = s.ok();
   return s;
 }
 
@@ -147,8 +148,31 @@ Status Clusterer::accumulate(ClusterRun* run, bool add) {
 }
 
 Status Clusterer::solve(ClusterRun* run) {
-  if (Status s = accumulate(run, false); !s.ok()) return s;
+  if (!run->accumulated)
+    if (Status s = accumulate(run, false); !s.ok()) return s;
   return finish_solve(run);
+}
+
+Status Clusterer::accumulate_and_filter(ClusterRun* run) {
+  if (Status s = begin_accumulate(run, false); !s.ok()) return s;
+  begin_filter(run);
+  const bool one_call = backend_.accumulates_while_filtering();
+  if (Status s = for_chunks([&](const MeshView& m, size_t first, size_t count) {
+        if (!one_call) {
+          if (Status st = accumulate_chunk(m, first, count, run); !st.ok()) return st;
+          return filter_chunk(m, first, count, run);
+        }
+        // One pass does both: its time is the accumulation's (the larger part).
+        const auto t0 = Clock::now();
+        Status st = backend_.accumulate_and_filter(m, first, count, run->grid, &run->cells, &run->zero_area,
+                                                   &run->triangles);
+        times_.accumulate_quadrics += seconds_since(t0);
+        return st;
+      });
+      !s.ok())
+    return s;
+  if (Status s = end_accumulate(run); !s.ok()) return s;
+  return finish_filter(run);
 }
 
 Status Clusterer::filter(ClusterRun* run) {
@@ -169,25 +193,20 @@ Status Clusterer::run(float resolution, Need need, ClusterRun* run) {
     run->grid = make_grid(bounds_, resolution, mesh_.vertex_count, options_.weight);
     if (Status s = bin(run); !s.ok()) return s;
   }
-  if (chunks_ && need == Need::kAll && !run->solved && !run->filtered) {
-    // Streaming: every pass reads the file, so accumulation and filtering
-    // share one (they are independent: one writes quadrics, the other reads
-    // only the vertex cells). The results are those of the two loops.
-    if (Status s = begin_accumulate(run, false); !s.ok()) return s;
-    begin_filter(run);
-    if (Status s = for_chunks([&](const MeshView& m, size_t first, size_t count) {
-          if (Status st = accumulate_chunk(m, first, count, run); !st.ok()) return st;
-          return filter_chunk(m, first, count, run);
-        });
-        !s.ok())
-      return s;
-    if (Status s = end_accumulate(run); !s.ok()) return s;
-    if (Status s = finish_solve(run); !s.ok()) return s;
-    return finish_filter(run);
-  }
+  const bool fused = backend_.accumulates_while_filtering();
+  if (need == Need::kTopologyWithSums && !fused) need = Need::kTopology;
+  const bool sums = need == Need::kTopologyWithSums || need == Need::kQuadrics || need == Need::kAll;
+  const bool topology = need == Need::kTopology || need == Need::kTopologyWithSums || need == Need::kAll;
+  // One pass for both where a second would cost: streaming (every pass reads
+  // the file) or a backend that accumulates while it filters (the passes
+  // read the same indices and vertex cells). They are independent: one
+  // writes quadrics, the other reads only the vertex cells, and the results
+  // are those of the two loops.
+  if (sums && topology && (chunks_ || fused) && !run->accumulated && !run->solved && !run->filtered)
+    if (Status s = accumulate_and_filter(run); !s.ok()) return s;
   if ((need == Need::kQuadrics || need == Need::kAll) && !run->solved)
     if (Status s = solve(run); !s.ok()) return s;
-  if ((need == Need::kTopology || need == Need::kAll) && !run->filtered)
+  if (topology && !run->filtered)
     if (Status s = filter(run); !s.ok()) return s;
   return Status::success();
 }
@@ -195,7 +214,7 @@ Status Clusterer::run(float resolution, Need need, ClusterRun* run) {
 // Buffers keep their capacity: the search re-runs at several resolutions,
 // and re-touching fresh memory costs more here than the stages' arithmetic.
 void ClusterRun::reset() {
-  binned = solved = filtered = false;
+  binned = accumulated = solved = filtered = false;
   zero_area = 0;
   triangles.cells.clear();
   triangles.dropped_degenerate = 0;
@@ -543,7 +562,8 @@ Status simplify_prepared(const MeshView& input, const SimplifyOptions& options, 
     } else {
       auto t0 = Clock::now();
       SearchResult chosen;
-      if (Status s = choose_resolution(clusterer, options, &run, &chosen); !s.ok()) return s;
+      if (Status s = choose_resolution(clusterer, options, &run, &chosen, /*final_pass_follows=*/true); !s.ok())
+        return s;
       stats.grid_searches = chosen.evaluations;
       stats.target_met = chosen.met;
       stats.target_note = chosen.note;

@@ -112,9 +112,10 @@ bool validation_enabled() { return g_validation; }
 const char* pipe_name(Pipe p) {
   static const char* const names[] = {
       "bin_vertices/insert_keys", "bin_vertices/rank_keys", "bin_vertices/assign_cells",
-      "accumulate_quadrics", "solve_representatives/position_sums", "solve_representatives/solve_cells",
-      "solve_representatives/vertex_min", "solve_representatives/vertex_pick",
+      "accumulate_quadrics", "accumulate_quadrics/filtering", "solve_representatives/position_sums",
+      "solve_representatives/solve_cells", "solve_representatives/vertex_min", "solve_representatives/vertex_pick",
       "solve_representatives/vertex_write", "remap_filter_triangles/runs", "remap_filter_triangles/gather",
+      "remap_filter_triangles/gather_filtered",
       "dedupe_compact/insert", "dedupe_compact/classify", "dedupe_compact/write", "dedupe_compact/cells",
       "scan/reduce", "scan/blocks"};
   static_assert(sizeof(names) / sizeof(names[0]) == size_t(Pipe::kCount));
@@ -446,10 +447,10 @@ struct PipeDef {
 };
 const PipeDef kPipeDefs[] = {
     {"bin_vertices.spv", 0}, {"bin_vertices.spv", 1}, {"bin_vertices.spv", 2},
-    {"accumulate_quadrics.spv", 0},
+    {"accumulate_quadrics.spv", 0}, {"accumulate_quadrics.spv", 1},
     {"solve_representatives.spv", 0}, {"solve_representatives.spv", 1}, {"solve_representatives.spv", 2},
     {"solve_representatives.spv", 3}, {"solve_representatives.spv", 4},
-    {"remap_filter_triangles.spv", 0}, {"remap_filter_triangles.spv", 1},
+    {"remap_filter_triangles.spv", 0}, {"remap_filter_triangles.spv", 1}, {"remap_filter_triangles.spv", 1},
     {"dedupe_compact.spv", 0}, {"dedupe_compact.spv", 1}, {"dedupe_compact.spv", 2}, {"dedupe_compact.spv", 3},
     {"scan.spv", 0}, {"scan.spv", 1}};
 static_assert(sizeof(kPipeDefs) / sizeof(kPipeDefs[0]) == size_t(Pipe::kCount));
@@ -458,8 +459,13 @@ static_assert(sizeof(kPipeDefs) / sizeof(kPipeDefs[0]) == size_t(Pipe::kCount));
 uint32_t Runtime::run_length(Pipe p) const {
   const bool cpu = info_.type == "CPU";
   switch (p) {
-    case Pipe::kAccumulate: return cpu ? QC_VK_ACCUMULATE_RUN_CPU : QC_VK_ACCUMULATE_RUN;
+    case Pipe::kAccumulate:
+    case Pipe::kAccumulateFiltering:
+    case Pipe::kFilteredGather:  // gathers the survivors of accumulate's runs
+      return cpu ? QC_VK_ACCUMULATE_RUN_CPU : QC_VK_ACCUMULATE_RUN;
     case Pipe::kPositionSums: return cpu ? QC_VK_SUMS_RUN_CPU : QC_VK_SUMS_RUN;
+    case Pipe::kRemapRuns:
+    case Pipe::kRemapGather: return QC_VK_REMAP_RUN;
     default: return 1;
   }
 }

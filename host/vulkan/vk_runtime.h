@@ -58,9 +58,9 @@ const char* result_name(VkResult r);
 // constant), in shaders/ file order.
 enum class Pipe {
   kBinInsert, kBinRank, kBinAssign,
-  kAccumulate,
+  kAccumulate, kAccumulateFiltering,
   kPositionSums, kSolveCells, kVertexMin, kVertexPick, kVertexWrite,
-  kRemapRuns, kRemapGather,
+  kRemapRuns, kRemapGather, kFilteredGather,
   kDedupeInsert, kDedupeClassify, kDedupeWrite, kDedupeCells,
   kScanReduce, kScanBlocks,
   kCount

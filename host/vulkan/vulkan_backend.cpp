@@ -390,7 +390,8 @@ class Backend final : public VulkanBackend {
       return Status::error(StatusCode::kInvalidArgument, "vulkan: remap_filter_triangles: no vertex cells");
     if (Status s = bind_mesh(mesh); !s.ok()) return s;
     if (Status s = resident_cells(cells); !s.ok()) return s;
-    const size_t runs = (count + QC_VK_REMAP_RUN - 1) / QC_VK_REMAP_RUN;
+    const uint32_t run = rt_->run_length(Pipe::kRemapRuns);
+    const size_t runs = (count + run - 1) / run;
     if (Status s = ensure(&flags_, (runs + 1) * 4); !s.ok()) return s;
     if (Status s = ensure(&scan_scratch_, scan_scratch_bytes(runs + 1)); !s.ok()) return s;
     if (Status s = ensure(&remap_scratch_, count * 12); !s.ok()) return s;
@@ -408,11 +409,69 @@ class Backend final : public VulkanBackend {
     if (Status s = begin(); !s.ok()) return s;
     fill(flags_, runs * 4, 4, 0);
     barrier();
-    dispatch(Pipe::kRemapRuns, pc, uint32_t(count), QC_VK_REMAP_RUN);
+    dispatch(Pipe::kRemapRuns, pc, uint32_t(count), run);
     barrier();
     scan(flags_.address, uint32_t(runs + 1), scan_scratch_.address);  // ends with a barrier
-    dispatch(Pipe::kRemapGather, pc, uint32_t(count), QC_VK_REMAP_RUN);
+    dispatch(Pipe::kRemapGather, pc, uint32_t(count), run);
     if (Status s = submit(); !s.ok()) return s;
+    const uint32_t kept = flags_.as<uint32_t>()[runs];
+    if (kept > count) return Status::error(StatusCode::kBackendError, "vulkan: survivor count out of range");
+    const size_t old = out->cells.size();
+    out->cells.resize(old + 3 * size_t(kept));
+    download(out->cells.data() + old, out_cells_, size_t(kept) * 12);
+    out->dropped_degenerate += count - kept;
+    return Status::success();
+  }
+
+  // ------------------------------------------- accumulate_and_filter (fused)
+  // Inside an accumulation: accumulate's filtering pass adds the quadrics and
+  // writes each run's survivors, then the scan and remap's gather (made with
+  // accumulate's run length) finish them, in one submission. The triangles'
+  // indices and vertex cells are loaded once for both stages.
+  bool accumulates_while_filtering() const override { return true; }
+  Status accumulate_and_filter(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
+                               CellTable* cells, uint64_t* zero_area, TriangleCells* out) override {
+    const size_t nc = cells->cell_count();
+    if (count == 0 || nc == 0) return ComputeBackend::accumulate_and_filter(mesh, first, count, grid, cells, zero_area, out);
+    stage_ = "accumulate_and_filter";
+    if (!acc_open_ || acc_cells_ != nc)
+      return Status::error(StatusCode::kInvalidArgument, "vulkan: accumulate_and_filter: no begin_accumulate for these cells");
+    if (cells->vertex_cell.size() != mesh.vertex_count)
+      return Status::error(StatusCode::kInvalidArgument, "vulkan: accumulate_and_filter: no vertex cells");
+    if (Status s = bind_mesh(mesh); !s.ok()) return s;
+    if (Status s = resident_cells(*cells); !s.ok()) return s;
+    const uint32_t run = rt_->run_length(Pipe::kAccumulateFiltering);
+    const size_t runs = (count + run - 1) / run;
+    if (Status s = ensure(&counters_, 16); !s.ok()) return s;
+    if (Status s = ensure(&flags_, (runs + 1) * 4); !s.ok()) return s;
+    if (Status s = ensure(&scan_scratch_, scan_scratch_bytes(runs + 1)); !s.ok()) return s;
+    if (Status s = ensure(&remap_scratch_, count * 12); !s.ok()) return s;
+    if (Status s = ensure(&out_cells_, count * 12); !s.ok()) return s;
+    QcVkPush pc = push(grid);
+    set_positions(&pc);
+    pc.buf[1] = indices_.address;
+    pc.buf[2] = vcell_.address;
+    pc.buf[3] = quadrics_.address;
+    pc.buf[4] = counters_.address;
+    pc.buf[5] = flags_.address;  // survivors per run, then their offsets
+    pc.buf[6] = remap_scratch_.address;
+    pc.arg = uint32_t(first);
+    if (Status s = begin(); !s.ok()) return s;
+    if (!acc_cleared_) fill(quadrics_, 0, nc * sizeof(QcCellQuadric), 0);
+    fill(counters_, 0, 16, 0);
+    fill(flags_, runs * 4, 4, 0);
+    barrier();
+    dispatch(Pipe::kAccumulateFiltering, pc, uint32_t(count), run);
+    barrier();
+    scan(flags_.address, uint32_t(runs + 1), scan_scratch_.address);  // ends with a barrier
+    QcVkPush gather = pc;
+    gather.buf[3] = flags_.address;
+    gather.buf[4] = remap_scratch_.address;
+    gather.buf[5] = out_cells_.address;
+    dispatch(Pipe::kFilteredGather, gather, uint32_t(count), run);
+    if (Status s = submit(); !s.ok()) return s;
+    acc_cleared_ = true;
+    acc_zero_area_ += counters_.as<uint32_t>()[0];
     const uint32_t kept = flags_.as<uint32_t>()[runs];
     if (kept > count) return Status::error(StatusCode::kBackendError, "vulkan: survivor count out of range");
     const size_t old = out->cells.size();
@@ -919,6 +978,11 @@ class Lease final : public VulkanBackend {
   Status remap_filter_triangles(const MeshView& mesh, size_t first, size_t count, const CellTable& cells,
                                 TriangleCells* out) override {
     return b_->remap_filter_triangles(mesh, first, count, cells, out);
+  }
+  bool accumulates_while_filtering() const override { return b_->accumulates_while_filtering(); }
+  Status accumulate_and_filter(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
+                               CellTable* cells, uint64_t* zero_area, TriangleCells* out) override {
+    return b_->accumulate_and_filter(mesh, first, count, grid, cells, zero_area, out);
   }
   Status dedupe_compact(const TriangleCells& triangles, size_t cell_count, bool drop_opposite, CompactMesh* out) override {
     return b_->dedupe_compact(triangles, cell_count, drop_opposite, out);

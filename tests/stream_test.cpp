@@ -14,6 +14,7 @@
 
 #include "core/backend.h"
 #include "core/grid.h"
+#include "core/grid_search.h"
 #include "test_support.h"
 
 namespace qc {
@@ -363,6 +364,34 @@ TEST_F(Generated, StandardInputMatchesTheFile) {
     ASSERT_EQ(test::run_tool("simplify " + path(f) + " " + a + " --in-core --grid 40 -q", &log), 0) << log;
     ASSERT_EQ(test::run_tool("simplify - " + b + " --grid 40 -q --chunk-triangles 777 < " + path(f), &log), 0) << log;
     EXPECT_EQ(slurp(a), slurp(b));
+  }
+}
+
+// A size target large enough for the sampled estimate: the search's first
+// exact grid is kept and accumulated in its own pass, so the file is read
+// twice (bounds, then that grid), not three times, with the in-core result.
+TEST(StreamPasses, SizeTargetKeptAtTheFirstExactGridReadsTheFileTwice) {
+  GenerateOptions g;
+  g.target_triangles = 300000;
+  Mesh m;
+  ASSERT_TRUE(generate_mesh(g, &m).ok());
+  const std::string f = test::temp_dir() + "/passes.ply";
+  ASSERT_TRUE(write_mesh(f, m).ok());
+  SimplifyOptions o;
+  o.ratio = 0.1;
+  ASSERT_GT(count_sample_stride(m.triangle_count(), target_count(o, m.triangle_count())), 0u);
+  for (Backend b : backends()) {
+    SCOPED_TRACE(backend_name(b));
+    o.backend = b;
+    Mesh in_core, streamed;
+    SimplifyStats si, ss;
+    ASSERT_TRUE(simplify(m, o, &in_core, &si).ok());
+    const Status st = simplify_stream(f, o, StreamOptions{}, &streamed, &ss);
+    ASSERT_TRUE(st.ok()) << st.message;
+    EXPECT_EQ(streamed.indices, in_core.indices);
+    EXPECT_TRUE(same_bits(streamed.positions, in_core.positions));
+    EXPECT_EQ(ss.grid_searches, 1u);
+    EXPECT_EQ(ss.input_passes, 2u);
   }
 }
 

@@ -14,8 +14,9 @@ namespace qc {
 // output), cells and quadrics only (to measure error), or everything.
 // What a run must hold when Clusterer::run returns. kCells: binning only.
 // kTopologyWithSums: the output triangles, and the cells' quadric sums too
-// where the backend accumulates while it filters (the grid search's likely
-// last evaluation: the final pass then only solves); elsewhere kTopology.
+// where they share the filter's pass (a streamed file, read once for both,
+// or a backend that accumulates while it filters): the grid search's likely
+// last evaluation, so the final pass only solves. Elsewhere kTopology.
 enum class Need { kTopology, kTopologyWithSums, kQuadrics, kAll, kCells };
 
 struct ClusterRun {

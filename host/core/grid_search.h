@@ -22,7 +22,8 @@ struct SearchResult {
 // final_pass_follows: the caller finishes `run` at the chosen resolution
 // (Need::kAll), so the count search's first exact evaluation, which the
 // sampled estimate makes the last one in nearly every run, asks for the
-// quadric sums too (Need::kTopologyWithSums: free where a backend
+// quadric sums too (Need::kTopologyWithSums: no extra pass over the
+// triangles where the two share one, a streamed file's or a backend's that
 // accumulates while it filters; a miss costs that one accumulation).
 Status choose_resolution(Clusterer& clusterer, const SimplifyOptions& options, ClusterRun* run,
                          SearchResult* result, bool final_pass_follows = false);

@@ -193,8 +193,10 @@ Status Clusterer::run(float resolution, Need need, ClusterRun* run) {
     run->grid = make_grid(bounds_, resolution, mesh_.vertex_count, options_.weight);
     if (Status s = bin(run); !s.ok()) return s;
   }
+  // The sums come free with the topology where the two share a pass: a
+  // streamed file is read once for both, and some backends run both in one.
   const bool fused = backend_.accumulates_while_filtering();
-  if (need == Need::kTopologyWithSums && !fused) need = Need::kTopology;
+  if (need == Need::kTopologyWithSums && !fused && !chunks_) need = Need::kTopology;
   const bool sums = need == Need::kTopologyWithSums || need == Need::kQuadrics || need == Need::kAll;
   const bool topology = need == Need::kTopology || need == Need::kTopologyWithSums || need == Need::kAll;
   // One pass for both where a second would cost: streaming (every pass reads

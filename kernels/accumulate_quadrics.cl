@@ -46,21 +46,24 @@ inline int qc_triangle_fixed(const float3 u0, const float3 u1, const float3 u2, 
   return 1;
 }
 
-/* The fixed-point quadric of triangle t and its corner cells; 0 for no area. */
+/* The fixed-point quadric of triangle t and its corner cells; 0 for no area
+ * (the cells are then set only when `filtering`, which needs every
+ * triangle's). */
 inline int qc_fixed_quadric(__global const uint* indices, ulong t, uint vbase, int soup,
                             __global const float* positions, __global const uint* vertex_cell,
-                            const QcGridParams g, long8* lo, long3* hi, uint3* c) {
+                            const QcGridParams g, int filtering, long8* lo, long3* hi, uint3* c) {
   uint3 v;
   if (soup) {
     v = (uint3)((uint)(3 * t), (uint)(3 * t + 1), (uint)(3 * t + 2));
   } else {
     v = (uint3)(indices[3 * t], indices[3 * t + 1], indices[3 * t + 2]) - (uint3)(vbase);
   }
+  if (filtering) *c = (uint3)(vertex_cell[v.x], vertex_cell[v.y], vertex_cell[v.z]);
   const float3 u0 = qc_normalized(g, positions + 3 * (ulong)v.x);
   const float3 u1 = qc_normalized(g, positions + 3 * (ulong)v.y);
   const float3 u2 = qc_normalized(g, positions + 3 * (ulong)v.z);
   if (!qc_triangle_fixed(u0, u1, u2, g.weight_mode, g.quadric_factor, lo, hi)) return 0;
-  *c = (uint3)(vertex_cell[v.x], vertex_cell[v.y], vertex_cell[v.z]);
+  if (!filtering) *c = (uint3)(vertex_cell[v.x], vertex_cell[v.y], vertex_cell[v.z]);
   return 1;
 }
 
@@ -89,17 +92,30 @@ inline void qc_add_quadric(__global volatile long* dst, const long8 lo, const lo
 }
 
 /* Triangles [begin, end) of the batch into `cells` (see qc_add_quadric);
- * returns how many had no area. `atomic` is a constant at each call, so
- * each kernel compiles to one kind of add. */
+ * returns how many had no area. With `survivors` (filtering), the range's
+ * triangles in three distinct cells also go there as cell triples, as
+ * remap_filter_triangles.cl's write_block_survivors writes a block, and
+ * *kept says how many. `atomic` and whether `survivors` is null are
+ * constants at each call, so each kernel compiles to one form. */
 inline ulong qc_accumulate_range(__global const uint* indices, ulong tri_begin, ulong begin, ulong end, uint vbase,
                                  int soup, __global const float* positions, __global const uint* vertex_cell,
-                                 const QcGridParams g, __global volatile long* cells, int atomic) {
+                                 const QcGridParams g, __global volatile long* cells, int atomic,
+                                 __global uint* survivors, uint* kept) {
   ulong zero = 0;
+  uint k = 0;
   for (ulong i = begin; i < end; ++i) {
     long8 lo;
     long3 hi;
     uint3 c;
-    if (!qc_fixed_quadric(indices, tri_begin + i, vbase, soup, positions, vertex_cell, g, &lo, &hi, &c)) {
+    const int has_area =
+        qc_fixed_quadric(indices, tri_begin + i, vbase, soup, positions, vertex_cell, g, survivors != 0, &lo, &hi, &c);
+    if (survivors && c.x != c.y && c.y != c.z && c.x != c.z) {
+      survivors[3 * k] = c.x;
+      survivors[3 * k + 1] = c.y;
+      survivors[3 * k + 2] = c.z;
+      ++k;
+    }
+    if (!has_area) {
       ++zero;
       continue;
     }
@@ -112,6 +128,7 @@ inline ulong qc_accumulate_range(__global const uint* indices, ulong tri_begin, 
     qc_add_quadric(cells + (ulong)c.y * QC_QUADRIC_TERMS, lo, hi, atomic);
     qc_add_quadric(cells + (ulong)c.z * QC_QUADRIC_TERMS, lo, hi, atomic);
   }
+  if (survivors) *kept = k;
   return zero;
 }
 
@@ -126,8 +143,32 @@ __kernel void accumulate_private(__global const uint* indices, ulong tri_begin, 
   const uint k = qc_claim_table(locks, table_count);
   __global long* table = tables + (ulong)k * table_longs;
   const ulong zero =
-      qc_accumulate_range(indices, tri_begin, begin, end, vbase, soup, positions, vertex_cell, g, table, 0);
+      qc_accumulate_range(indices, tri_begin, begin, end, vbase, soup, positions, vertex_cell, g, table, 0, 0, 0);
   qc_release_table(locks, k);
+  if (zero) atom_add(zero_area, zero);
+}
+
+/* accumulate_private that also filters (ComputeBackend::accumulate_and_filter):
+ * item g's survivors go to scratch at 3 * its first triangle, their count to
+ * block_count[g]; remap_filter_triangles.cl's gather_survivors, with this
+ * per_item, finishes them. The indices and vertex cells are read once for
+ * both stages. */
+__kernel void accumulate_private_filtering(__global const uint* indices, ulong tri_begin, ulong count, uint per_item,
+                                           uint vbase, int soup, __global const float* positions,
+                                           __global const uint* vertex_cell, const QcGridParams g,
+                                           __global long* tables, uint table_count, ulong table_longs,
+                                           __global volatile uint* locks, __global volatile ulong* zero_area,
+                                           __global uint* block_count, __global uint* scratch) {
+  ulong begin, end;
+  qc_range(count, per_item, &begin, &end);
+  if (begin >= end) return;
+  const uint k = qc_claim_table(locks, table_count);
+  __global long* table = tables + (ulong)k * table_longs;
+  uint kept = 0;
+  const ulong zero = qc_accumulate_range(indices, tri_begin, begin, end, vbase, soup, positions, vertex_cell, g,
+                                         table, 0, scratch + 3 * begin, &kept);
+  qc_release_table(locks, k);
+  block_count[get_global_id(0)] = kept;
   if (zero) atom_add(zero_area, zero);
 }
 
@@ -150,6 +191,6 @@ __kernel void accumulate_atomic(__global const uint* indices, ulong tri_begin, u
   ulong begin, end;
   qc_range(count, per_item, &begin, &end);
   const ulong zero =
-      qc_accumulate_range(indices, tri_begin, begin, end, vbase, soup, positions, vertex_cell, g, cells, 1);
+      qc_accumulate_range(indices, tri_begin, begin, end, vbase, soup, positions, vertex_cell, g, cells, 1, 0, 0);
   if (zero) atom_add(zero_area, zero);
 }

@@ -18,6 +18,8 @@
 #include <string>
 #include <vector>
 
+#include "core/backend.h"
+
 namespace qc::test {
 
 // Runs the tool with `env` (NAME=value ...) before it; stdout and stderr.
@@ -164,6 +166,57 @@ inline Mesh shuffled(const Mesh& in, uint32_t seed) {
   for (size_t t = 0; t < order.size(); ++t)
     for (int k = 0; k < 3; ++k) out.indices[3 * t + k] = in.indices[3 * order[t] + k];
   return out;
+}
+
+// `m` with two zero-area triangles inserted after its 1000th: one whose
+// corners lie on a line across the box (three cells at most grids: the
+// filter keeps it, it adds no quadric) and one with a repeated corner
+// (dropped by both), so they fall inside a device's run or block.
+inline Mesh with_zero_area_triangles(const Mesh& m) {
+  Mesh z = m;
+  float lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+  for (size_t v = 0; v < m.vertex_count(); ++v)
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = std::min(lo[a], m.positions[3 * v + a]);
+      hi[a] = std::max(hi[a], m.positions[3 * v + a]);
+    }
+  const uint32_t base = uint32_t(z.vertex_count());
+  for (int i = 0; i < 3; ++i) {
+    for (int a = 0; a < 3; ++a) z.positions.push_back(lo[a] + (hi[a] - lo[a]) * (0.1f + 0.4f * float(i)));
+    if (z.has_normals()) z.normals.insert(z.normals.end(), {0.0f, 0.0f, 1.0f});
+    if (z.has_uvs()) z.uvs.insert(z.uvs.end(), {0.0f, 0.0f});
+    if (z.has_colors()) z.colors.insert(z.colors.end(), {1.0f, 1.0f, 1.0f, 1.0f});
+  }
+  const uint32_t extra[6] = {base, base + 1, base + 2, base, base, base + 1};
+  const size_t at = std::min<size_t>(1000, z.triangle_count());
+  z.indices.insert(z.indices.begin() + std::ptrdiff_t(3 * at), extra, extra + 6);
+  return z;
+}
+
+// ComputeBackend::accumulate_and_filter on `dev` over `chunk`-triangle
+// chunks, into `cells` (as `dev` binned them; their quadrics are zeroed
+// here), gives what the reference's separate stages gave: `ref`'s sums,
+// `ref_zero_area` and `ref_triangles`.
+inline void expect_accumulate_and_filter_matches(ComputeBackend& dev, const Mesh& mesh, const GridSpec& g,
+                                                 size_t chunk, CellTable cells, const CellTable& ref,
+                                                 uint64_t ref_zero_area, const TriangleCells& ref_triangles) {
+  cells.quadrics.assign(cells.cell_count(), QcCellQuadric{});
+  uint64_t zero_area = 0;
+  TriangleCells t;
+  Status st = dev.begin_accumulate(cells);
+  ASSERT_TRUE(st.ok()) << st.message;
+  for (size_t first = 0; first < mesh.triangle_count(); first += chunk) {
+    const size_t n = std::min(chunk, mesh.triangle_count() - first);
+    st = dev.accumulate_and_filter(mesh, first, n, g, &cells, &zero_area, &t);
+    ASSERT_TRUE(st.ok()) << st.message;
+  }
+  st = dev.end_accumulate(&cells, &zero_area);
+  ASSERT_TRUE(st.ok()) << st.message;
+  EXPECT_EQ(ref_zero_area, zero_area);
+  for (size_t i = 0; i < ref.cell_count(); ++i)
+    for (int k = 0; k < QC_QUADRIC_TERMS; ++k) ASSERT_EQ(ref.quadrics[i].q[k], cells.quadrics[i].q[k]) << "cell " << i;
+  ASSERT_EQ(ref_triangles.cells, t.cells);
+  EXPECT_EQ(ref_triangles.dropped_degenerate, t.dropped_degenerate);
 }
 
 }  // namespace qc::test

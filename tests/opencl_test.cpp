@@ -50,6 +50,8 @@ using test::kReps;
 using test::rep_name;
 using test::run_tool_env;
 using test::shuffled;
+using test::expect_accumulate_and_filter_matches;
+using test::with_zero_area_triangles;
 
 SimplifyStats expect_same(const Mesh& in, const SimplifyOptions& o, const std::string& what) {
   return test::expect_same_as_cpu(Backend::kOpenCL, in, o, what);
@@ -286,6 +288,10 @@ void expect_same_stages(const Mesh& mesh, float resolution, ocl::Accumulation ac
   }
   ASSERT_EQ(ta.cells, tc.cells);
   EXPECT_EQ(ta.dropped_degenerate, tc.dropped_degenerate);
+  // Both in one pass: one kernel on the private tables of a CPU device,
+  // else the two calls.
+  EXPECT_EQ(cl->accumulates_while_filtering(), acc != ocl::Accumulation::kAtomic);
+  expect_accumulate_and_filter_matches(*cl, mesh, g, chunk, c, a, za, ta);
   for (bool opp : {false, true}) {
     CompactMesh ca, cc;
     ASSERT_TRUE(cpu->dedupe_compact(ta, a.cell_count(), opp, &ca).ok());
@@ -305,6 +311,8 @@ TEST(OpenCLStages, BuffersEqualTheReference) {
   expect_same_stages(m, 37.5f, ocl::Accumulation::kAuto, 7777);
   // Shuffled triangles: contention spread everywhere, same bits.
   expect_same_stages(shuffled(m, 9), 100.0f, ocl::Accumulation::kPrivate, size_t(1) << 20);
+  // Zero-area triangles among them, inside an item's range.
+  expect_same_stages(with_zero_area_triangles(m), 20.0f, ocl::Accumulation::kAuto, 7777);
 }
 
 // dedupe_compact against the reference with both inserts (the owned one

@@ -54,6 +54,8 @@ using test::kReps;
 using test::rep_name;
 using test::run_tool_env;
 using test::shuffled;
+using test::expect_accumulate_and_filter_matches;
+using test::with_zero_area_triangles;
 
 SimplifyStats expect_same(const Mesh& in, const SimplifyOptions& o, const std::string& what) {
   return test::expect_same_as_cpu(Backend::kVulkan, in, o, what);
@@ -302,28 +304,9 @@ void expect_same_stages(const Mesh& mesh, float resolution, size_t chunk) {
   ASSERT_EQ(ta.cells, tc.cells);
   EXPECT_EQ(ta.dropped_degenerate, tc.dropped_degenerate);
   // Both in one pass (what the pipeline asks of a backend that accumulates
-  // while it filters): the same sums, zero-area count and survivors.
+  // while it filters).
   ASSERT_TRUE(vk->accumulates_while_filtering());
-  {
-    CellTable d = c;
-    d.quadrics.assign(d.cell_count(), QcCellQuadric{});
-    uint64_t zd = 0;
-    TriangleCells td;
-    st = vk->begin_accumulate(d);
-    ASSERT_TRUE(st.ok()) << st.message;
-    for (size_t first = 0; first < mesh.triangle_count(); first += chunk) {
-      const size_t n = std::min(chunk, mesh.triangle_count() - first);
-      st = vk->accumulate_and_filter(mesh, first, n, g, &d, &zd, &td);
-      ASSERT_TRUE(st.ok()) << st.message;
-    }
-    st = vk->end_accumulate(&d, &zd);
-    ASSERT_TRUE(st.ok()) << st.message;
-    EXPECT_EQ(za, zd);
-    for (size_t i = 0; i < a.cell_count(); ++i)
-      for (int k = 0; k < QC_QUADRIC_TERMS; ++k) ASSERT_EQ(a.quadrics[i].q[k], d.quadrics[i].q[k]) << "cell " << i;
-    ASSERT_EQ(ta.cells, td.cells);
-    EXPECT_EQ(ta.dropped_degenerate, td.dropped_degenerate);
-  }
+  expect_accumulate_and_filter_matches(*vk, mesh, g, chunk, c, a, za, ta);
   for (bool opp : {false, true}) {
     CompactMesh ca, cc;
     ASSERT_TRUE(cpu->dedupe_compact(ta, a.cell_count(), opp, &ca).ok());
@@ -345,21 +328,8 @@ TEST(VulkanStages, BuffersEqualTheReference) {
   expect_same_stages(m, 37.5f, 7777);
   // Shuffled triangles: contention spread everywhere, same bits.
   expect_same_stages(shuffled(m, 9), 100.0f, size_t(1) << 20);
-  // Zero-area triangles among them: one whose corners lie on a line across
-  // the box (three cells: kept by the filter, no quadric) and one with a
-  // repeated corner (dropped by both), in the middle of an accumulate run.
-  Mesh z = m;
-  const uint32_t base = uint32_t(z.vertex_count());
-  const MeshBounds b = compute_bounds(m, Weight::kArea);
-  for (int i = 0; i < 3; ++i) {
-    for (int a = 0; a < 3; ++a) z.positions.push_back(b.box.min[a] + (b.box.max[a] - b.box.min[a]) * (0.1f + 0.4f * float(i)));
-    if (z.has_normals()) z.normals.insert(z.normals.end(), {0.0f, 0.0f, 1.0f});
-    if (z.has_uvs()) z.uvs.insert(z.uvs.end(), {0.0f, 0.0f});
-    if (z.has_colors()) z.colors.insert(z.colors.end(), {1.0f, 1.0f, 1.0f, 1.0f});
-  }
-  const std::vector<uint32_t> extra = {base, base + 1, base + 2, base, base, base + 1};
-  z.indices.insert(z.indices.begin() + 3 * 1000, extra.begin(), extra.end());
-  expect_same_stages(z, 20.0f, 7777);
+  // Zero-area triangles among them, inside a run.
+  expect_same_stages(with_zero_area_triangles(m), 20.0f, 7777);
 }
 
 // The key table is sized from the last run's cells, so a much finer grid

@@ -95,6 +95,7 @@ class Backend final : public OpenClBackend {
         {"bin_vertices.cl", "rank_keys", &k_rank_keys_},
         {"bin_vertices.cl", "cells_from_slots", &k_cells_from_slots_},
         {"accumulate_quadrics.cl", "accumulate_private", &k_acc_private_},
+        {"accumulate_quadrics.cl", "accumulate_private_filtering", &k_acc_private_filtering_},
         {"accumulate_quadrics.cl", "merge_tables", &k_merge_tables_},
         {"accumulate_quadrics.cl", "accumulate_atomic", &k_acc_atomic_},
         {"solve_representatives.cl", "position_sums", &k_position_sums_},
@@ -541,8 +542,6 @@ class Backend final : public OpenClBackend {
     std::vector<TriBatch> batches;
     std::vector<Mem> keep;
     if (Status s = triangle_batches(mesh, first, count, cells, &batches, &keep); !s.ok()) return s;
-    const bool host_out = (rt_->device().type & CL_DEVICE_TYPE_CPU) != 0;
-    const cl_uint units = std::max<cl_uint>(1, rt_->device().compute_units);
     for (const TriBatch& b : batches) {
       const cl_uint blocks = cl_uint((b.count + kTriBlock - 1) / kTriBlock);
       if (Status s = ensure(&block_counts_, blocks * 4); !s.ok()) return s;
@@ -552,49 +551,99 @@ class Backend final : public OpenClBackend {
           !s.ok())
         return s;
       if (Status s = enqueue(k_block_survivors_.get(), blocks, kRange); !s.ok()) return s;
-      // Survivors: a count word, then the cell triples. On CPU devices in
-      // host memory of the largest size (only what is written is touched),
-      // mapped once; elsewhere a device buffer read in two steps.
-      const size_t words = 1 + 3 * size_t(b.count);
-      cl_mem outm = nullptr;
-      if (host_out) {
-        if (Status s = ensure_host_output(&survivors_host_, words); !s.ok()) return s;
-        outm = survivors_host_.mem.get();
-      } else {
-        if (Status s = ensure(&survivors_, words * 4); !s.ok()) return s;
-        outm = survivors_.mem.get();
-      }
-      const cl_uint items = std::min<cl_uint>(blocks, 4 * units);
-      const cl_uint per = (blocks + items - 1) / items;
-      if (Status s = set_args(k_gather_survivors_.get(), survivor_scratch_.mem.get(), b.count, kTriBlock, blocks, per,
-                              block_counts_.mem.get(), outm);
-          !s.ok())
-        return s;
-      if (Status s = enqueue(k_gather_survivors_.get(), (blocks + per - 1) / per, kRange); !s.ok()) return s;
-      const size_t old = out->cells.size();
-      if (host_out) {
-        cl_int err = CL_SUCCESS;
-        void* mapped = clEnqueueMapBuffer(rt_->queue(), outm, CL_TRUE, CL_MAP_READ, 0, words * 4, 0, nullptr, nullptr, &err);
-        if (err != CL_SUCCESS) return cl_error("clEnqueueMapBuffer in remap_filter_triangles", err);
-        const uint32_t* res = static_cast<const uint32_t*>(mapped);
-        const uint32_t total = res[0];
-        if (total <= b.count) {
-          out->dropped_degenerate += b.count - total;
-          out->cells.insert(out->cells.end(), res + 1, res + 1 + 3 * size_t(total));
-        }
-        err = clEnqueueUnmapMemObject(rt_->queue(), outm, mapped, 0, nullptr, nullptr);
-        if (err != CL_SUCCESS) return cl_error("clEnqueueUnmapMemObject in remap_filter_triangles", err);
-        if (total > b.count) return Status::error(StatusCode::kBackendError, "opencl: survivor count out of range");
-      } else {
-        cl_uint total = 0;
-        if (Status s = read(outm, 0, 4, &total); !s.ok()) return s;
-        if (total > b.count) return Status::error(StatusCode::kBackendError, "opencl: survivor count out of range");
-        out->dropped_degenerate += b.count - total;
-        out->cells.resize(old + 3 * size_t(total));
-        if (Status s = read(outm, 4, size_t(total) * 12, out->cells.data() + old); !s.ok()) return s;
-      }
+      if (Status s = gather_survivors(b.count, kTriBlock, blocks, out); !s.ok()) return s;
     }
     return finish_stage(/*waited=*/true);
+  }
+
+  // ------------------------------------------- accumulate_and_filter (fused)
+  // CPU devices, on the private tables: accumulate_private_filtering adds
+  // the quadrics and writes each item's survivors, gather_survivors joins
+  // them; the indices and vertex cells are read once for both stages.
+  bool accumulates_while_filtering() const override {
+    return (rt_->device().type & CL_DEVICE_TYPE_CPU) && cfg_.accumulation != Accumulation::kAtomic;
+  }
+  Status accumulate_and_filter(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
+                               CellTable* cells, uint64_t* zero_area, TriangleCells* out) override {
+    const size_t nc = cells->cell_count();
+    if (count == 0 || nc == 0 || !acc_.open || !acc_.use_private)  // the atomic tables: the two calls
+      return ComputeBackend::accumulate_and_filter(mesh, first, count, grid, cells, zero_area, out);
+    stage_ = "accumulate_and_filter";
+    if (acc_.cells != nc)
+      return Status::error(StatusCode::kInvalidArgument, "accumulate_and_filter: no begin_accumulate for these cells");
+    if (Status s = bind_mesh(mesh); !s.ok()) return s;
+    std::vector<TriBatch> batches;
+    std::vector<Mem> keep;
+    if (Status s = triangle_batches(mesh, first, count, *cells, &batches, &keep); !s.ok()) return s;
+    const cl_ulong table_longs = nc * QC_QUADRIC_TERMS;
+    const cl_uint copies = table_copies();
+    for (const TriBatch& b : batches) {
+      const size_t items = private_items(b.count, copies);
+      const cl_uint per_item = cl_uint((b.count + items - 1) / items);
+      // Every item has triangles (and so writes its count).
+      const cl_uint blocks = cl_uint((b.count + per_item - 1) / per_item);
+      if (Status s = ensure(&block_counts_, blocks * 4); !s.ok()) return s;
+      if (Status s = ensure(&survivor_scratch_, size_t(b.count) * 12); !s.ok()) return s;
+      if (Status s = set_args(k_acc_private_filtering_.get(), b.indices, b.tri_begin, b.count, per_item, b.vbase,
+                              b.soup, b.positions, b.vertex_cell, grid.params, private_tables_.mem.get(), copies,
+                              table_longs, locks_.mem.get(), zero_area_.mem.get(), block_counts_.mem.get(),
+                              survivor_scratch_.mem.get());
+          !s.ok())
+        return s;
+      tables_dirty_ = true;
+      if (Status s = enqueue(k_acc_private_filtering_.get(), blocks, 1); !s.ok()) return s;
+      if (Status s = gather_survivors(b.count, per_item, blocks, out); !s.ok()) return s;
+    }
+    return finish_stage(/*waited=*/true);
+  }
+
+  // Survivors of `blocks` blocks of per_block triangles, each at its block's
+  // start in survivor_scratch_ with its count in block_counts_, appended to
+  // `out` in order. On CPU devices they land in host memory of the largest
+  // size (only what is written is touched), mapped once; elsewhere in a
+  // device buffer read in two steps. Waits for the result.
+  Status gather_survivors(cl_ulong count, cl_uint per_block, cl_uint blocks, TriangleCells* out) {
+    const bool host_out = (rt_->device().type & CL_DEVICE_TYPE_CPU) != 0;
+    const cl_uint units = std::max<cl_uint>(1, rt_->device().compute_units);
+    const size_t words = 1 + 3 * size_t(count);  // a count word, then the cell triples
+    cl_mem outm = nullptr;
+    if (host_out) {
+      if (Status s = ensure_host_output(&survivors_host_, words); !s.ok()) return s;
+      outm = survivors_host_.mem.get();
+    } else {
+      if (Status s = ensure(&survivors_, words * 4); !s.ok()) return s;
+      outm = survivors_.mem.get();
+    }
+    const cl_uint items = std::min<cl_uint>(blocks, 4 * units);
+    const cl_uint per = (blocks + items - 1) / items;
+    if (Status s = set_args(k_gather_survivors_.get(), survivor_scratch_.mem.get(), count, per_block, blocks, per,
+                            block_counts_.mem.get(), outm);
+        !s.ok())
+      return s;
+    if (Status s = enqueue(k_gather_survivors_.get(), (blocks + per - 1) / per, kRange); !s.ok()) return s;
+    const size_t old = out->cells.size();
+    if (host_out) {
+      cl_int err = CL_SUCCESS;
+      void* mapped = clEnqueueMapBuffer(rt_->queue(), outm, CL_TRUE, CL_MAP_READ, 0, words * 4, 0, nullptr, nullptr, &err);
+      if (err != CL_SUCCESS) return cl_error(std::string("clEnqueueMapBuffer in ") + stage_, err);
+      const uint32_t* res = static_cast<const uint32_t*>(mapped);
+      const uint32_t total = res[0];
+      if (total <= count) {
+        out->dropped_degenerate += count - total;
+        out->cells.insert(out->cells.end(), res + 1, res + 1 + 3 * size_t(total));
+      }
+      err = clEnqueueUnmapMemObject(rt_->queue(), outm, mapped, 0, nullptr, nullptr);
+      if (err != CL_SUCCESS) return cl_error(std::string("clEnqueueUnmapMemObject in ") + stage_, err);
+      if (total > count) return Status::error(StatusCode::kBackendError, "opencl: survivor count out of range");
+    } else {
+      cl_uint total = 0;
+      if (Status s = read(outm, 0, 4, &total); !s.ok()) return s;
+      if (total > count) return Status::error(StatusCode::kBackendError, "opencl: survivor count out of range");
+      out->dropped_degenerate += count - total;
+      out->cells.resize(old + 3 * size_t(total));
+      if (Status s = read(outm, 4, size_t(total) * 12, out->cells.data() + old); !s.ok()) return s;
+    }
+    return Status::success();
   }
 
   // ------------------------------------------------------------ dedupe_compact
@@ -1038,7 +1087,8 @@ class Backend final : public OpenClBackend {
   AccumulationState acc_;
   bool tables_dirty_ = false;  // private tables hold sums not yet merged (an accumulation cut short)
 
-  Kernel k_insert_keys_, k_rank_keys_, k_cells_from_slots_, k_acc_private_, k_merge_tables_, k_acc_atomic_,
+  Kernel k_insert_keys_, k_rank_keys_, k_cells_from_slots_, k_acc_private_, k_acc_private_filtering_,
+      k_merge_tables_, k_acc_atomic_,
       k_position_sums_, k_position_sums_private_, k_solve_cells_, k_vertex_min_, k_vertex_pick_, k_block_survivors_, k_gather_survivors_,
       k_insert_tris_, k_insert_owned_, k_classify_, k_number_used_, k_write_kept_;
 
@@ -1128,6 +1178,11 @@ class Lease final : public OpenClBackend {
   Status remap_filter_triangles(const MeshView& mesh, size_t first, size_t count, const CellTable& cells,
                                 TriangleCells* out) override {
     return b_->remap_filter_triangles(mesh, first, count, cells, out);
+  }
+  bool accumulates_while_filtering() const override { return b_->accumulates_while_filtering(); }
+  Status accumulate_and_filter(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
+                               CellTable* cells, uint64_t* zero_area, TriangleCells* out) override {
+    return b_->accumulate_and_filter(mesh, first, count, grid, cells, zero_area, out);
   }
   Status dedupe_compact(const TriangleCells& triangles, size_t cell_count, bool drop_opposite,
                         CompactMesh* out) override {

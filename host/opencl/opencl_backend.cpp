@@ -354,10 +354,31 @@ class Backend final : public OpenClBackend {
                              CellTable* cells, uint64_t* zero_area) override {
     (void)zero_area;  // counted on the device, read by end_accumulate
     stage_ = "accumulate_quadrics";
+    return accumulate_chunk(mesh, first, count, grid, cells, nullptr);
+  }
+
+  // CPU devices, on the private tables: accumulate_private_filtering adds
+  // the quadrics and writes each item's survivors, gather_survivors joins
+  // them; the indices and vertex cells are read once for both stages.
+  bool accumulates_while_filtering() const override {
+    return (rt_->device().type & CL_DEVICE_TYPE_CPU) && cfg_.accumulation != Accumulation::kAtomic;
+  }
+  Status accumulate_and_filter(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
+                               CellTable* cells, uint64_t* zero_area, TriangleCells* out) override {
+    if (count == 0 || cells->cell_count() == 0 || !acc_.open || !acc_.use_private)  // atomic tables: the two calls
+      return ComputeBackend::accumulate_and_filter(mesh, first, count, grid, cells, zero_area, out);
+    stage_ = "accumulate_and_filter";
+    return accumulate_chunk(mesh, first, count, grid, cells, out);
+  }
+
+  // One chunk into the open accumulation; with `survivors` (private tables
+  // only) its triangles are filtered in the same kernel and appended there.
+  Status accumulate_chunk(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid, CellTable* cells,
+                          TriangleCells* survivors) {
     const size_t nc = cells->cell_count();
     if (count == 0 || nc == 0) return Status::success();
     if (!acc_.open || acc_.cells != nc)
-      return Status::error(StatusCode::kInvalidArgument, "accumulate_quadrics: no begin_accumulate for these cells");
+      return Status::error(StatusCode::kInvalidArgument, std::string(stage_) + ": no begin_accumulate for these cells");
     if (Status s = bind_mesh(mesh); !s.ok()) return s;
     std::vector<TriBatch> batches;
     std::vector<Mem> keep;
@@ -368,13 +389,28 @@ class Backend final : public OpenClBackend {
       if (acc_.use_private) {
         const size_t items = private_items(b.count, copies);
         const cl_uint per_item = cl_uint((b.count + items - 1) / items);
-        if (Status s = set_args(k_acc_private_.get(), b.indices, b.tri_begin, b.count, per_item, b.vbase, b.soup,
-                                b.positions, b.vertex_cell, grid.params, private_tables_.mem.get(), copies,
-                                table_longs, locks_.mem.get(), zero_area_.mem.get());
+        tables_dirty_ = true;
+        if (!survivors) {
+          if (Status s = set_args(k_acc_private_.get(), b.indices, b.tri_begin, b.count, per_item, b.vbase, b.soup,
+                                  b.positions, b.vertex_cell, grid.params, private_tables_.mem.get(), copies,
+                                  table_longs, locks_.mem.get(), zero_area_.mem.get());
+              !s.ok())
+            return s;
+          if (Status s = enqueue(k_acc_private_.get(), items, 1); !s.ok()) return s;
+          continue;
+        }
+        // Every item has triangles (and so writes its count).
+        const cl_uint blocks = cl_uint((b.count + per_item - 1) / per_item);
+        if (Status s = ensure(&block_counts_, blocks * 4); !s.ok()) return s;
+        if (Status s = ensure(&survivor_scratch_, size_t(b.count) * 12); !s.ok()) return s;
+        if (Status s = set_args(k_acc_private_filtering_.get(), b.indices, b.tri_begin, b.count, per_item, b.vbase,
+                                b.soup, b.positions, b.vertex_cell, grid.params, private_tables_.mem.get(), copies,
+                                table_longs, locks_.mem.get(), zero_area_.mem.get(), block_counts_.mem.get(),
+                                survivor_scratch_.mem.get());
             !s.ok())
           return s;
-        tables_dirty_ = true;
-        if (Status s = enqueue(k_acc_private_.get(), items, 1); !s.ok()) return s;
+        if (Status s = enqueue(k_acc_private_filtering_.get(), blocks, 1); !s.ok()) return s;
+        if (Status s = gather_survivors(b.count, per_item, blocks, survivors); !s.ok()) return s;
       } else {
         const cl_uint per_item = 1024;
         if (Status s = set_args(k_acc_atomic_.get(), b.indices, b.tri_begin, b.count, per_item, b.vbase, b.soup,
@@ -384,8 +420,9 @@ class Backend final : public OpenClBackend {
         if (Status s = enqueue(k_acc_atomic_.get(), (b.count + per_item - 1) / per_item, kRange); !s.ok()) return s;
       }
     }
-    // Waits: the chunk's triangles (a streamed buffer) may be reused on return.
-    return finish_stage();
+    // Waits: the chunk's triangles (a streamed buffer) may be reused on
+    // return (the survivors' gathers already waited).
+    return finish_stage(/*waited=*/survivors != nullptr);
   }
 
   Status end_accumulate(CellTable* cells, uint64_t* zero_area) override {
@@ -552,47 +589,6 @@ class Backend final : public OpenClBackend {
         return s;
       if (Status s = enqueue(k_block_survivors_.get(), blocks, kRange); !s.ok()) return s;
       if (Status s = gather_survivors(b.count, kTriBlock, blocks, out); !s.ok()) return s;
-    }
-    return finish_stage(/*waited=*/true);
-  }
-
-  // ------------------------------------------- accumulate_and_filter (fused)
-  // CPU devices, on the private tables: accumulate_private_filtering adds
-  // the quadrics and writes each item's survivors, gather_survivors joins
-  // them; the indices and vertex cells are read once for both stages.
-  bool accumulates_while_filtering() const override {
-    return (rt_->device().type & CL_DEVICE_TYPE_CPU) && cfg_.accumulation != Accumulation::kAtomic;
-  }
-  Status accumulate_and_filter(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
-                               CellTable* cells, uint64_t* zero_area, TriangleCells* out) override {
-    const size_t nc = cells->cell_count();
-    if (count == 0 || nc == 0 || !acc_.open || !acc_.use_private)  // the atomic tables: the two calls
-      return ComputeBackend::accumulate_and_filter(mesh, first, count, grid, cells, zero_area, out);
-    stage_ = "accumulate_and_filter";
-    if (acc_.cells != nc)
-      return Status::error(StatusCode::kInvalidArgument, "accumulate_and_filter: no begin_accumulate for these cells");
-    if (Status s = bind_mesh(mesh); !s.ok()) return s;
-    std::vector<TriBatch> batches;
-    std::vector<Mem> keep;
-    if (Status s = triangle_batches(mesh, first, count, *cells, &batches, &keep); !s.ok()) return s;
-    const cl_ulong table_longs = nc * QC_QUADRIC_TERMS;
-    const cl_uint copies = table_copies();
-    for (const TriBatch& b : batches) {
-      const size_t items = private_items(b.count, copies);
-      const cl_uint per_item = cl_uint((b.count + items - 1) / items);
-      // Every item has triangles (and so writes its count).
-      const cl_uint blocks = cl_uint((b.count + per_item - 1) / per_item);
-      if (Status s = ensure(&block_counts_, blocks * 4); !s.ok()) return s;
-      if (Status s = ensure(&survivor_scratch_, size_t(b.count) * 12); !s.ok()) return s;
-      if (Status s = set_args(k_acc_private_filtering_.get(), b.indices, b.tri_begin, b.count, per_item, b.vbase,
-                              b.soup, b.positions, b.vertex_cell, grid.params, private_tables_.mem.get(), copies,
-                              table_longs, locks_.mem.get(), zero_area_.mem.get(), block_counts_.mem.get(),
-                              survivor_scratch_.mem.get());
-          !s.ok())
-        return s;
-      tables_dirty_ = true;
-      if (Status s = enqueue(k_acc_private_filtering_.get(), blocks, 1); !s.ok()) return s;
-      if (Status s = gather_survivors(b.count, per_item, blocks, out); !s.ok()) return s;
     }
     return finish_stage(/*waited=*/true);
   }

@@ -277,29 +277,69 @@ class Backend final : public VulkanBackend {
                              CellTable* cells, uint64_t* zero_area) override {
     (void)zero_area;  // added by end_accumulate
     stage_ = "accumulate_quadrics";
+    return accumulate_chunk(mesh, first, count, grid, cells, nullptr);
+  }
+
+  // Inside an accumulation: accumulate's filtering pass adds the quadrics and
+  // writes each run's survivors, then the scan and remap's gather (made with
+  // accumulate's run length) finish them, in one submission. The triangles'
+  // indices and vertex cells are loaded once for both stages.
+  bool accumulates_while_filtering() const override { return true; }
+  Status accumulate_and_filter(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
+                               CellTable* cells, uint64_t* zero_area, TriangleCells* out) override {
+    if (count == 0 || cells->cell_count() == 0)
+      return ComputeBackend::accumulate_and_filter(mesh, first, count, grid, cells, zero_area, out);
+    stage_ = "accumulate_and_filter";
+    if (cells->vertex_cell.size() != mesh.vertex_count)
+      return Status::error(StatusCode::kInvalidArgument, "vulkan: accumulate_and_filter: no vertex cells");
+    return accumulate_chunk(mesh, first, count, grid, cells, out);
+  }
+
+  // One chunk into the open accumulation; with `survivors` its triangles are
+  // filtered in the same pass and appended there.
+  Status accumulate_chunk(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid, CellTable* cells,
+                          TriangleCells* survivors) {
     const size_t nc = cells->cell_count();
     if (count == 0 || nc == 0) return Status::success();
     if (!acc_open_ || acc_cells_ != nc)
-      return Status::error(StatusCode::kInvalidArgument, "vulkan: accumulate_quadrics: no begin_accumulate for these cells");
+      return Status::error(StatusCode::kInvalidArgument,
+                           std::string("vulkan: ") + stage_ + ": no begin_accumulate for these cells");
     if (Status s = bind_mesh(mesh); !s.ok()) return s;
     if (Status s = resident_cells(*cells); !s.ok()) return s;
     if (Status s = ensure(&counters_, 16); !s.ok()) return s;
+    const Pipe pipe = survivors ? Pipe::kAccumulateFiltering : Pipe::kAccumulate;
+    const uint32_t run = rt_->run_length(pipe);
+    const size_t runs = (count + run - 1) / run;
+    if (survivors)
+      if (Status s = survivor_buffers(runs, count); !s.ok()) return s;
     QcVkPush pc = push(grid);
     set_positions(&pc);
     pc.buf[1] = indices_.address;
     pc.buf[2] = vcell_.address;
     pc.buf[3] = quadrics_.address;
     pc.buf[4] = counters_.address;
+    pc.buf[5] = flags_.address;  // filtering: survivors per run, then their offsets
+    pc.buf[6] = remap_scratch_.address;
     pc.arg = uint32_t(first);
     if (Status s = begin(); !s.ok()) return s;
     if (!acc_cleared_) fill(quadrics_, 0, nc * sizeof(QcCellQuadric), 0);
     fill(counters_, 0, 16, 0);
+    if (survivors) fill(flags_, runs * 4, 4, 0);
     barrier();
-    dispatch(Pipe::kAccumulate, pc, uint32_t(count), rt_->run_length(Pipe::kAccumulate));
+    dispatch(pipe, pc, uint32_t(count), run);
+    if (survivors) {
+      barrier();
+      scan(flags_.address, uint32_t(runs + 1), scan_scratch_.address);  // ends with a barrier
+      QcVkPush gather = pc;
+      gather.buf[3] = flags_.address;
+      gather.buf[4] = remap_scratch_.address;
+      gather.buf[5] = out_cells_.address;
+      dispatch(Pipe::kFilteredGather, gather, uint32_t(count), run);
+    }
     if (Status s = submit(); !s.ok()) return s;
     acc_cleared_ = true;
     acc_zero_area_ += counters_.as<uint32_t>()[0];
-    return Status::success();
+    return survivors ? read_survivors(runs, count, survivors) : Status::success();
   }
 
   Status end_accumulate(CellTable* cells, uint64_t* zero_area) override {
@@ -392,13 +432,7 @@ class Backend final : public VulkanBackend {
     if (Status s = resident_cells(cells); !s.ok()) return s;
     const uint32_t run = rt_->run_length(Pipe::kRemapRuns);
     const size_t runs = (count + run - 1) / run;
-    if (Status s = ensure(&flags_, (runs + 1) * 4); !s.ok()) return s;
-    if (Status s = ensure(&scan_scratch_, scan_scratch_bytes(runs + 1)); !s.ok()) return s;
-    if (Status s = ensure(&remap_scratch_, count * 12); !s.ok()) return s;
-    // The output at its largest size, so the gather goes in the same
-    // submission as the runs and the scan (one host wait a chunk, not two):
-    // only survivors are written, so the rest is never touched.
-    if (Status s = ensure(&out_cells_, count * 12); !s.ok()) return s;
+    if (Status s = survivor_buffers(runs, count); !s.ok()) return s;
     QcVkPush pc = push();
     pc.buf[1] = indices_.address;
     pc.buf[2] = vcell_.address;
@@ -414,64 +448,22 @@ class Backend final : public VulkanBackend {
     scan(flags_.address, uint32_t(runs + 1), scan_scratch_.address);  // ends with a barrier
     dispatch(Pipe::kRemapGather, pc, uint32_t(count), run);
     if (Status s = submit(); !s.ok()) return s;
-    const uint32_t kept = flags_.as<uint32_t>()[runs];
-    if (kept > count) return Status::error(StatusCode::kBackendError, "vulkan: survivor count out of range");
-    const size_t old = out->cells.size();
-    out->cells.resize(old + 3 * size_t(kept));
-    download(out->cells.data() + old, out_cells_, size_t(kept) * 12);
-    out->dropped_degenerate += count - kept;
-    return Status::success();
+    return read_survivors(runs, count, out);
   }
 
-  // ------------------------------------------- accumulate_and_filter (fused)
-  // Inside an accumulation: accumulate's filtering pass adds the quadrics and
-  // writes each run's survivors, then the scan and remap's gather (made with
-  // accumulate's run length) finish them, in one submission. The triangles'
-  // indices and vertex cells are loaded once for both stages.
-  bool accumulates_while_filtering() const override { return true; }
-  Status accumulate_and_filter(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
-                               CellTable* cells, uint64_t* zero_area, TriangleCells* out) override {
-    const size_t nc = cells->cell_count();
-    if (count == 0 || nc == 0) return ComputeBackend::accumulate_and_filter(mesh, first, count, grid, cells, zero_area, out);
-    stage_ = "accumulate_and_filter";
-    if (!acc_open_ || acc_cells_ != nc)
-      return Status::error(StatusCode::kInvalidArgument, "vulkan: accumulate_and_filter: no begin_accumulate for these cells");
-    if (cells->vertex_cell.size() != mesh.vertex_count)
-      return Status::error(StatusCode::kInvalidArgument, "vulkan: accumulate_and_filter: no vertex cells");
-    if (Status s = bind_mesh(mesh); !s.ok()) return s;
-    if (Status s = resident_cells(*cells); !s.ok()) return s;
-    const uint32_t run = rt_->run_length(Pipe::kAccumulateFiltering);
-    const size_t runs = (count + run - 1) / run;
-    if (Status s = ensure(&counters_, 16); !s.ok()) return s;
+  // The buffers of a survivor pass over `count` triangles in `runs` runs:
+  // run counts (then offsets), their scan, each run's survivors at its own
+  // start, and the output at its largest size, so the gather goes in the
+  // same submission as the runs and the scan (one host wait a chunk, not
+  // two): only survivors are written, so the rest is never touched.
+  Status survivor_buffers(size_t runs, size_t count) {
     if (Status s = ensure(&flags_, (runs + 1) * 4); !s.ok()) return s;
     if (Status s = ensure(&scan_scratch_, scan_scratch_bytes(runs + 1)); !s.ok()) return s;
     if (Status s = ensure(&remap_scratch_, count * 12); !s.ok()) return s;
-    if (Status s = ensure(&out_cells_, count * 12); !s.ok()) return s;
-    QcVkPush pc = push(grid);
-    set_positions(&pc);
-    pc.buf[1] = indices_.address;
-    pc.buf[2] = vcell_.address;
-    pc.buf[3] = quadrics_.address;
-    pc.buf[4] = counters_.address;
-    pc.buf[5] = flags_.address;  // survivors per run, then their offsets
-    pc.buf[6] = remap_scratch_.address;
-    pc.arg = uint32_t(first);
-    if (Status s = begin(); !s.ok()) return s;
-    if (!acc_cleared_) fill(quadrics_, 0, nc * sizeof(QcCellQuadric), 0);
-    fill(counters_, 0, 16, 0);
-    fill(flags_, runs * 4, 4, 0);
-    barrier();
-    dispatch(Pipe::kAccumulateFiltering, pc, uint32_t(count), run);
-    barrier();
-    scan(flags_.address, uint32_t(runs + 1), scan_scratch_.address);  // ends with a barrier
-    QcVkPush gather = pc;
-    gather.buf[3] = flags_.address;
-    gather.buf[4] = remap_scratch_.address;
-    gather.buf[5] = out_cells_.address;
-    dispatch(Pipe::kFilteredGather, gather, uint32_t(count), run);
-    if (Status s = submit(); !s.ok()) return s;
-    acc_cleared_ = true;
-    acc_zero_area_ += counters_.as<uint32_t>()[0];
+    return ensure(&out_cells_, count * 12);
+  }
+  // After the submission: the gathered survivors appended to `out`.
+  Status read_survivors(size_t runs, size_t count, TriangleCells* out) {
     const uint32_t kept = flags_.as<uint32_t>()[runs];
     if (kept > count) return Status::error(StatusCode::kBackendError, "vulkan: survivor count out of range");
     const size_t old = out->cells.size();

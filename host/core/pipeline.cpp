@@ -569,11 +569,17 @@ Status simplify_prepared(const MeshView& input, const SimplifyOptions& options, 
       stats.grid_searches = chosen.evaluations;
       stats.target_met = chosen.met;
       stats.target_note = chosen.note;
-      clusterer.reset_times();  // stage times below are the final pass's
-      stats.stage_times.push_back({"choose_grid", seconds_since(t0)});
+      // Stage times below are the final pass's. An accumulation the search's
+      // kept grid already made (Need::kTopologyWithSums: it holds only that
+      // evaluation) is the final pass's work, and is reported as such.
+      const double kept_accumulation = run.accumulated ? clusterer.times().accumulate_quadrics : 0.0;
+      clusterer.reset_times();
+      stats.stage_times.push_back({"choose_grid", seconds_since(t0) - kept_accumulation});
       // The chosen grid, finished: any stage the search did not run.
       if (Status s = clusterer.run(chosen.resolution, Need::kAll, &run); !s.ok()) return s;
-      push_stage_times(clusterer.times(), &stats);
+      StageTimes final_pass = clusterer.times();
+      final_pass.accumulate_quadrics += kept_accumulation;
+      push_stage_times(final_pass, &stats);
     }
     assemble(input, options, run, output, &stats, vertex_weights);
   }

@@ -10,13 +10,13 @@
 
 namespace qc {
 
-// What a caller needs from a run: cells and triangles only (to count the
-// output), cells and quadrics only (to measure error), or everything.
-// What a run must hold when Clusterer::run returns. kCells: binning only.
-// kTopologyWithSums: the output triangles, and the cells' quadric sums too
-// where they share the filter's pass (a streamed file, read once for both,
-// or a backend that accumulates while it filters): the grid search's likely
-// last evaluation, so the final pass only solves. Elsewhere kTopology.
+// What a caller needs from a run: cells and triangles only (kTopology: to
+// count the output), cells and quadrics only (kQuadrics: to measure error),
+// everything (kAll), or binning only (kCells). kTopologyWithSums: the
+// output triangles, and the cells' quadric sums too where they share the
+// filter's pass (a streamed file, read once for both, or a backend that
+// accumulates while it filters): the grid search's likely last evaluation,
+// so the final pass only solves. Elsewhere it is kTopology.
 enum class Need { kTopology, kTopologyWithSums, kQuadrics, kAll, kCells };
 
 struct ClusterRun {

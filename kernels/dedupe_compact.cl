@@ -55,6 +55,23 @@ inline ulong qc_mix(uint3 t) { return (ulong)t.y * 0x9E3779B97F4A7C15ul ^ (ulong
 inline uint qc_home(uint3 t, uint region_first, ulong scale, uint cap_mask) {
   return ((uint)(((ulong)(t.x - region_first) * scale) >> 32) + (uint)(qc_mix(t) >> 62)) & cap_mask;
 }
+/* Probing leaves the home's neighbourhood after QC_NEAR_PROBES slots for a
+ * home hashed from the whole triple, and goes on linearly from there. Many
+ * classes can share a smallest cell (a fan of long triangles from one cell):
+ * near probing alone made them one run of slots, each insert walking all of
+ * it (quadratic: 80k such triangles took 2 s). Normal meshes have a few
+ * classes per cell and never get this far. Insert and lookup follow the same
+ * sequence, and a slot is never emptied within a call, so a lookup that
+ * meets an empty slot has seen every slot its class could be in. */
+#define QC_NEAR_PROBES 16u
+inline uint qc_far_home(uint3 t, uint cap_mask) {
+  ulong h = (ulong)t.x * 0x94D049BB133111EBul ^ qc_mix(t);
+  h ^= h >> 31;
+  return (uint)(h >> 32) & cap_mask;
+}
+inline uint qc_next_probe(uint3 t, uint i, uint probe, uint cap_mask) {
+  return probe + 1u == QC_NEAR_PROBES ? qc_far_home(t, cap_mask) : (i + 1u) & cap_mask;
+}
 /* A slot: epoch in bits 56..63, a 24-bit tag of the other two cells in
  * 32..55 (most probes of another class are rejected without reading its
  * triangle), the class's first triangle in 0..31. */
@@ -66,7 +83,8 @@ inline uint qc_first_of(__global const uint* tris, __global const ulong* table, 
   const uint region = t.x / cells_per_region;
   __global const ulong* slots = table + (ulong)region * (cap_mask + 1u);
   const ulong key = qc_slot_key(t, epoch);
-  for (uint i = qc_home(t, region * cells_per_region, scale, cap_mask);; i = (i + 1) & cap_mask) {
+  uint i = qc_home(t, region * cells_per_region, scale, cap_mask);
+  for (uint probe = 0;; i = qc_next_probe(t, i, probe++, cap_mask)) {
     const ulong s = slots[i];
     if ((uchar)(s >> 56) != epoch) return QC_NO_CELL;
     if ((s & QC_SLOT_HI) == key && qc_same(qc_canonical_of(tris, (uint)s), t)) return (uint)s;
@@ -107,7 +125,8 @@ __kernel void insert_triangles_owned(__global const uint* restrict tris, uint n,
     const uint3 t = qc_canonical(x, y, z);
     const ulong key = qc_slot_key(t, epoch);
     int first = 1;
-    for (uint i = qc_home(t, lo, scale, cap_mask);; i = (i + 1) & cap_mask) {
+    uint i = qc_home(t, lo, scale, cap_mask);
+    for (uint probe = 0;; i = qc_next_probe(t, i, probe++, cap_mask)) {
       const ulong s = slots[i];
       if ((uchar)(s >> 56) != epoch) {
         slots[i] = key | id;
@@ -138,7 +157,8 @@ __kernel void insert_triangles(__global const uint* restrict tris, uint n, __glo
   if (id >= n) return;
   const uint3 t = qc_canonical_of(tris, id);
   const ulong key = qc_slot_key(t, epoch);
-  for (uint i = qc_home(t, 0, scale, cap_mask);; i = (i + 1) & cap_mask) {
+  uint i = qc_home(t, 0, scale, cap_mask);
+  for (uint probe = 0;; i = qc_next_probe(t, i, probe++, cap_mask)) {
     ulong cur = table[i];
     while ((uchar)(cur >> 56) != epoch) {
       const ulong seen = atom_cmpxchg(&table[i], cur, key | id);

@@ -361,6 +361,25 @@ TEST(OpenCLStages, DedupeWithManyDuplicatesAndOpposites) {
   }
 }
 
+TEST(OpenCLStages, DedupeFanOfClassesSharingOneSmallestCell) {
+  // 100k classes whose smallest cell is cell 0 (a fan of long triangles from
+  // one cell), with rotated duplicates and opposite windings among them: the
+  // table's probing leaves cell 0's neighbourhood for hashed homes. Before
+  // it did, this took quadratic time (80k such triangles: 2 s).
+  TriangleCells t;
+  for (uint32_t i = 0; i < 100000; ++i) {
+    const uint32_t a = 0, b = 2 * i + 1, c = 2 * i + 2;
+    t.cells.insert(t.cells.end(), {a, b, c});
+    if (i % 5 == 0) t.cells.insert(t.cells.end(), {c, a, b});
+    if (i % 7 == 0) t.cells.insert(t.cells.end(), {a, c, b});
+  }
+  for (auto insert : {ocl::DedupeInsert::kOwned, ocl::DedupeInsert::kAtomic}) {
+    auto cl = dedupe_backend(insert);
+    ASSERT_TRUE(cl);
+    expect_same_dedupe(t, 200001, *cl);
+  }
+}
+
 TEST(OpenCLStages, DedupeReusedAcrossManyCalls) {
   // Slots and cell marks are not cleared between calls but carry an 8-bit
   // epoch: more than 255 calls of different sizes on one backend (the epoch

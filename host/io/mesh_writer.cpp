@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -59,19 +60,23 @@ class OutputFile {
     if (fd_ < 0) return io_error(path_, std::string("cannot create a temporary file beside it: ") + std::strerror(errno));
     tmp_ = tmpl;
     ::fchmod(fd_, new_file_mode(path_));
-    buf_.resize(kBlock);
+    reserve(kBlock);
     return Status::success();
   }
 
   // Room for n more bytes at the end of the buffer.
   char* room(size_t n) {
-    if (used_ + n > buf_.size()) {
+    if (used_ + n > capacity_) {
       flush();
-      if (n > buf_.size()) buf_.resize(n);
+      if (n > capacity_) reserve(n);
     }
-    return buf_.data() + used_;
+    return buf_.get() + used_;
   }
   void advance(size_t n) { used_ += n; }
+  void reserve(size_t n) {
+    buf_.reset(new char[n]);
+    capacity_ = n;
+  }
   void put(const void* p, size_t n) {
     std::memcpy(room(n), p, n);
     used_ += n;
@@ -81,7 +86,7 @@ class OutputFile {
   void flush() {
     size_t off = 0;
     while (off < used_ && error_.empty()) {
-      const ssize_t w = ::write(fd_, buf_.data() + off, used_ - off);
+      const ssize_t w = ::write(fd_, buf_.get() + off, used_ - off);
       if (w < 0) {
         if (errno == EINTR) continue;
         error_ = std::string("write failed: ") + std::strerror(errno);
@@ -109,7 +114,11 @@ class OutputFile {
   std::string tmp_;
   int fd_ = -1;
   bool committed_ = false;
-  std::vector<char> buf_;
+  // Not a vector: its zero fill touched all 8 MiB up front, and a page fault
+  // costs microseconds in a VM (25-30 ms for a 190 KB output). Untouched pages
+  // of a plain allocation are never faulted in.
+  std::unique_ptr<char[]> buf_;
+  size_t capacity_ = 0;
   size_t used_ = 0;
   std::string error_;
 };

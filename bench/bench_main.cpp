@@ -7,7 +7,14 @@
 #include <string>
 #include <thread>
 
+#ifdef QUADCELL_HAVE_OPENCL
+#include "opencl/opencl_backend.h"
+#endif
+
 int main(int argc, char** argv) {
+#ifdef QUADCELL_HAVE_OPENCL
+  qc::ocl::request_pocl_basic_device();  // as the tool does (small dedupes on PoCL's basic device)
+#endif
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::AddCustomContext("quadcell_version", qc::version());

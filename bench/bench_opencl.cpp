@@ -6,10 +6,13 @@
 // `kernel_ms` counter is the kernels' own time from profiling events, per
 // iteration. Each benchmark checks its output against the reference once.
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <string>
+#include <thread>
 
 #include "bench_common.h"
 #include "reference_stages.h"
@@ -17,6 +20,7 @@
 #include "cpu/stages.h"
 
 #ifdef QUADCELL_HAVE_OPENCL
+#include "opencl/cl_runtime.h"
 #include "opencl/opencl_backend.h"
 
 namespace qc::bench {
@@ -160,10 +164,65 @@ void BM_dedupe_compact_opencl(benchmark::State& state) {
   StageInput* in = stage_input(state);
   if (!in) return;
   static CompactMesh compact;
+  const uint64_t small_before = in->backend->small_work_calls();
   time_stage(state, *in, "dedupe_compact",
              [&] { return in->backend->dedupe_compact(in->triangles, in->cells.cell_count(), false, &compact).ok(); },
              [](const StageInput& i, bool) { return compact.indices == i.compact.indices; });
+  // 1 when the dedupes ran on the small-work device (PoCL's basic), else 0.
+  state.counters["on_small_work_device"] = in->backend->small_work_calls() > small_before ? 1 : 0;
 }
+
+// The floor under any stage on this device: one kernel that does nothing
+// (two work-groups, as the owned dedupe insert runs) and a blocking map of
+// a small host-visible buffer, the least a stage that returns data costs.
+// Arg: microseconds the device sits idle before each round trip, untimed (0:
+// back to back; in the pipeline the device idles while the host works). On
+// PoCL this is a worker wake-up and a host wake-up; set against the
+// reference's dedupe at 1M (about 70 us), it says what a small stage can win.
+void BM_opencl_round_trip(benchmark::State& state) {
+  ocl::Runtime* rt = nullptr;
+  if (Status s = ocl::Runtime::shared("", &rt); !s.ok()) {
+    state.SkipWithError(s.message.c_str());
+    return;
+  }
+  ocl::Program program;
+  if (Status s = rt->build("round_trip.cl", R"(__kernel void touch(__global uint* a) {
+                                                 if (get_global_id(0) == 0) a[0] += 1;
+                                               })",
+                           &program);
+      !s.ok()) {
+    state.SkipWithError(s.message.c_str());
+    return;
+  }
+  cl_int err = CL_SUCCESS;
+  ocl::Kernel kernel(clCreateKernel(program.get(), "touch", &err));
+  ocl::Mem buffer(clCreateBuffer(rt->context(), CL_MEM_READ_WRITE | CL_MEM_ALLOC_HOST_PTR, 64, nullptr, &err));
+  cl_mem arg = buffer.get();
+  if (!kernel || !buffer || clSetKernelArg(kernel.get(), 0, sizeof arg, &arg) != CL_SUCCESS) {
+    state.SkipWithError("round trip: kernel or buffer not made");
+    return;
+  }
+  std::lock_guard<std::mutex> lock(rt->mutex());
+  const auto idle = std::chrono::microseconds(state.range(0));
+  for (auto _ : state) {
+    if (idle.count() > 0) {
+      state.PauseTiming();
+      std::this_thread::sleep_for(idle);
+      state.ResumeTiming();
+    }
+    const size_t global = 2, local = 1;
+    err = clEnqueueNDRangeKernel(rt->queue(), kernel.get(), 1, nullptr, &global, &local, 0, nullptr, nullptr);
+    void* mapped = err == CL_SUCCESS ? clEnqueueMapBuffer(rt->queue(), buffer.get(), CL_TRUE, CL_MAP_READ, 0, 64, 0,
+                                                          nullptr, nullptr, &err)
+                                     : nullptr;
+    if (!mapped || clEnqueueUnmapMemObject(rt->queue(), buffer.get(), mapped, 0, nullptr, nullptr) != CL_SUCCESS) {
+      state.SkipWithError("round trip: enqueue or map failed");
+      break;
+    }
+  }
+  clFinish(rt->queue());
+}
+BENCHMARK(BM_opencl_round_trip)->Arg(0)->Arg(1000)->Unit(benchmark::kMicrosecond)->UseRealTime();
 
 #define QC_STAGE_BENCH(f, name) \
   BENCHMARK(f)->Name(name)->Arg(kSmall)->Arg(kLarge)->Unit(benchmark::kMillisecond)->UseRealTime()

@@ -380,6 +380,34 @@ TEST(OpenCLStages, DedupeFanOfClassesSharingOneSmallestCell) {
   }
 }
 
+// Before main and any OpenCL call, as the tool's main does: this binary sees
+// PoCL's basic device beside pthread (test_pipeline_opencl sees PoCL's default).
+const bool kBasicRequested = (ocl::request_pocl_basic_device(), true);
+
+TEST(OpenCLStages, SmallDedupesRunOnPoclBasicDevice) {
+  // With POCL_DEVICES="pthread basic": on PoCL's pthread device, dedupes below 32768
+  // triangles go to the basic device, larger ones stay; both equal the
+  // reference.
+  Status st;
+  auto cl = ocl::create_backend(ocl::BackendConfig{}, &st);
+  ASSERT_TRUE(cl) << st.message;
+  if (cl->device_name().rfind("pthread", 0) != 0) GTEST_SKIP() << "not PoCL's pthread device: " << cl->device_name();
+  EXPECT_EQ(cl->small_work_device().rfind("basic", 0), 0u) << cl->small_work_device();
+  std::mt19937 rng(5);
+  for (size_t n : {1000, 40000}) {
+    TriangleCells t;
+    const uint32_t cells = 20000;
+    for (size_t i = 0; i < n; ++i) {
+      const uint32_t a = rng() % cells, b = (a + 1 + rng() % 30) % cells, c = (a + 31 + rng() % 30) % cells;
+      t.cells.insert(t.cells.end(), {a, b, c});
+      if (i % 6 == 0) t.cells.insert(t.cells.end(), {c, a, b});
+    }
+    const uint64_t before = cl->small_work_calls();
+    expect_same_dedupe(t, cells, *cl);
+    EXPECT_EQ(cl->small_work_calls() - before, t.cells.size() / 3 < 32768 ? 2u : 0u) << n;
+  }
+}
+
 TEST(OpenCLStages, DedupeReusedAcrossManyCalls) {
   // Slots and cell marks are not cleared between calls but carry an 8-bit
   // epoch: more than 255 calls of different sizes on one backend (the epoch

@@ -16,6 +16,9 @@
 #include "app/lod_command.h"
 #include "app/devices_command.h"
 #include "app/stream_command.h"
+#ifdef QUADCELL_HAVE_OPENCL
+#include "opencl/opencl_backend.h"
+#endif
 
 namespace {
 
@@ -275,6 +278,9 @@ int cmd_generate(const std::string& out, uint64_t triangles, uint32_t seed, bool
 }  // namespace
 
 int main(int argc, char** argv) {
+#ifdef QUADCELL_HAVE_OPENCL
+  qc::ocl::request_pocl_basic_device();  // before any thread starts: it may set POCL_DEVICES
+#endif
   CLI::App app{"quadcell: mesh simplification by vertex clustering with quadric error metrics"};
   app.set_version_flag("--version", std::string(qc::version()));
   app.require_subcommand(1);

@@ -195,6 +195,11 @@ Status select_device(const std::string& spec, DeviceInfo* out) {
         pick = &d;
         break;
       }
+    // No GPU: the usable device with the most compute units (PoCL's
+    // pthread device before its single-threaded basic one, whatever the order).
+    if (!pick)
+      for (const DeviceInfo& d : devices)
+        if (unusable_reason(d).empty() && (!pick || d.compute_units > pick->compute_units)) pick = &d;
     if (!pick) pick = &devices.front();
   } else if (std::all_of(spec.begin(), spec.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); })) {
     const long n = std::strtol(spec.c_str(), nullptr, 10);

@@ -18,6 +18,7 @@
 #include <cstring>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <numeric>
 
 #include "core/idle_pool.h"
@@ -79,7 +80,10 @@ constexpr uint64_t kIdleKeepBytes = uint64_t(256) << 20;
 
 class Backend final : public OpenClBackend {
  public:
-  Backend(Runtime* rt, const BackendConfig& cfg) : rt_(rt), cfg_(cfg) {}
+  // dedupe_only: only dedupe_compact's kernels are made (the small-work
+  // backend beside a pthread device's; see Lease).
+  Backend(Runtime* rt, const BackendConfig& cfg, bool dedupe_only = false)
+      : rt_(rt), cfg_(cfg), dedupe_only_(dedupe_only) {}
 
   Status init() {
     const DeviceInfo& d = rt_->device();
@@ -113,6 +117,7 @@ class Backend final : public OpenClBackend {
     };
     std::lock_guard<std::mutex> lock(rt_->mutex());
     for (const K& k : kernels) {
+      if (dedupe_only_ && std::strcmp(k.file, "dedupe_compact.cl") != 0) continue;
       cl_program p = nullptr;
       if (Status s = rt_->program(k.file, &p); !s.ok()) return s;
       cl_int err = CL_SUCCESS;
@@ -125,6 +130,9 @@ class Backend final : public OpenClBackend {
   const char* name() const override { return "opencl"; }
   const Runtime* runtime() const { return rt_; }
   const BackendConfig& config() const { return cfg_; }
+  bool dedupe_only() const { return dedupe_only_; }
+  std::string small_work_device() const override { return ""; }
+  uint64_t small_work_calls() const override { return 0; }
 
   // Between loans (see IdleBackends): forget everything that names the
   // caller's memory (the mesh, the referenced bits, the vertex cells'
@@ -1116,6 +1124,7 @@ class Backend final : public OpenClBackend {
   Buffer dd_table_, fates_, used_, block_counts3_, remap_;
   cl_uchar dd_epoch_ = 0;
   HostOutput dd_out_, survivors_host_;
+  bool dedupe_only_ = false;
 };
 
 // Backends kept between simplify() calls: every call makes a backend, and a
@@ -1130,30 +1139,46 @@ class IdleBackends {
     static IdleBackends* pool = new IdleBackends;
     return *pool;
   }
-  std::unique_ptr<Backend> take(const Runtime* rt, const BackendConfig& cfg) {
-    return pool_.take([&](const Backend& b) { return same(b, rt, cfg); });
+  std::unique_ptr<Backend> take(const Runtime* rt, const BackendConfig& cfg, bool dedupe_only) {
+    return pool_.take([&](const Backend& b) { return same(b, rt, cfg, dedupe_only); });
   }
   void give_back(std::unique_ptr<Backend> b) {
     b->end_lease();
     const Runtime* rt = b->runtime();
     const BackendConfig cfg = b->config();
-    pool_.give_back(std::move(b), [&](const Backend& o) { return same(o, rt, cfg); });
+    const bool dedupe_only = b->dedupe_only();
+    pool_.give_back(std::move(b), [&](const Backend& o) { return same(o, rt, cfg, dedupe_only); });
   }
 
  private:
-  static bool same(const Backend& b, const Runtime* rt, const BackendConfig& c) {
+  static bool same(const Backend& b, const Runtime* rt, const BackendConfig& c, bool dedupe_only) {
     const BackendConfig& a = b.config();
-    return b.runtime() == rt && a.max_alloc == c.max_alloc && a.accumulation == c.accumulation &&
-           a.dedupe == c.dedupe;
+    return b.runtime() == rt && b.dedupe_only() == dedupe_only && a.max_alloc == c.max_alloc &&
+           a.accumulation == c.accumulation && a.dedupe == c.dedupe;
   }
   IdlePool<Backend> pool_;
 };
 
-// What create_backend hands out: a backend on loan, given back on destruction.
+// Below this many triangles a dedupe runs on the small-work device. Measured
+// on PoCL (BM_dedupe_compact/opencl, 2-core VM): at 1M input triangles (9.9k
+// survivors) basic took 0.092-0.096 ms and pthread 0.16-0.23 ms; at 10M
+// (100k survivors) basic 2.08-2.15 ms and pthread 1.35-1.37 ms.
+constexpr size_t kSmallDedupe = 32768;
+
+// What create_backend hands out: a backend on loan, given back on
+// destruction; beside a PoCL pthread device, a dedupe-only backend on PoCL's
+// basic device for small dedupes. pthread hands every command to its worker
+// threads and the host waits to be woken: 38 us a round trip back to back,
+// 78 us after an idle millisecond (BM_opencl_round_trip), as long as the
+// reference's whole dedupe at 1M. basic runs the same kernels on the calling
+// thread (under 1 us a round trip).
 class Lease final : public OpenClBackend {
  public:
-  explicit Lease(std::unique_ptr<Backend> b) : b_(std::move(b)) {}
-  ~Lease() override { IdleBackends::get().give_back(std::move(b_)); }
+  Lease(std::unique_ptr<Backend> b, std::unique_ptr<Backend> small) : b_(std::move(b)), small_(std::move(small)) {}
+  ~Lease() override {
+    IdleBackends::get().give_back(std::move(b_));
+    if (small_) IdleBackends::get().give_back(std::move(small_));
+  }
   const char* name() const override { return b_->name(); }
   Status bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSpec& grid,
                       CellTable* cells) override {
@@ -1182,17 +1207,37 @@ class Lease final : public OpenClBackend {
   }
   Status dedupe_compact(const TriangleCells& triangles, size_t cell_count, bool drop_opposite,
                         CompactMesh* out) override {
+    if (small_ && triangles.cells.size() / 3 < kSmallDedupe) {
+      ++small_calls_;
+      return small_->dedupe_compact(triangles, cell_count, drop_opposite, out);
+    }
     return b_->dedupe_compact(triangles, cell_count, drop_opposite, out);
   }
   // (Backend declares it among its private helpers; it is public in ComputeBackend.)
   void cells_changed(const CellTable& cells) override { static_cast<ComputeBackend&>(*b_).cells_changed(cells); }
-  std::vector<std::pair<std::string, double>> kernel_seconds() const override { return b_->kernel_seconds(); }
-  void reset_profile() override { b_->reset_profile(); }
+  std::vector<std::pair<std::string, double>> kernel_seconds() const override {
+    auto seconds = b_->kernel_seconds();
+    if (small_)
+      for (const auto& [stage, t] : small_->kernel_seconds()) {
+        auto it = std::find_if(seconds.begin(), seconds.end(), [&](const auto& e) { return e.first == stage; });
+        if (it == seconds.end()) seconds.emplace_back(stage, t);
+        else it->second += t;
+      }
+    return seconds;
+  }
+  void reset_profile() override {
+    b_->reset_profile();
+    if (small_) small_->reset_profile();
+  }
+  std::string small_work_device() const override { return small_ ? small_->device_name() : ""; }
+  uint64_t small_work_calls() const override { return small_calls_; }
   std::string device_name() const override { return b_->device_name(); }
   Accumulation last_accumulation() const override { return b_->last_accumulation(); }
 
  private:
   std::unique_ptr<Backend> b_;
+  std::unique_ptr<Backend> small_;  // null unless beside a PoCL pthread device with basic present
+  uint64_t small_calls_ = 0;
 };
 
 uint64_t env_u64(const char* name) {
@@ -1204,6 +1249,36 @@ uint64_t env_u64(const char* name) {
   if (end && (*end == 'm' || *end == 'M')) x *= 1024 * 1024;
   if (end && (*end == 'g' || *end == 'G')) x *= 1024.0 * 1024 * 1024;
   return x > 0 ? uint64_t(x) : 0;
+}
+
+std::unique_ptr<Backend> leased_backend(Runtime* rt, const BackendConfig& cfg, bool dedupe_only, Status* status) {
+  std::unique_ptr<Backend> b = IdleBackends::get().take(rt, cfg, dedupe_only);
+  if (b) return b;
+  b = std::make_unique<Backend>(rt, cfg, dedupe_only);
+  *status = b->init();
+  if (!status->ok()) return nullptr;
+  return b;
+}
+
+// The runtime of PoCL's basic device on the platform of `main` when `main` is
+// PoCL's pthread device, else null; looked up once per main runtime.
+Runtime* basic_runtime_beside(const Runtime& main) {
+  static std::mutex mutex;
+  static std::map<const Runtime*, Runtime*>* found = new std::map<const Runtime*, Runtime*>;
+  std::lock_guard<std::mutex> lock(mutex);
+  if (auto it = found->find(&main); it != found->end()) return it->second;
+  Runtime* basic = nullptr;
+  const DeviceInfo& d = main.device();
+  std::vector<DeviceInfo> devices;
+  if (d.name.rfind("pthread", 0) == 0 && d.platform_name.find("Portable Computing Language") != std::string::npos &&
+      list_devices(&devices).ok())
+    for (const DeviceInfo& o : devices)
+      if (o.platform == d.platform && o.name.rfind("basic", 0) == 0 && unusable_reason(o).empty()) {
+        if (!Runtime::shared(std::to_string(o.index), &basic).ok()) basic = nullptr;
+        break;
+      }
+  (*found)[&main] = basic;
+  return basic;
 }
 
 }  // namespace
@@ -1226,13 +1301,20 @@ std::unique_ptr<OpenClBackend> create_backend(const BackendConfig& config, Statu
   Runtime* rt = nullptr;
   *status = Runtime::shared(cfg.device, &rt);
   if (!status->ok()) return nullptr;
-  std::unique_ptr<Backend> b = IdleBackends::get().take(rt, cfg);
-  if (!b) {
-    b = std::make_unique<Backend>(rt, cfg);
-    *status = b->init();
-    if (!status->ok()) return nullptr;
+  std::unique_ptr<Backend> b = leased_backend(rt, cfg, /*dedupe_only=*/false, status);
+  if (!b) return nullptr;
+  // The small-work backend is an optimisation: without it (no basic device,
+  // or it fails to start), every dedupe runs on the main device.
+  std::unique_ptr<Backend> small;
+  if (Runtime* basic = basic_runtime_beside(*rt)) {
+    Status ignored;
+    small = leased_backend(basic, cfg, /*dedupe_only=*/true, &ignored);
   }
-  return std::make_unique<Lease>(std::move(b));
+  return std::make_unique<Lease>(std::move(b), std::move(small));
+}
+
+void request_pocl_basic_device() {
+  if (!std::getenv("POCL_DEVICES")) ::setenv("POCL_DEVICES", "pthread basic", 0);
 }
 
 Status startup_report(const std::string& device, StartupReport* out) {

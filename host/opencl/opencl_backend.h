@@ -15,7 +15,8 @@
 namespace qc {
 
 // The OpenCL backend on the device `device` names ("" = first GPU, else the
-// first device; digits = index in `quadcell devices`; else a name substring),
+// device with the most compute units; digits = index in `quadcell devices`;
+// else a name substring),
 // or null with *status saying why (no platform, no such device, missing
 // extensions, kernel build failure with the file name and build log).
 std::unique_ptr<ComputeBackend> make_opencl_backend(const std::string& device, Status* status);
@@ -50,9 +51,22 @@ class OpenClBackend : public ComputeBackend {
   virtual std::string device_name() const = 0;
   // Which accumulation the last accumulate_quadrics call used.
   virtual Accumulation last_accumulation() const = 0;
+  // The device small dedupes run on ("" if none): PoCL's basic device, beside
+  // its pthread device, when request_pocl_basic_device() made it visible.
+  virtual std::string small_work_device() const = 0;
+  // How many dedupe_compact calls it ran.
+  virtual uint64_t small_work_calls() const = 0;
 };
 
 std::unique_ptr<OpenClBackend> create_backend(const BackendConfig& config, Status* status);
+
+// Call first thing in main, before any thread starts (it may set an
+// environment variable): unless POCL_DEVICES is set, asks PoCL for both of its
+// CPU drivers, "pthread basic". pthread runs a command's work-groups on every
+// core; basic runs them on the calling thread, with no hand-off, and the
+// backend on pthread sends small dedupes there. The default device stays the
+// one with the most compute units.
+void request_pocl_basic_device();
 
 // Start-up cost of the process-wide runtime for `device`: context + queue
 // creation and each kernel file's program build, and whether each came from

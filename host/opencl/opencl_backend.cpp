@@ -1218,10 +1218,10 @@ class Lease final : public OpenClBackend {
   std::vector<std::pair<std::string, double>> kernel_seconds() const override {
     auto seconds = b_->kernel_seconds();
     if (small_)
-      for (const auto& [stage, t] : small_->kernel_seconds()) {
-        auto it = std::find_if(seconds.begin(), seconds.end(), [&](const auto& e) { return e.first == stage; });
-        if (it == seconds.end()) seconds.emplace_back(stage, t);
-        else it->second += t;
+      for (const auto& small : small_->kernel_seconds()) {
+        auto it = std::find_if(seconds.begin(), seconds.end(), [&](const auto& e) { return e.first == small.first; });
+        if (it == seconds.end()) seconds.push_back(small);
+        else it->second += small.second;
       }
     return seconds;
   }

@@ -75,8 +75,9 @@ struct DeviceInfo {
 // Every device of every platform. No platform: a kNotFound-style backend
 // error with the one-line message the tool prints.
 Status list_devices(std::vector<DeviceInfo>* out);
-// `spec`: "" = first GPU, else the device with the most compute units; digits = flat index; otherwise a
-// case-insensitive substring of the device (or platform) name.
+// `spec`: "" = first GPU, else the device with the most compute units;
+// digits = flat index; otherwise a case-insensitive substring of the device
+// (or platform) name.
 Status select_device(const std::string& spec, DeviceInfo* out);
 // Why the backend cannot run on `d`, or "" when it can (the extensions it needs).
 std::string unusable_reason(const DeviceInfo& d);

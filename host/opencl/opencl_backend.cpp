@@ -1216,14 +1216,11 @@ class Lease final : public OpenClBackend {
   // (Backend declares it among its private helpers; it is public in ComputeBackend.)
   void cells_changed(const CellTable& cells) override { static_cast<ComputeBackend&>(*b_).cells_changed(cells); }
   std::vector<std::pair<std::string, double>> kernel_seconds() const override {
-    auto seconds = b_->kernel_seconds();
-    if (small_)
-      for (const auto& small : small_->kernel_seconds()) {
-        auto it = std::find_if(seconds.begin(), seconds.end(), [&](const auto& e) { return e.first == small.first; });
-        if (it == seconds.end()) seconds.push_back(small);
-        else it->second += small.second;
-      }
-    return seconds;
+    if (!small_) return b_->kernel_seconds();
+    std::map<std::string, double> seconds;
+    for (const auto& [stage, t] : b_->kernel_seconds()) seconds[stage] += t;
+    for (const auto& [stage, t] : small_->kernel_seconds()) seconds[stage] += t;
+    return {seconds.begin(), seconds.end()};
   }
   void reset_profile() override {
     b_->reset_profile();

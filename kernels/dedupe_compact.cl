@@ -144,6 +144,62 @@ __kernel void insert_triangles_owned(__global const uint* restrict tris, uint n,
   }
 }
 
+/* Insert and decide with one item and one region (a device with one compute
+ * unit, such as PoCL's basic device, which runs small dedupes; the host gives
+ * the table two slots per triangle). Same outcome as the owned insert with
+ * `decide`, with less work per triangle, as this is the whole stage's time
+ * at 10k triangles: no region test, counts kept in registers, used marks
+ * from the rotated triple, and probing past the home slot taken out of the
+ * common path (with two slots per triangle most homes are free). */
+inline int qc_insert_past_home(__global const uint* restrict tris, __global ulong* restrict slots, uint cap_mask,
+                               uchar epoch, uint id, uint3 t, ulong key, uint home) {
+  for (uint probe = 0, i = home;;) {
+    i = qc_next_probe(t, i, probe++, cap_mask);
+    const ulong s = slots[i];
+    if ((uchar)(s >> 56) != epoch) {
+      slots[i] = key | id;
+      return 1;
+    }
+    if ((s & QC_SLOT_HI) == key && qc_same(qc_canonical_of(tris, (uint)s), t)) return 0;
+  }
+}
+
+__kernel void insert_triangles_one(__global const uint* restrict tris, uint n, __global ulong* restrict slots,
+                                   ulong scale, uint cap_mask, uchar epoch, uint blocks,
+                                   __global uchar* restrict fates, __global uchar* restrict used,
+                                   __global uint* restrict counts) {
+  if (get_global_id(0) != 0) return;
+  for (uint b = 0; b < blocks; ++b) {
+    const uint begin = b * QC_DEDUPE_BLOCK, end = min(n, begin + QC_DEDUPE_BLOCK);
+    uint kept = 0;
+    for (uint id = begin; id < end; ++id) {
+      const uint3 t = qc_canonical_of(tris, id);
+      const ulong key = qc_slot_key(t, epoch);
+      const uint home = qc_home(t, 0, scale, cap_mask);
+      const ulong s = slots[home];
+      int first;
+      if ((uchar)(s >> 56) != epoch) {
+        slots[home] = key | id;
+        first = 1;
+      } else if ((s & QC_SLOT_HI) == key && qc_same(qc_canonical_of(tris, (uint)s), t)) {
+        first = 0;
+      } else {
+        first = qc_insert_past_home(tris, slots, cap_mask, epoch, id, t, key, home);
+      }
+      fates[id] = (uchar)(1 - first);
+      kept += first;
+      if (first) {
+        used[t.x] = epoch;
+        used[t.y] = epoch;
+        used[t.z] = epoch;
+      }
+    }
+    counts[3 * b] = kept;
+    counts[3 * b + 1] = end - begin - kept;
+    counts[3 * b + 2] = 0;
+  }
+}
+
 /* Insert (GPUs), one item per triangle, one region: the slot's id ends as
  * the class's smallest triangle index (compare-and-swap into a slot of an
  * older epoch, then atom_min, which keeps the epoch and tag bits, equal for

@@ -331,11 +331,24 @@ void expect_same_dedupe(const TriangleCells& t, size_t cell_count, ocl::OpenClBa
   }
 }
 
-std::unique_ptr<ocl::OpenClBackend> dedupe_backend(ocl::DedupeInsert insert) {
+// The dedupe's three forms: owning items per table region and compare-and-
+// swap on the default device, and the one-item kernel a one-compute-unit
+// device gets (PoCL's basic device, present here as the test binary asks
+// for it before main; on another platform that setup is skipped).
+struct DedupeSetup {
+  ocl::DedupeInsert insert;
+  const char* device;
+};
+constexpr DedupeSetup kDedupeSetups[] = {
+    {ocl::DedupeInsert::kOwned, ""}, {ocl::DedupeInsert::kAtomic, ""}, {ocl::DedupeInsert::kOwned, "basic"}};
+
+std::unique_ptr<ocl::OpenClBackend> dedupe_backend(const DedupeSetup& setup) {
   ocl::BackendConfig cfg;
-  cfg.dedupe = insert;
+  cfg.dedupe = setup.insert;
+  cfg.device = setup.device;
   Status st;
   auto cl = ocl::create_backend(cfg, &st);
+  if (!cl && *setup.device != 0) return nullptr;  // no such device on this platform
   EXPECT_TRUE(cl) << st.message;
   return cl;
 }
@@ -350,9 +363,9 @@ TEST(OpenCLStages, DedupeWithManyDuplicatesAndOpposites) {
     if (a == b || b == c || a == c) continue;
     t.cells.insert(t.cells.end(), {a, b, c});
   }
-  for (auto insert : {ocl::DedupeInsert::kOwned, ocl::DedupeInsert::kAtomic}) {
-    auto cl = dedupe_backend(insert);
-    ASSERT_TRUE(cl);
+  for (const DedupeSetup& setup : kDedupeSetups) {
+    auto cl = dedupe_backend(setup);
+    if (!cl) continue;
     // Unused cells past the used ones, and a single cell region.
     expect_same_dedupe(t, cells + 5, *cl);
     TriangleCells one;
@@ -373,9 +386,9 @@ TEST(OpenCLStages, DedupeFanOfClassesSharingOneSmallestCell) {
     if (i % 5 == 0) t.cells.insert(t.cells.end(), {c, a, b});
     if (i % 7 == 0) t.cells.insert(t.cells.end(), {a, c, b});
   }
-  for (auto insert : {ocl::DedupeInsert::kOwned, ocl::DedupeInsert::kAtomic}) {
-    auto cl = dedupe_backend(insert);
-    ASSERT_TRUE(cl);
+  for (const DedupeSetup& setup : kDedupeSetups) {
+    auto cl = dedupe_backend(setup);
+    if (!cl) continue;
     expect_same_dedupe(t, 200001, *cl);
   }
 }
@@ -423,9 +436,9 @@ TEST(OpenCLStages, DedupeReusedAcrossManyCalls) {
     if (rng() % 4 == 0) all.cells.insert(all.cells.end(), {b, c, a});  // a rotated duplicate
     if (rng() % 8 == 0) all.cells.insert(all.cells.end(), {a, c, b});  // the opposite winding
   }
-  for (auto insert : {ocl::DedupeInsert::kOwned, ocl::DedupeInsert::kAtomic}) {
-    auto cl = dedupe_backend(insert);
-    ASSERT_TRUE(cl);
+  for (const DedupeSetup& setup : kDedupeSetups) {
+    auto cl = dedupe_backend(setup);
+    if (!cl) continue;
     for (int call = 0; call < 300; ++call) {
       const size_t n = call % 7 == 0 ? all.cells.size() / 3 : 1 + rng() % 3000;
       TriangleCells t;

@@ -111,6 +111,7 @@ class Backend final : public OpenClBackend {
         {"remap_filter_triangles.cl", "gather_survivors", &k_gather_survivors_},
         {"dedupe_compact.cl", "insert_triangles", &k_insert_tris_},
         {"dedupe_compact.cl", "insert_triangles_owned", &k_insert_owned_},
+        {"dedupe_compact.cl", "insert_triangles_one", &k_insert_one_},
         {"dedupe_compact.cl", "classify_triangles", &k_classify_},
         {"dedupe_compact.cl", "number_used", &k_number_used_},
         {"dedupe_compact.cl", "write_kept", &k_write_kept_},
@@ -682,8 +683,12 @@ class Backend final : public OpenClBackend {
     if (cfg_.dedupe == DedupeInsert::kOwned) owned = true;
     if (cfg_.dedupe == DedupeInsert::kAtomic) owned = false;
     const uint64_t regions = owned ? std::min<uint64_t>({4, next_pow2(std::max<cl_uint>(1, d.compute_units)), cell_count}) : 1;
+    // One compute unit (PoCL's basic device) and no drop_opposite: one item
+    // inserts and decides in a leaner kernel, with two slots per triangle
+    // like the atomic insert (most homes free, less probing).
+    const bool one = owned && regions == 1 && !drop_opposite;
     const cl_uint cells_per_region = cl_uint((cell_count + regions - 1) / regions);
-    const uint64_t region_cap = owned ? next_pow2(n + 1) : next_pow2(std::max<uint64_t>(16, 2 * n));
+    const uint64_t region_cap = owned && !one ? next_pow2(n + 1) : next_pow2(std::max<uint64_t>(16, 2 * n));
     const uint64_t cap = region_cap * regions;
     if (cap * 8 > device_max_alloc_)
       return Status::error(StatusCode::kOutOfMemory, "opencl: dedupe table exceeds the device's largest allocation");
@@ -722,7 +727,13 @@ class Backend final : public OpenClBackend {
     if (Status s = ensure_host_output(&dd_out_, out_words); !s.ok()) return s;
     cl_mem outm = dd_out_.mem.get();
 
-    if (owned) {
+    if (one) {
+      if (Status s = set_args(k_insert_one_.get(), tris.get(), cl_uint(n), dd_table_.mem.get(), scale, cap_mask, epoch,
+                              blocks, fates_.mem.get(), used_.mem.get(), block_counts3_.mem.get());
+          !s.ok())
+        return s;
+      if (Status s = enqueue(k_insert_one_.get(), 1, 1); !s.ok()) return s;
+    } else if (owned) {
       const cl_int dec = decide ? 1 : 0;
       if (Status s = set_args(k_insert_owned_.get(), tris.get(), cl_uint(n), dd_table_.mem.get(), cl_uint(regions),
                               cells_per_region, scale, cap_mask, epoch, dec, blocks, fates_.mem.get(), used_.mem.get(),
@@ -1094,7 +1105,7 @@ class Backend final : public OpenClBackend {
   Kernel k_insert_keys_, k_rank_keys_, k_cells_from_slots_, k_acc_private_, k_acc_private_filtering_,
       k_merge_tables_, k_acc_atomic_,
       k_position_sums_, k_position_sums_private_, k_solve_cells_, k_vertex_min_, k_vertex_pick_, k_block_survivors_, k_gather_survivors_,
-      k_insert_tris_, k_insert_owned_, k_classify_, k_number_used_, k_write_kept_;
+      k_insert_tris_, k_insert_owned_, k_insert_one_, k_classify_, k_number_used_, k_write_kept_;
 
   // The mesh.
   const float* mesh_pos_ = nullptr;

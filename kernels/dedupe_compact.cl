@@ -144,62 +144,6 @@ __kernel void insert_triangles_owned(__global const uint* restrict tris, uint n,
   }
 }
 
-/* Insert and decide with one item and one region (a device with one compute
- * unit, such as PoCL's basic device, which runs small dedupes; the host gives
- * the table two slots per triangle). Same outcome as the owned insert with
- * `decide`, with less work per triangle, as this is the whole stage's time
- * at 10k triangles: no region test, counts kept in registers, used marks
- * from the rotated triple, and probing past the home slot taken out of the
- * common path (with two slots per triangle most homes are free). */
-inline int qc_insert_past_home(__global const uint* restrict tris, __global ulong* restrict slots, uint cap_mask,
-                               uchar epoch, uint id, uint3 t, ulong key, uint home) {
-  for (uint probe = 0, i = home;;) {
-    i = qc_next_probe(t, i, probe++, cap_mask);
-    const ulong s = slots[i];
-    if ((uchar)(s >> 56) != epoch) {
-      slots[i] = key | id;
-      return 1;
-    }
-    if ((s & QC_SLOT_HI) == key && qc_same(qc_canonical_of(tris, (uint)s), t)) return 0;
-  }
-}
-
-__kernel void insert_triangles_one(__global const uint* restrict tris, uint n, __global ulong* restrict slots,
-                                   ulong scale, uint cap_mask, uchar epoch, uint blocks,
-                                   __global uchar* restrict fates, __global uchar* restrict used,
-                                   __global uint* restrict counts) {
-  if (get_global_id(0) != 0) return;
-  for (uint b = 0; b < blocks; ++b) {
-    const uint begin = b * QC_DEDUPE_BLOCK, end = min(n, begin + QC_DEDUPE_BLOCK);
-    uint kept = 0;
-    for (uint id = begin; id < end; ++id) {
-      const uint3 t = qc_canonical_of(tris, id);
-      const ulong key = qc_slot_key(t, epoch);
-      const uint home = qc_home(t, 0, scale, cap_mask);
-      const ulong s = slots[home];
-      int first;
-      if ((uchar)(s >> 56) != epoch) {
-        slots[home] = key | id;
-        first = 1;
-      } else if ((s & QC_SLOT_HI) == key && qc_same(qc_canonical_of(tris, (uint)s), t)) {
-        first = 0;
-      } else {
-        first = qc_insert_past_home(tris, slots, cap_mask, epoch, id, t, key, home);
-      }
-      fates[id] = (uchar)(1 - first);
-      kept += first;
-      if (first) {
-        used[t.x] = epoch;
-        used[t.y] = epoch;
-        used[t.z] = epoch;
-      }
-    }
-    counts[3 * b] = kept;
-    counts[3 * b + 1] = end - begin - kept;
-    counts[3 * b + 2] = 0;
-  }
-}
-
 /* Insert (GPUs), one item per triangle, one region: the slot's id ends as
  * the class's smallest triangle index (compare-and-swap into a slot of an
  * older epoch, then atom_min, which keeps the epoch and tag bits, equal for
@@ -263,6 +207,17 @@ __kernel void classify_triangles(__global const uint* restrict tris, uint n, __g
  * is the count of used cells before its range, which it counts itself (a
  * byte compare per cell; cheaper on a CPU device than another command).
  * The last item writes the total. */
+inline uint qc_number_used_range(__global const uchar* restrict used, uint begin, uint end, uchar epoch, uint o,
+                                 __global uint* restrict remap, __global uint* restrict vertex_cells) {
+  for (uint c = begin; c < end; ++c) {
+    if (used[c] != epoch) continue;
+    remap[c] = o;
+    vertex_cells[o] = c;
+    ++o;
+  }
+  return o;
+}
+
 __kernel void number_used(__global const uchar* restrict used, uint cell_count, uint per_item, uchar epoch,
                           __global uint* restrict remap, __global uint* restrict out, ulong vc_offset) {
   ulong begin, end;
@@ -270,14 +225,20 @@ __kernel void number_used(__global const uchar* restrict used, uint cell_count, 
   if (begin >= cell_count) return;
   uint o = 0;
   for (uint c = 0; c < (uint)begin; ++c) o += used[c] == epoch;
-  __global uint* vertex_cells = out + vc_offset;
-  for (uint c = (uint)begin; c < (uint)end; ++c) {
-    if (used[c] != epoch) continue;
-    remap[c] = o;
-    vertex_cells[o] = c;
+  o = qc_number_used_range(used, (uint)begin, (uint)end, epoch, o, remap, out + vc_offset);
+  if (end == cell_count) out[QC_DD_USED] = o;
+}
+
+inline void qc_write_kept_range(__global const uint* restrict tris, uint begin, uint end,
+                                __global const uchar* restrict fates, __global const uint* restrict remap,
+                                __global uint* restrict indices, ulong o) {
+  for (uint id = begin; id < end; ++id) {
+    if (fates[id] != 0) continue;
+    indices[3 * o] = remap[tris[3 * (ulong)id]];
+    indices[3 * o + 1] = remap[tris[3 * (ulong)id + 1]];
+    indices[3 * o + 2] = remap[tris[3 * (ulong)id + 2]];
     ++o;
   }
-  if (end == cell_count) out[QC_DD_USED] = o;
 }
 
 /* Kept triangles in input order, corners renumbered, in input corner order,
@@ -293,15 +254,8 @@ __kernel void write_kept(__global const uint* restrict tris, uint n, uint blocks
   ulong o = 0;
   for (uint r = 0; r < rows; ++r)
     for (uint b = 0; b < b0; ++b) o += counts[3 * (r * blocks + b)];
-  __global uint* indices = out + idx_offset;
   const uint end = (uint)min((ulong)n, (ulong)b1 * QC_DEDUPE_BLOCK);
-  for (uint id = b0 * QC_DEDUPE_BLOCK; id < end; ++id) {
-    if (fates[id] != 0) continue;
-    indices[3 * o] = remap[tris[3 * (ulong)id]];
-    indices[3 * o + 1] = remap[tris[3 * (ulong)id + 1]];
-    indices[3 * o + 2] = remap[tris[3 * (ulong)id + 2]];
-    ++o;
-  }
+  qc_write_kept_range(tris, b0 * QC_DEDUPE_BLOCK, end, fates, remap, out + idx_offset, o);
   if (b1 == blocks) {
     uint kept = 0, duplicate = 0, opposite = 0;
     for (uint j = 0; j < rows * blocks; ++j) {
@@ -313,4 +267,62 @@ __kernel void write_kept(__global const uint* restrict tris, uint n, uint blocks
     out[QC_DD_DUPLICATE] = duplicate;
     out[QC_DD_OPPOSITE] = opposite;
   }
+}
+
+/* Probing past the home slot, kept out of dedupe_one's common path. */
+inline int qc_insert_past_home(__global const uint* restrict tris, __global ulong* restrict slots, uint cap_mask,
+                               uchar epoch, uint id, uint3 t, ulong key, uint home) {
+  for (uint probe = 0, i = home;;) {
+    i = qc_next_probe(t, i, probe++, cap_mask);
+    const ulong s = slots[i];
+    if ((uchar)(s >> 56) != epoch) {
+      slots[i] = key | id;
+      return 1;
+    }
+    if ((s & QC_SLOT_HI) == key && qc_same(qc_canonical_of(tris, (uint)s), t)) return 0;
+  }
+}
+
+/* The whole stage in one item, on a device with one compute unit (PoCL's
+ * basic device, which runs small dedupes) and without drop_opposite: insert
+ * and decide, number the used cells, write the kept triangles, in one
+ * command. At 10k triangles this is the stage's whole time, so per
+ * triangle it does the least it can: one region (no region test), counts
+ * in registers, used marks from the rotated triple, and probing past the
+ * home slot off the common path (the host gives the table two slots per
+ * triangle, so most homes are free). Same outcome as the owned insert with
+ * `decide` followed by number_used and write_kept. */
+__kernel void dedupe_one(__global const uint* restrict tris, uint n, uint cell_count, __global ulong* restrict slots,
+                         ulong scale, uint cap_mask, uchar epoch, __global uchar* restrict fates,
+                         __global uchar* restrict used, __global uint* restrict remap, __global uint* restrict out,
+                         ulong idx_offset, ulong vc_offset) {
+  if (get_global_id(0) != 0) return;
+  uint kept = 0;
+  for (uint id = 0; id < n; ++id) {
+    const uint3 t = qc_canonical_of(tris, id);
+    const ulong key = qc_slot_key(t, epoch);
+    const uint home = qc_home(t, 0, scale, cap_mask);
+    const ulong s = slots[home];
+    int first;
+    if ((uchar)(s >> 56) != epoch) {
+      slots[home] = key | id;
+      first = 1;
+    } else if ((s & QC_SLOT_HI) == key && qc_same(qc_canonical_of(tris, (uint)s), t)) {
+      first = 0;
+    } else {
+      first = qc_insert_past_home(tris, slots, cap_mask, epoch, id, t, key, home);
+    }
+    fates[id] = (uchar)(1 - first);
+    kept += first;
+    if (first) {
+      used[t.x] = epoch;
+      used[t.y] = epoch;
+      used[t.z] = epoch;
+    }
+  }
+  out[QC_DD_USED] = qc_number_used_range(used, 0, cell_count, epoch, 0, remap, out + vc_offset);
+  qc_write_kept_range(tris, 0, n, fates, remap, out + idx_offset, 0);
+  out[QC_DD_KEPT] = kept;
+  out[QC_DD_DUPLICATE] = n - kept;
+  out[QC_DD_OPPOSITE] = 0;
 }

@@ -111,7 +111,7 @@ class Backend final : public OpenClBackend {
         {"remap_filter_triangles.cl", "gather_survivors", &k_gather_survivors_},
         {"dedupe_compact.cl", "insert_triangles", &k_insert_tris_},
         {"dedupe_compact.cl", "insert_triangles_owned", &k_insert_owned_},
-        {"dedupe_compact.cl", "insert_triangles_one", &k_insert_one_},
+        {"dedupe_compact.cl", "dedupe_one", &k_dedupe_one_},
         {"dedupe_compact.cl", "classify_triangles", &k_classify_},
         {"dedupe_compact.cl", "number_used", &k_number_used_},
         {"dedupe_compact.cl", "write_kept", &k_write_kept_},
@@ -684,8 +684,8 @@ class Backend final : public OpenClBackend {
     if (cfg_.dedupe == DedupeInsert::kAtomic) owned = false;
     const uint64_t regions = owned ? std::min<uint64_t>({4, next_pow2(std::max<cl_uint>(1, d.compute_units)), cell_count}) : 1;
     // One compute unit (PoCL's basic device) and no drop_opposite: one item
-    // inserts and decides in a leaner kernel, with two slots per triangle
-    // like the atomic insert (most homes free, less probing).
+    // does the whole stage in one command (dedupe_one), with two slots per
+    // triangle like the atomic insert (most homes free, less probing).
     const bool one = owned && regions == 1 && !drop_opposite;
     const cl_uint cells_per_region = cl_uint((cell_count + regions - 1) / regions);
     const uint64_t region_cap = owned && !one ? next_pow2(n + 1) : next_pow2(std::max<uint64_t>(16, 2 * n));
@@ -728,52 +728,56 @@ class Backend final : public OpenClBackend {
     cl_mem outm = dd_out_.mem.get();
 
     if (one) {
-      if (Status s = set_args(k_insert_one_.get(), tris.get(), cl_uint(n), dd_table_.mem.get(), scale, cap_mask, epoch,
-                              blocks, fates_.mem.get(), used_.mem.get(), block_counts3_.mem.get());
+      if (Status s = set_args(k_dedupe_one_.get(), tris.get(), cl_uint(n), cl_uint(cell_count), dd_table_.mem.get(),
+                              scale, cap_mask, epoch, fates_.mem.get(), used_.mem.get(), remap_.mem.get(), outm,
+                              cl_ulong(idx_offset), cl_ulong(vc_offset));
           !s.ok())
         return s;
-      if (Status s = enqueue(k_insert_one_.get(), 1, 1); !s.ok()) return s;
-    } else if (owned) {
-      const cl_int dec = decide ? 1 : 0;
-      if (Status s = set_args(k_insert_owned_.get(), tris.get(), cl_uint(n), dd_table_.mem.get(), cl_uint(regions),
-                              cells_per_region, scale, cap_mask, epoch, dec, blocks, fates_.mem.get(), used_.mem.get(),
-                              block_counts3_.mem.get());
-          !s.ok())
-        return s;
-      if (Status s = enqueue(k_insert_owned_.get(), regions, 1); !s.ok()) return s;
+      if (Status s = enqueue(k_dedupe_one_.get(), 1, 1); !s.ok()) return s;
     } else {
-      if (Status s = set_args(k_insert_tris_.get(), tris.get(), cl_uint(n), dd_table_.mem.get(), scale, cap_mask, epoch);
-          !s.ok())
-        return s;
-      if (Status s = enqueue(k_insert_tris_.get(), n); !s.ok()) return s;
-    }
-    if (!decide) {
-      const cl_int drop = drop_opposite ? 1 : 0;
-      if (Status s = set_args(k_classify_.get(), tris.get(), cl_uint(n), dd_table_.mem.get(), cells_per_region, scale,
-                              cap_mask, epoch, drop, fates_.mem.get(), used_.mem.get(), block_counts3_.mem.get());
-          !s.ok())
-        return s;
-      if (Status s = enqueue(k_classify_.get(), blocks, kRange); !s.ok()) return s;
-    }
+      if (owned) {
+        const cl_int dec = decide ? 1 : 0;
+        if (Status s = set_args(k_insert_owned_.get(), tris.get(), cl_uint(n), dd_table_.mem.get(), cl_uint(regions),
+                                cells_per_region, scale, cap_mask, epoch, dec, blocks, fates_.mem.get(),
+                                used_.mem.get(), block_counts3_.mem.get());
+            !s.ok())
+          return s;
+        if (Status s = enqueue(k_insert_owned_.get(), regions, 1); !s.ok()) return s;
+      } else {
+        if (Status s =
+                set_args(k_insert_tris_.get(), tris.get(), cl_uint(n), dd_table_.mem.get(), scale, cap_mask, epoch);
+            !s.ok())
+          return s;
+        if (Status s = enqueue(k_insert_tris_.get(), n); !s.ok()) return s;
+      }
+      if (!decide) {
+        const cl_int drop = drop_opposite ? 1 : 0;
+        if (Status s = set_args(k_classify_.get(), tris.get(), cl_uint(n), dd_table_.mem.get(), cells_per_region, scale,
+                                cap_mask, epoch, drop, fates_.mem.get(), used_.mem.get(), block_counts3_.mem.get());
+            !s.ok())
+          return s;
+        if (Status s = enqueue(k_classify_.get(), blocks, kRange); !s.ok()) return s;
+      }
 
-    // Used cells numbered; kept triangles written. A few items per compute
-    // unit at most: each scans what lies before its range.
-    const cl_uint units = std::max<cl_uint>(1, d.compute_units);
-    const cl_uint cell_items = cl_uint(std::clamp<size_t>(cell_count / 4096, 1, 2 * size_t(units)));
-    const cl_uint per_cells = cl_uint((cell_count + cell_items - 1) / cell_items);
-    if (Status s = set_args(k_number_used_.get(), used_.mem.get(), cl_uint(cell_count), per_cells, epoch,
-                            remap_.mem.get(), outm, cl_ulong(vc_offset));
-        !s.ok())
-      return s;
-    if (Status s = enqueue(k_number_used_.get(), cell_items, kRange); !s.ok()) return s;
-    const cl_uint tri_items = std::min<cl_uint>(blocks, 2 * units);
-    const cl_uint blocks_per_item = (blocks + tri_items - 1) / tri_items;
-    if (Status s = set_args(k_write_kept_.get(), tris.get(), cl_uint(n), blocks_per_item, blocks, rows,
-                            block_counts3_.mem.get(), fates_.mem.get(), remap_.mem.get(), outm, cl_ulong(idx_offset));
-        !s.ok())
-      return s;
-    if (Status s = enqueue(k_write_kept_.get(), (blocks + blocks_per_item - 1) / blocks_per_item, kRange); !s.ok())
-      return s;
+      // Used cells numbered; kept triangles written. A few items per compute
+      // unit at most: each scans what lies before its range.
+      const cl_uint units = std::max<cl_uint>(1, d.compute_units);
+      const cl_uint cell_items = cl_uint(std::clamp<size_t>(cell_count / 4096, 1, 2 * size_t(units)));
+      const cl_uint per_cells = cl_uint((cell_count + cell_items - 1) / cell_items);
+      if (Status s = set_args(k_number_used_.get(), used_.mem.get(), cl_uint(cell_count), per_cells, epoch,
+                              remap_.mem.get(), outm, cl_ulong(vc_offset));
+          !s.ok())
+        return s;
+      if (Status s = enqueue(k_number_used_.get(), cell_items, kRange); !s.ok()) return s;
+      const cl_uint tri_items = std::min<cl_uint>(blocks, 2 * units);
+      const cl_uint blocks_per_item = (blocks + tri_items - 1) / tri_items;
+      if (Status s = set_args(k_write_kept_.get(), tris.get(), cl_uint(n), blocks_per_item, blocks, rows,
+                              block_counts3_.mem.get(), fates_.mem.get(), remap_.mem.get(), outm, cl_ulong(idx_offset));
+          !s.ok())
+        return s;
+      if (Status s = enqueue(k_write_kept_.get(), (blocks + blocks_per_item - 1) / blocks_per_item, kRange); !s.ok())
+        return s;
+    }
 
     // The one wait.
     cl_int err = CL_SUCCESS;
@@ -1105,7 +1109,7 @@ class Backend final : public OpenClBackend {
   Kernel k_insert_keys_, k_rank_keys_, k_cells_from_slots_, k_acc_private_, k_acc_private_filtering_,
       k_merge_tables_, k_acc_atomic_,
       k_position_sums_, k_position_sums_private_, k_solve_cells_, k_vertex_min_, k_vertex_pick_, k_block_survivors_, k_gather_survivors_,
-      k_insert_tris_, k_insert_owned_, k_insert_one_, k_classify_, k_number_used_, k_write_kept_;
+      k_insert_tris_, k_insert_owned_, k_dedupe_one_, k_classify_, k_number_used_, k_write_kept_;
 
   // The mesh.
   const float* mesh_pos_ = nullptr;

@@ -172,17 +172,14 @@ __kernel void insert_triangles(__global const uint* restrict tris, uint n, __glo
   }
 }
 
-/* After an insert that did not decide: per block of QC_DEDUPE_BLOCK
- * triangles (one item each), fates, counts in row 0 and used marks. */
-__kernel void classify_triangles(__global const uint* restrict tris, uint n, __global const ulong* restrict table,
-                                 uint cells_per_region, ulong scale, uint cap_mask, uchar epoch, int drop_opposite,
-                                 __global uchar* restrict fates, __global uchar* restrict used,
-                                 __global uint* restrict counts) {
-  ulong begin, end;
-  qc_range(n, QC_DEDUPE_BLOCK, &begin, &end);
-  if (begin >= n) return;
+/* Fates, used marks and (kept, duplicate, opposite) counts of triangles
+ * [begin, end) once the table holds every class. */
+inline uint3 qc_classify_range(__global const uint* restrict tris, uint begin, uint end,
+                               __global const ulong* restrict table, uint cells_per_region, ulong scale,
+                               uint cap_mask, uchar epoch, int drop_opposite, __global uchar* restrict fates,
+                               __global uchar* restrict used) {
   uint kept = 0, duplicate = 0, opposite = 0;
-  for (uint id = (uint)begin; id < (uint)end; ++id) {
+  for (uint id = begin; id < end; ++id) {
     const uint3 t = qc_canonical_of(tris, id);
     const uint first = qc_first_of(tris, table, cells_per_region, scale, cap_mask, epoch, t);
     int f = id == first ? 0 : 1;
@@ -196,10 +193,24 @@ __kernel void classify_triangles(__global const uint* restrict tris, uint n, __g
     opposite += f == 2;
     if (f == 0) qc_mark_used(tris, id, used, epoch);
   }
+  return (uint3)(kept, duplicate, opposite);
+}
+
+/* After an insert that did not decide: per block of QC_DEDUPE_BLOCK
+ * triangles (one item each), fates, counts in row 0 and used marks. */
+__kernel void classify_triangles(__global const uint* restrict tris, uint n, __global const ulong* restrict table,
+                                 uint cells_per_region, ulong scale, uint cap_mask, uchar epoch, int drop_opposite,
+                                 __global uchar* restrict fates, __global uchar* restrict used,
+                                 __global uint* restrict counts) {
+  ulong begin, end;
+  qc_range(n, QC_DEDUPE_BLOCK, &begin, &end);
+  if (begin >= n) return;
+  const uint3 c = qc_classify_range(tris, (uint)begin, (uint)end, table, cells_per_region, scale, cap_mask, epoch,
+                                    drop_opposite, fates, used);
   const size_t g = get_global_id(0);
-  counts[3 * g] = kept;
-  counts[3 * g + 1] = duplicate;
-  counts[3 * g + 2] = opposite;
+  counts[3 * g] = c.x;
+  counts[3 * g + 1] = c.y;
+  counts[3 * g + 2] = c.z;
 }
 
 /* Used cells numbered in cell order: remap[c] = output vertex of cell c,
@@ -269,7 +280,9 @@ __kernel void write_kept(__global const uint* restrict tris, uint n, uint blocks
   }
 }
 
-/* Probing past the home slot, kept out of dedupe_one's common path. */
+/* Inserts triangle id (class t) unless its class is there; whether it was
+ * new. The home slot is tried inline, probing past it is kept out of the
+ * common path. */
 inline int qc_insert_past_home(__global const uint* restrict tris, __global ulong* restrict slots, uint cap_mask,
                                uchar epoch, uint id, uint3 t, ulong key, uint home) {
   for (uint probe = 0, i = home;;) {
@@ -282,47 +295,57 @@ inline int qc_insert_past_home(__global const uint* restrict tris, __global ulon
     if ((s & QC_SLOT_HI) == key && qc_same(qc_canonical_of(tris, (uint)s), t)) return 0;
   }
 }
+__attribute__((always_inline)) inline int qc_insert_one(__global const uint* restrict tris,
+                                                        __global ulong* restrict slots, ulong scale, uint cap_mask,
+                                                        uchar epoch, uint id, uint3 t) {
+  const ulong key = qc_slot_key(t, epoch);
+  const uint home = qc_home(t, 0, scale, cap_mask);
+  const ulong s = slots[home];
+  if ((uchar)(s >> 56) != epoch) {
+    slots[home] = key | id;
+    return 1;
+  }
+  if ((s & QC_SLOT_HI) == key && qc_same(qc_canonical_of(tris, (uint)s), t)) return 0;
+  return qc_insert_past_home(tris, slots, cap_mask, epoch, id, t, key, home);
+}
 
 /* The whole stage in one item, on a device with one compute unit (PoCL's
- * basic device, which runs small dedupes) and without drop_opposite: insert
- * and decide, number the used cells, write the kept triangles, in one
- * command. At 10k triangles this is the stage's whole time, so per
- * triangle it does the least it can: one region (no region test), counts
- * in registers, used marks from the rotated triple, and probing past the
- * home slot off the common path (the host gives the table two slots per
- * triangle, so most homes are free). Same outcome as the owned insert with
- * `decide` followed by number_used and write_kept. */
+ * basic device, which runs small dedupes): insert, classify, number the
+ * used cells, write the kept triangles, in one command. At 10k triangles
+ * this is the stage's whole time, so per triangle it does the least it can:
+ * one region (no region test), counts in registers, and without
+ * drop_opposite each triangle's fate decided as it is inserted (a class's
+ * first triangle is the first one seen), with used marks from the rotated
+ * triple. The host gives the table two slots per triangle, so most homes
+ * are free. Same outcome as the multi-item kernels above. */
 __kernel void dedupe_one(__global const uint* restrict tris, uint n, uint cell_count, __global ulong* restrict slots,
-                         ulong scale, uint cap_mask, uchar epoch, __global uchar* restrict fates,
+                         ulong scale, uint cap_mask, uchar epoch, int drop_opposite, __global uchar* restrict fates,
                          __global uchar* restrict used, __global uint* restrict remap, __global uint* restrict out,
                          ulong idx_offset, ulong vc_offset) {
   if (get_global_id(0) != 0) return;
-  uint kept = 0;
-  for (uint id = 0; id < n; ++id) {
-    const uint3 t = qc_canonical_of(tris, id);
-    const ulong key = qc_slot_key(t, epoch);
-    const uint home = qc_home(t, 0, scale, cap_mask);
-    const ulong s = slots[home];
-    int first;
-    if ((uchar)(s >> 56) != epoch) {
-      slots[home] = key | id;
-      first = 1;
-    } else if ((s & QC_SLOT_HI) == key && qc_same(qc_canonical_of(tris, (uint)s), t)) {
-      first = 0;
-    } else {
-      first = qc_insert_past_home(tris, slots, cap_mask, epoch, id, t, key, home);
+  uint3 counts;
+  if (drop_opposite) {
+    /* Whether a class's reversed class came earlier needs every class in. */
+    for (uint id = 0; id < n; ++id) qc_insert_one(tris, slots, scale, cap_mask, epoch, id, qc_canonical_of(tris, id));
+    counts = qc_classify_range(tris, 0, n, slots, cell_count, scale, cap_mask, epoch, 1, fates, used);
+  } else {
+    uint kept = 0;
+    for (uint id = 0; id < n; ++id) {
+      const uint3 t = qc_canonical_of(tris, id);
+      const int first = qc_insert_one(tris, slots, scale, cap_mask, epoch, id, t);
+      fates[id] = (uchar)(1 - first);
+      kept += first;
+      if (first) {
+        used[t.x] = epoch;
+        used[t.y] = epoch;
+        used[t.z] = epoch;
+      }
     }
-    fates[id] = (uchar)(1 - first);
-    kept += first;
-    if (first) {
-      used[t.x] = epoch;
-      used[t.y] = epoch;
-      used[t.z] = epoch;
-    }
+    counts = (uint3)(kept, n - kept, 0);
   }
   out[QC_DD_USED] = qc_number_used_range(used, 0, cell_count, epoch, 0, remap, out + vc_offset);
   qc_write_kept_range(tris, 0, n, fates, remap, out + idx_offset, 0);
-  out[QC_DD_KEPT] = kept;
-  out[QC_DD_DUPLICATE] = n - kept;
-  out[QC_DD_OPPOSITE] = 0;
+  out[QC_DD_KEPT] = counts.x;
+  out[QC_DD_DUPLICATE] = counts.y;
+  out[QC_DD_OPPOSITE] = counts.z;
 }

@@ -683,10 +683,10 @@ class Backend final : public OpenClBackend {
     if (cfg_.dedupe == DedupeInsert::kOwned) owned = true;
     if (cfg_.dedupe == DedupeInsert::kAtomic) owned = false;
     const uint64_t regions = owned ? std::min<uint64_t>({4, next_pow2(std::max<cl_uint>(1, d.compute_units)), cell_count}) : 1;
-    // One compute unit (PoCL's basic device) and no drop_opposite: one item
-    // does the whole stage in one command (dedupe_one), with two slots per
-    // triangle like the atomic insert (most homes free, less probing).
-    const bool one = owned && regions == 1 && !drop_opposite;
+    // One compute unit (PoCL's basic device): one item does the whole stage
+    // in one command (dedupe_one), with two slots per triangle like the
+    // atomic insert (most homes free, less probing).
+    const bool one = owned && regions == 1;
     const cl_uint cells_per_region = cl_uint((cell_count + regions - 1) / regions);
     const uint64_t region_cap = owned && !one ? next_pow2(n + 1) : next_pow2(std::max<uint64_t>(16, 2 * n));
     const uint64_t cap = region_cap * regions;
@@ -728,8 +728,9 @@ class Backend final : public OpenClBackend {
     cl_mem outm = dd_out_.mem.get();
 
     if (one) {
+      const cl_int drop = drop_opposite ? 1 : 0;
       if (Status s = set_args(k_dedupe_one_.get(), tris.get(), cl_uint(n), cl_uint(cell_count), dd_table_.mem.get(),
-                              scale, cap_mask, epoch, fates_.mem.get(), used_.mem.get(), remap_.mem.get(), outm,
+                              scale, cap_mask, epoch, drop, fates_.mem.get(), used_.mem.get(), remap_.mem.get(), outm,
                               cl_ulong(idx_offset), cl_ulong(vc_offset));
           !s.ok())
         return s;

@@ -9,17 +9,18 @@
 # Not run under the sanitizers: PoCL's JIT in an ASan process is out of scope.
 get_property(qc_have_opencl GLOBAL PROPERTY QUADCELL_HAVE_OPENCL)
 if(qc_have_opencl AND NOT QUADCELL_SANITIZE)
-  set(QC_OPENCL_TEST_ENV
-    "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/opencl-cache/pocl"
-    "QUADCELL_CL_CACHE_DIR=${CMAKE_BINARY_DIR}/opencl-cache/quadcell")
+  # The caches' directories reach the binaries as compile definitions (see
+  # opencl_test_env.cpp for why not as ctest's ENVIRONMENT).
+  set(QC_OPENCL_TEST_CACHES
+    QC_TEST_POCL_CACHE_DIR="${CMAKE_BINARY_DIR}/opencl-cache/pocl"
+    QC_TEST_QUADCELL_CL_CACHE_DIR="${CMAKE_BINARY_DIR}/opencl-cache/quadcell")
   function(qc_add_opencl_test name)
     cmake_parse_arguments(T "" "PREFIX" "SOURCES;DEFINES" ${ARGN})
-    add_executable(${name} ${T_SOURCES})
+    add_executable(${name} ${T_SOURCES} opencl_test_env.cpp)
     target_link_libraries(${name} PRIVATE qc_test_support GTest::gtest_main Eigen3::Eigen nlohmann_json::nlohmann_json)
-    target_compile_definitions(${name} PRIVATE ${QC_TEST_DEFS} ${T_DEFINES})
+    target_compile_definitions(${name} PRIVATE ${QC_TEST_DEFS} ${T_DEFINES} ${QC_OPENCL_TEST_CACHES})
     add_dependencies(${name} quadcell)
-    gtest_discover_tests(${name} TEST_PREFIX "${T_PREFIX}"
-      PROPERTIES LABELS opencl ENVIRONMENT "${QC_OPENCL_TEST_ENV}" DISCOVERY_TIMEOUT 60)
+    gtest_discover_tests(${name} TEST_PREFIX "${T_PREFIX}" PROPERTIES LABELS opencl DISCOVERY_TIMEOUT 60)
   endfunction()
   qc_add_opencl_test(test_opencl SOURCES opencl_test.cpp)
   qc_add_opencl_test(test_pipeline_opencl PREFIX "opencl." SOURCES pipeline_test.cpp DEFINES QC_TEST_BACKEND_OPENCL)

@@ -11,6 +11,16 @@ set(QC_TEST_DEFS
   QUADCELL_SHARED_DATA_DEFAULT="${PROJECT_SOURCE_DIR}/../shared/data"
   QUADCELL_TOOL="$<TARGET_FILE:quadcell>")
 
+# The environment every test binary sets before main, unless already set
+# (test_env.cpp, with QC_TEST_ENV="NAME=value|..."): the drivers' and
+# quadcell's program and pipeline caches in the build tree, so runs are
+# repeatable and do not read or fill ~/.cache (any binary may start a device
+# backend: the CPU pipeline tests check that asking for Vulkan works or fails
+# cleanly). Not ctest's ENVIRONMENT: gtest_discover_tests does not carry a list.
+file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/vulkan-cache/mesa ${CMAKE_BINARY_DIR}/vulkan-cache/quadcell)
+set(QC_TEST_CACHES
+  "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/opencl-cache/pocl|QUADCELL_CL_CACHE_DIR=${CMAKE_BINARY_DIR}/opencl-cache/quadcell|MESA_SHADER_CACHE_DIR=${CMAKE_BINARY_DIR}/vulkan-cache/mesa|QUADCELL_VK_CACHE_DIR=${CMAKE_BINARY_DIR}/vulkan-cache/quadcell")
+
 # test_support.cpp once, for every test executable (including the OpenCL and
 # Vulkan ones in tests/*.cmake).
 add_library(qc_test_support STATIC test_support.cpp)
@@ -24,9 +34,9 @@ add_dependencies(qc_test_support quadcell)
 # In the sanitizer build every test carries the label `asan`.
 function(qc_add_test name)
   cmake_parse_arguments(T "" "" "LABELS;SOURCES" ${ARGN})
-  add_executable(${name} ${T_SOURCES})
+  add_executable(${name} ${T_SOURCES} test_env.cpp)
   target_link_libraries(${name} PRIVATE qc_test_support GTest::gtest_main Eigen3::Eigen nlohmann_json::nlohmann_json)
-  target_compile_definitions(${name} PRIVATE ${QC_TEST_DEFS})
+  target_compile_definitions(${name} PRIVATE ${QC_TEST_DEFS} QC_TEST_ENV="${QC_TEST_CACHES}")
   add_dependencies(${name} quadcell)
   # One label per test: gtest_discover_tests drops the rest of a list
   # (its PROPERTIES are not list-safe). The sanitizer build labels all its

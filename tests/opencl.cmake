@@ -5,20 +5,15 @@
 #  - test_pipeline_opencl: every pipeline test (pipeline_test.cpp) again on
 #    the OpenCL backend.
 # PoCL's kernel cache and quadcell's program-binary cache live in the build
-# tree, so runs are repeatable and a warm run does not depend on ~/.cache.
+# tree (QC_TEST_CACHES, tests/CMakeLists.txt).
 # Not run under the sanitizers: PoCL's JIT in an ASan process is out of scope.
 get_property(qc_have_opencl GLOBAL PROPERTY QUADCELL_HAVE_OPENCL)
 if(qc_have_opencl AND NOT QUADCELL_SANITIZE)
-  # The caches' directories reach the binaries as compile definitions (see
-  # opencl_test_env.cpp for why not as ctest's ENVIRONMENT).
-  set(QC_OPENCL_TEST_CACHES
-    QC_TEST_POCL_CACHE_DIR="${CMAKE_BINARY_DIR}/opencl-cache/pocl"
-    QC_TEST_QUADCELL_CL_CACHE_DIR="${CMAKE_BINARY_DIR}/opencl-cache/quadcell")
   function(qc_add_opencl_test name)
     cmake_parse_arguments(T "" "PREFIX" "SOURCES;DEFINES" ${ARGN})
-    add_executable(${name} ${T_SOURCES} opencl_test_env.cpp)
+    add_executable(${name} ${T_SOURCES} test_env.cpp)
     target_link_libraries(${name} PRIVATE qc_test_support GTest::gtest_main Eigen3::Eigen nlohmann_json::nlohmann_json)
-    target_compile_definitions(${name} PRIVATE ${QC_TEST_DEFS} ${T_DEFINES} ${QC_OPENCL_TEST_CACHES})
+    target_compile_definitions(${name} PRIVATE ${QC_TEST_DEFS} ${T_DEFINES} QC_TEST_ENV="${QC_TEST_CACHES}")
     add_dependencies(${name} quadcell)
     gtest_discover_tests(${name} TEST_PREFIX "${T_PREFIX}" PROPERTIES LABELS opencl DISCOVERY_TIMEOUT 60)
   endfunction()

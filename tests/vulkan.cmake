@@ -7,23 +7,18 @@
 #    maxStorageBufferRange), and the failure paths;
 #  - test_pipeline_vulkan: every pipeline test (pipeline_test.cpp) again on
 #    the Vulkan backend.
-# Mesa's shader cache and quadcell's pipeline cache live in the build tree,
-# so runs are repeatable and a warm run does not depend on ~/.cache.
+# Mesa's shader cache and quadcell's pipeline cache live in the build tree
+# (QC_TEST_CACHES, tests/CMakeLists.txt).
 get_property(qc_have_vulkan GLOBAL PROPERTY QUADCELL_HAVE_VULKAN)
 if(qc_have_vulkan AND NOT QUADCELL_SANITIZE)
-  file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/vulkan-cache/mesa ${CMAKE_BINARY_DIR}/vulkan-cache/quadcell)
-  set(QC_VULKAN_TEST_ENV
-    "QUADCELL_VK_VALIDATION=1"
-    "MESA_SHADER_CACHE_DIR=${CMAKE_BINARY_DIR}/vulkan-cache/mesa"
-    "QUADCELL_VK_CACHE_DIR=${CMAKE_BINARY_DIR}/vulkan-cache/quadcell")
+  set(QC_VULKAN_TEST_ENV "QUADCELL_VK_VALIDATION=1|${QC_TEST_CACHES}")
   function(qc_add_vulkan_test name)
     cmake_parse_arguments(T "" "PREFIX" "SOURCES;DEFINES" ${ARGN})
-    add_executable(${name} ${T_SOURCES} vulkan_guard.cpp)
+    add_executable(${name} ${T_SOURCES} vulkan_guard.cpp test_env.cpp)
     target_link_libraries(${name} PRIVATE qc_test_support GTest::gtest_main Eigen3::Eigen nlohmann_json::nlohmann_json)
-    target_compile_definitions(${name} PRIVATE ${QC_TEST_DEFS} ${T_DEFINES})
+    target_compile_definitions(${name} PRIVATE ${QC_TEST_DEFS} ${T_DEFINES} QC_TEST_ENV="${QC_VULKAN_TEST_ENV}")
     add_dependencies(${name} quadcell)
-    gtest_discover_tests(${name} TEST_PREFIX "${T_PREFIX}"
-      PROPERTIES LABELS vulkan ENVIRONMENT "${QC_VULKAN_TEST_ENV}" DISCOVERY_TIMEOUT 60)
+    gtest_discover_tests(${name} TEST_PREFIX "${T_PREFIX}" PROPERTIES LABELS vulkan DISCOVERY_TIMEOUT 60)
   endfunction()
   qc_add_vulkan_test(test_vulkan SOURCES vulkan_test.cpp)
 
@@ -35,6 +30,6 @@ if(qc_have_vulkan AND NOT QUADCELL_SANITIZE)
   foreach(t VulkanAgreement.Generated10M)
     add_test(NAME ${t}.slow COMMAND test_vulkan --gtest_filter=${t})
     set_tests_properties(${t}.slow PROPERTIES LABELS "vulkan;slow"
-                         ENVIRONMENT "${QC_VULKAN_TEST_ENV};QUADCELL_SLOW=1")
+                         ENVIRONMENT "QUADCELL_SLOW=1")
   endforeach()
 endif()

@@ -213,11 +213,7 @@ __kernel void classify_triangles(__global const uint* restrict tris, uint n, __g
   counts[3 * g + 2] = c.z;
 }
 
-/* Used cells numbered in cell order: remap[c] = output vertex of cell c,
- * out[vc_offset + o] = the cell of output vertex o. An item's first number
- * is the count of used cells before its range, which it counts itself (a
- * byte compare per cell; cheaper on a CPU device than another command).
- * The last item writes the total. */
+/* Used cells of [begin, end) numbered from o on; returns the next number. */
 inline uint qc_number_used_range(__global const uchar* restrict used, uint begin, uint end, uchar epoch, uint o,
                                  __global uint* restrict remap, __global uint* restrict vertex_cells) {
   for (uint c = begin; c < end; ++c) {
@@ -229,6 +225,11 @@ inline uint qc_number_used_range(__global const uchar* restrict used, uint begin
   return o;
 }
 
+/* Used cells numbered in cell order: remap[c] = output vertex of cell c,
+ * out[vc_offset + o] = the cell of output vertex o. An item's first number
+ * is the count of used cells before its range, which it counts itself (a
+ * byte compare per cell; cheaper on a CPU device than another command).
+ * The last item writes the total. */
 __kernel void number_used(__global const uchar* restrict used, uint cell_count, uint per_item, uchar epoch,
                           __global uint* restrict remap, __global uint* restrict out, ulong vc_offset) {
   ulong begin, end;
@@ -240,6 +241,7 @@ __kernel void number_used(__global const uchar* restrict used, uint cell_count, 
   if (end == cell_count) out[QC_DD_USED] = o;
 }
 
+/* Kept triangles of [begin, end) written from output triangle o on. */
 inline void qc_write_kept_range(__global const uint* restrict tris, uint begin, uint end,
                                 __global const uchar* restrict fates, __global const uint* restrict remap,
                                 __global uint* restrict indices, ulong o) {

@@ -72,7 +72,11 @@ struct TempRoot {
 std::string temp_dir() {
   static TempRoot root;
   static int counter = 0;
-  fs::path p = root.path / ("t" + std::to_string(counter++));
+  // Appended, not "t" + std::to_string(...): that form's insert draws a
+  // GCC 12 -Wrestrict false positive.
+  std::string name = "t";
+  name += std::to_string(counter++);
+  fs::path p = root.path / name;
   fs::create_directories(p);
   return p.string();
 }

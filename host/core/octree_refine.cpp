@@ -11,7 +11,6 @@
 namespace qc {
 namespace {
 
-constexpr uint64_t kNoNode = UINT64_MAX;
 inline uint32_t node_level(uint64_t n) { return uint32_t(n >> 32); }
 inline uint32_t node_index(uint64_t n) { return uint32_t(n); }
 

@@ -98,6 +98,37 @@ inline void qc_mark_used(__global const uint* tris, uint id, __global uchar* use
   used[tris[3 * (ulong)id + 2]] = epoch;
 }
 
+/* Probing past the home slot, off qc_insert_owned's common path. */
+inline int qc_insert_past_home(__global const uint* restrict tris, __global ulong* restrict slots, uint cap_mask,
+                               uchar epoch, uint id, uint3 t, ulong key, uint home) {
+  for (uint probe = 0, i = home;;) {
+    i = qc_next_probe(t, i, probe++, cap_mask);
+    const ulong s = slots[i];
+    if ((uchar)(s >> 56) != epoch) {
+      slots[i] = key | id;
+      return 1;
+    }
+    if ((s & QC_SLOT_HI) == key && qc_same(qc_canonical_of(tris, (uint)s), t)) return 0;
+  }
+}
+/* Inserts triangle id (class t) into its region's slots (the region's cells
+ * start at region_first) unless its class is there; whether it was new. Plain
+ * stores: the caller owns the region. The home slot is tried inline, probing
+ * past it is kept out of the common path. */
+__attribute__((always_inline)) inline int qc_insert_owned(__global const uint* restrict tris,
+                                                          __global ulong* restrict slots, uint region_first,
+                                                          ulong scale, uint cap_mask, uchar epoch, uint id, uint3 t) {
+  const ulong key = qc_slot_key(t, epoch);
+  const uint home = qc_home(t, region_first, scale, cap_mask);
+  const ulong s = slots[home];
+  if ((uchar)(s >> 56) != epoch) {
+    slots[home] = key | id;
+    return 1;
+  }
+  if ((s & QC_SLOT_HI) == key && qc_same(qc_canonical_of(tris, (uint)s), t)) return 0;
+  return qc_insert_past_home(tris, slots, cap_mask, epoch, id, t, key, home);
+}
+
 /* Insert (CPU devices), one item per region: the item walks every triangle
  * in order and inserts those of its region with plain stores, so a class's
  * first triangle is simply the first one seen and no atomics are needed
@@ -122,21 +153,7 @@ __kernel void insert_triangles_owned(__global const uint* restrict tris, uint n,
     const uint x = tris[3 * (ulong)id], y = tris[3 * (ulong)id + 1], z = tris[3 * (ulong)id + 2];
     const uint m = min(x, min(y, z));
     if (m < lo || m >= hi) continue;
-    const uint3 t = qc_canonical(x, y, z);
-    const ulong key = qc_slot_key(t, epoch);
-    int first = 1;
-    uint i = qc_home(t, lo, scale, cap_mask);
-    for (uint probe = 0;; i = qc_next_probe(t, i, probe++, cap_mask)) {
-      const ulong s = slots[i];
-      if ((uchar)(s >> 56) != epoch) {
-        slots[i] = key | id;
-        break;
-      }
-      if ((s & QC_SLOT_HI) == key && qc_same(qc_canonical_of(tris, (uint)s), t)) {
-        first = 0;
-        break;
-      }
-    }
+    const int first = qc_insert_owned(tris, slots, lo, scale, cap_mask, epoch, id, qc_canonical(x, y, z));
     if (!decide) continue;
     fates[id] = first ? 0 : 1;
     row[3 * (id / QC_DEDUPE_BLOCK) + (first ? 0 : 1)] += 1;
@@ -282,35 +299,6 @@ __kernel void write_kept(__global const uint* restrict tris, uint n, uint blocks
   }
 }
 
-/* Inserts triangle id (class t) unless its class is there; whether it was
- * new. The home slot is tried inline, probing past it is kept out of the
- * common path. */
-inline int qc_insert_past_home(__global const uint* restrict tris, __global ulong* restrict slots, uint cap_mask,
-                               uchar epoch, uint id, uint3 t, ulong key, uint home) {
-  for (uint probe = 0, i = home;;) {
-    i = qc_next_probe(t, i, probe++, cap_mask);
-    const ulong s = slots[i];
-    if ((uchar)(s >> 56) != epoch) {
-      slots[i] = key | id;
-      return 1;
-    }
-    if ((s & QC_SLOT_HI) == key && qc_same(qc_canonical_of(tris, (uint)s), t)) return 0;
-  }
-}
-__attribute__((always_inline)) inline int qc_insert_one(__global const uint* restrict tris,
-                                                        __global ulong* restrict slots, ulong scale, uint cap_mask,
-                                                        uchar epoch, uint id, uint3 t) {
-  const ulong key = qc_slot_key(t, epoch);
-  const uint home = qc_home(t, 0, scale, cap_mask);
-  const ulong s = slots[home];
-  if ((uchar)(s >> 56) != epoch) {
-    slots[home] = key | id;
-    return 1;
-  }
-  if ((s & QC_SLOT_HI) == key && qc_same(qc_canonical_of(tris, (uint)s), t)) return 0;
-  return qc_insert_past_home(tris, slots, cap_mask, epoch, id, t, key, home);
-}
-
 /* The whole stage in one item, on a device with one compute unit (PoCL's
  * basic device, which runs small dedupes): insert, classify, number the
  * used cells, write the kept triangles, in one command. At 10k triangles
@@ -328,13 +316,14 @@ __kernel void dedupe_one(__global const uint* restrict tris, uint n, uint cell_c
   uint3 counts;
   if (drop_opposite) {
     /* Whether a class's reversed class came earlier needs every class in. */
-    for (uint id = 0; id < n; ++id) qc_insert_one(tris, slots, scale, cap_mask, epoch, id, qc_canonical_of(tris, id));
+    for (uint id = 0; id < n; ++id)
+      qc_insert_owned(tris, slots, 0, scale, cap_mask, epoch, id, qc_canonical_of(tris, id));
     counts = qc_classify_range(tris, 0, n, slots, cell_count, scale, cap_mask, epoch, 1, fates, used);
   } else {
     uint kept = 0;
     for (uint id = 0; id < n; ++id) {
       const uint3 t = qc_canonical_of(tris, id);
-      const int first = qc_insert_one(tris, slots, scale, cap_mask, epoch, id, t);
+      const int first = qc_insert_owned(tris, slots, 0, scale, cap_mask, epoch, id, t);
       fates[id] = (uchar)(1 - first);
       kept += first;
       if (first) {

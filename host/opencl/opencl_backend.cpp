@@ -727,8 +727,8 @@ class Backend final : public OpenClBackend {
     if (Status s = ensure_host_output(&dd_out_, out_words); !s.ok()) return s;
     cl_mem outm = dd_out_.mem.get();
 
+    const cl_int drop = drop_opposite ? 1 : 0;
     if (one) {
-      const cl_int drop = drop_opposite ? 1 : 0;
       if (Status s = set_args(k_dedupe_one_.get(), tris.get(), cl_uint(n), cl_uint(cell_count), dd_table_.mem.get(),
                               scale, cap_mask, epoch, drop, fates_.mem.get(), used_.mem.get(), remap_.mem.get(), outm,
                               cl_ulong(idx_offset), cl_ulong(vc_offset));
@@ -752,7 +752,6 @@ class Backend final : public OpenClBackend {
         if (Status s = enqueue(k_insert_tris_.get(), n); !s.ok()) return s;
       }
       if (!decide) {
-        const cl_int drop = drop_opposite ? 1 : 0;
         if (Status s = set_args(k_classify_.get(), tris.get(), cl_uint(n), dd_table_.mem.get(), cells_per_region, scale,
                                 cap_mask, epoch, drop, fates_.mem.get(), used_.mem.get(), block_counts3_.mem.get());
             !s.ok())
@@ -1175,10 +1174,13 @@ class IdleBackends {
   IdlePool<Backend> pool_;
 };
 
-// Below this many triangles a dedupe runs on the small-work device. Measured
-// on PoCL (BM_dedupe_compact/opencl, 2-core VM): at 1M input triangles (9.9k
-// survivors) basic took 0.092-0.096 ms and pthread 0.16-0.23 ms; at 10M
-// (100k survivors) basic 2.08-2.15 ms and pthread 1.35-1.37 ms.
+// Below this many triangles a dedupe runs on the small-work device. Set on
+// PoCL (BM_dedupe_compact/opencl, 2-core VM) with the three-command form on
+// basic: at 1M input triangles (9.9k survivors) basic took 0.092-0.096 ms and
+// pthread 0.16-0.23 ms; at 10M (100k survivors) basic 2.08-2.15 ms and
+// pthread 1.35-1.37 ms. With dedupe_one, basic takes 0.060-0.093 ms at 1M and
+// 1.18-1.29 ms at 10M (pthread 1.18-1.48 there), so the crossover now lies
+// above 100k; the threshold has not been raised.
 constexpr size_t kSmallDedupe = 32768;
 
 // What create_backend hands out: a backend on loan, given back on
@@ -1187,7 +1189,7 @@ constexpr size_t kSmallDedupe = 32768;
 // threads and the host waits to be woken: 38 us a round trip back to back,
 // 78 us after an idle millisecond (BM_opencl_round_trip), as long as the
 // reference's whole dedupe at 1M. basic runs the same kernels on the calling
-// thread (under 1 us a round trip).
+// thread (under 2 us a round trip).
 class Lease final : public OpenClBackend {
  public:
   Lease(std::unique_ptr<Backend> b, std::unique_ptr<Backend> small) : b_(std::move(b)), small_(std::move(small)) {}

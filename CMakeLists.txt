@@ -17,7 +17,7 @@ endif()
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 # One result on every backend needs the per-triangle float maths to round the
-# same way everywhere: no FMA contraction, no fast-math (see DESIGN.md, "One
+# same way everywhere: no FMA contraction, no fast-math (see docs/design.md, "One
 # result, every backend"). No -march=native for the same reason.
 add_compile_options(-Wall -Wextra -Wshadow -ffp-contract=off -fno-fast-math)
 
@@ -26,6 +26,9 @@ if(QUADCELL_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+# Imported targets are seen by every directory: the layers in host/ name
+# each other's (OpenCL, Embree) through their usage requirements.
+set(CMAKE_FIND_PACKAGE_TARGETS_GLOBAL ON)
 find_package(Threads REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(BZip2 REQUIRED)
@@ -33,25 +36,8 @@ find_package(TinyGLTF REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(nlohmann_json REQUIRED)
 
-# --- the library: core (backend-neutral), cpu (reference backend), io ---------
-file(GLOB QC_CORE_SOURCES CONFIGURE_DEPENDS host/core/*.cpp)
-file(GLOB QC_CPU_SOURCES CONFIGURE_DEPENDS host/cpu/*.cpp)
-file(GLOB QC_IO_SOURCES CONFIGURE_DEPENDS host/io/*.cpp)
-file(GLOB QC_STREAM_SOURCES CONFIGURE_DEPENDS host/stream/*.cpp)
-add_library(quadcell_lib STATIC ${QC_CORE_SOURCES} ${QC_CPU_SOURCES} ${QC_IO_SOURCES} ${QC_STREAM_SOURCES})
-target_include_directories(quadcell_lib PUBLIC host/include PRIVATE host)
-target_link_libraries(quadcell_lib PUBLIC Threads::Threads PRIVATE ZLIB::ZLIB BZip2::BZip2 TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json)
-target_compile_definitions(quadcell_lib PRIVATE QUADCELL_VERSION="${PROJECT_VERSION}")
-add_subdirectory(host/opencl)
-add_subdirectory(host/vulkan)
-
-add_subdirectory(host/error)
-
-# --- the tool -----------------------------------------------------------------
-file(GLOB QC_APP_SOURCES CONFIGURE_DEPENDS host/app/*.cpp)
-add_executable(quadcell ${QC_APP_SOURCES})
-target_include_directories(quadcell PRIVATE host)
-target_link_libraries(quadcell PRIVATE quadcell_lib quadcell_error nlohmann_json::nlohmann_json CLI11::CLI11)
+# --- the layers, the libraries and the tool (host/CMakeLists.txt) --------------
+add_subdirectory(host)
 
 if(QUADCELL_BUILD_TESTS)
   enable_testing()

@@ -7,8 +7,7 @@ find_package(meshoptimizer REQUIRED)
 
 file(GLOB QC_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(quadcell_bench ${QC_BENCH_SOURCES})
-# host/ for the stage functions (cpu/stages.h) and their buffer types (core/).
-target_include_directories(quadcell_bench PRIVATE ${PROJECT_SOURCE_DIR}/host)
-target_link_libraries(quadcell_bench PRIVATE quadcell_lib benchmark::benchmark
+# quadcell_internals: the stage functions (cpu/stages.h), their buffer
+# types, and the measurement (bench_measure.cpp).
+target_link_libraries(quadcell_bench PRIVATE quadcell_internals benchmark::benchmark
                       meshoptimizer::meshoptimizer)
-target_link_libraries(quadcell_bench PRIVATE quadcell_error)  # bench_measure.cpp

@@ -1,4 +1,4 @@
-// Error measurement (host/error): the two-sided Metro-style distance between
+// Error measurement (host/measure): the two-sided Metro-style distance between
 // the generated 1M-triangle blob and its 1% simplification, as
 // `quadcell simplify --measure` and `quadcell measure` run it, and the
 // Embree scene build it stands on.
@@ -12,8 +12,9 @@
 #include <memory>
 
 #include "bench_common.h"
-#include "error/embree_scene.h"
-#include "error/measure.h"
+#include "measure/embree_scene.h"
+#include "measure/sample_plan.h"
+#include <quadcell/measure.h>
 
 namespace qc::bench {
 namespace {

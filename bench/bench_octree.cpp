@@ -116,9 +116,9 @@ void BM_simplify_octree(benchmark::State& state) {
   }
   state.SetItemsProcessed(int64_t(mesh->triangle_count()) * state.iterations());
   state.counters["output_triangles"] = double(out.triangle_count());
-  state.counters["octree_MB"] = double(stats.octree_bytes) / 1e6;
+  state.counters["octree_MB"] = double(stats.octree.bytes) / 1e6;
   state.counters["cut_searches"] = double(stats.grid_searches);
-  state.counters["measurements"] = double(stats.octree_refine_measurements);
+  state.counters["measurements"] = double(stats.octree.refine_measurements);
 }
 BENCHMARK(BM_simplify_octree)
     ->Args({kSmall, 0})

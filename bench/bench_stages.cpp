@@ -1,9 +1,9 @@
-// The CPU reference stages one at a time (host/cpu/stages.h), on the same
+// The CPU reference stages one at a time (host/backends/cpu/stages.h), on the same
 // generated meshes and at the grid BM_simplify_cpu's search picks for 1% of
 // the input, so the stage times add up to (most of) one end-to-end run.
 // Names follow the stages: BM_<stage>/cpu/<input triangles>.
 //
-// Each stage is timed from the state the driver (host/core/pipeline.cpp)
+// Each stage is timed from the state the driver (host/simplify/simplify.cpp)
 // hands it: the earlier stages are run once in setup, and buffers keep their
 // capacity between iterations, as they do between the driver's search runs.
 #include <algorithm>

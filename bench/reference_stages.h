@@ -7,7 +7,7 @@
 #include <string>
 
 #include "bench_common.h"
-#include "core/backend.h"
+#include "pipeline/backend.h"
 #include "core/grid.h"
 #include "cpu/stages.h"
 

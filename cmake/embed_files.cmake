@@ -6,7 +6,7 @@
 # The generated file defines, in namespace <ns>,
 #   struct EmbeddedFile { const char* name; const unsigned char* data; size_t size; };
 #   extern const EmbeddedFile kEmbeddedFiles[]; extern const size_t kEmbeddedFileCount;
-# (declared for users in host/opencl/embedded_files.h). Each entry is named by
+# (declared for users in host/backends/opencl/embedded_files.h). Each entry is named by
 # the file's base name. The custom command depends on every input, so editing
 # a .cl file regenerates the .cpp and relinks.
 #

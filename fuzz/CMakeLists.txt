@@ -6,7 +6,9 @@ if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
 endif()
 
 # The readers alone, built again with coverage instrumentation so libFuzzer
-# can steer; quadcell_lib itself stays as the tests use it.
+# can steer; quadcell_lib itself stays as the tests use it. The glob takes in
+# the per-format parsers (ply_reader.cpp, obj_parser.cpp, stl_parser.cpp),
+# which the in-core readers and the streams below share.
 file(GLOB QC_FUZZ_IO_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/host/io/*.cpp)
 add_library(quadcell_io_fuzz STATIC ${QC_FUZZ_IO_SOURCES})
 target_include_directories(quadcell_io_fuzz PUBLIC ${PROJECT_SOURCE_DIR}/host/include ${PROJECT_SOURCE_DIR}/host)
@@ -69,7 +71,7 @@ endforeach()
 # the in-core reader (fuzz_stream.cpp). The stream's sources are built
 # instrumented too, over the instrumented readers.
 add_library(quadcell_stream_fuzz STATIC ${PROJECT_SOURCE_DIR}/host/stream/triangle_stream.cpp
-                                        ${PROJECT_SOURCE_DIR}/host/cpu/parallel.cpp)
+                                        ${PROJECT_SOURCE_DIR}/host/core/parallel.cpp)
 target_include_directories(quadcell_stream_fuzz PUBLIC ${PROJECT_SOURCE_DIR}/host/include ${PROJECT_SOURCE_DIR}/host)
 target_compile_options(quadcell_stream_fuzz PRIVATE -fsanitize=fuzzer-no-link)
 target_link_libraries(quadcell_stream_fuzz PUBLIC quadcell_io_fuzz Threads::Threads)

@@ -1,4 +1,4 @@
-/* Stage 2 (mirrors host/cpu/accumulate_quadrics.cpp and triangle_quadric in
+/* Stage 2 (mirrors host/backends/cpu/accumulate_quadrics.cpp and triangle_quadric in
  * host/core/quadric.h): each triangle's float plane quadric, in the same
  * operation order, truncated to 64-bit fixed point and added to its corners'
  * cells. Integer sums are associative, so both strategies give the CPU's bits:
@@ -17,11 +17,12 @@
 /* triangle_quadric, operation for operation, kept in registers: the fixed
  * point terms come back as a long8 (A00 A01 A02 A11 A12 A22 B0 B1) and a
  * long3 (B2 C W). Written without private arrays on purpose: PoCL's LLVM
- * spilled the array form to the stack and reloaded it with wider loads than
- * the stores (a store-forwarding stall per term), which made this stage ~3x
- * slower per core than the same C++. Multiplying by the power-of-two factor
- * is exact and convert_long*_rtz truncates, as the C++ cast does. Returns 0
- * for no area. */
+ * spills the array form to the stack and reloads it with wider loads than
+ * the stores (a store-forwarding stall per term), which makes this stage
+ * several times slower per core than the same C++
+ * (docs/design.md#what-the-kernels-cost-on-cpu-drivers). Multiplying by the
+ * power-of-two factor is exact and convert_long*_rtz truncates, as the C++
+ * cast does. Returns 0 for no area. */
 inline int qc_triangle_fixed(const float3 u0, const float3 u1, const float3 u2, uint weight_mode, float factor,
                              long8* lo, long3* hi) {
   const float e1x = u1.x - u0.x, e1y = u1.y - u0.y, e1z = u1.z - u0.z;

@@ -1,4 +1,4 @@
-/* Stage 1 (mirrors host/cpu/bin_vertices.cpp): every referenced vertex's
+/* Stage 1 (mirrors host/backends/cpu/bin_vertices.cpp): every referenced vertex's
  * Morton key, the set of occupied keys in a device hash table (64-bit
  * compare-and-swap inserts) with each vertex's slot in it, and after the
  * host sorts the unique keys, each vertex's cell = rank of its slot's key.

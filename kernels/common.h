@@ -8,9 +8,10 @@ inline bool qc_is_referenced(__global const ulong* bits, ulong v) {
   return (bits[v >> 6] >> (v & 63)) & 1ul;
 }
 
-/* Values, not arrays: PoCL's LLVM kept private float[3] arrays (and the
- * grid struct indexed by a variable axis) on the stack and did not inline
- * qc_vertex_key, ~3x slower per core than the same C++; float3 stays in
+/* Values, not arrays: PoCL's LLVM keeps private float[3] arrays (and the
+ * grid struct indexed by a variable axis) on the stack and does not inline
+ * qc_vertex_key then, several times slower per core than the same C++
+ * (docs/design.md#what-the-kernels-cost-on-cpu-drivers); float3 stays in
  * registers. */
 inline float3 qc_normalized(const QcGridParams g, __global const float* p) {
   return (float3)((p[0] - g.origin[0]) * g.scale, (p[1] - g.origin[1]) * g.scale, (p[2] - g.origin[2]) * g.scale);

@@ -1,4 +1,4 @@
-/* Stage 5 (mirrors host/cpu/dedupe_compact.cpp). The reference walks the
+/* Stage 5 (mirrors host/backends/cpu/dedupe_compact.cpp). The reference walks the
  * triangles in order, keeping first occurrences; here:
  *  - each triangle is rotated so its smallest cell is first (winding kept);
  *  - a hash table of canonical triples keeps, per class, its first triangle;
@@ -49,8 +49,8 @@ inline int qc_same(uint3 a, uint3 b) { return a.x == b.x && a.y == b.y && a.z ==
  * home slot follows the smallest cell (scale: slots per cell, 32.32 fixed
  * point) plus two bits of the other two, probing linearly from there.
  * Neighbouring triangles of a coherent mesh share cells, so consecutive
- * inserts touch neighbouring slots: a hashed home made every insert a cache
- * miss, which was most of this stage's time at 100k triangles. */
+ * inserts touch neighbouring slots; a hashed home would make every insert a
+ * cache miss, the stage's main cost on large outputs (docs/design.md#dedupe). */
 inline ulong qc_mix(uint3 t) { return (ulong)t.y * 0x9E3779B97F4A7C15ul ^ (ulong)t.z * 0xBF58476D1CE4E5B9ul; }
 inline uint qc_home(uint3 t, uint region_first, ulong scale, uint cap_mask) {
   return ((uint)(((ulong)(t.x - region_first) * scale) >> 32) + (uint)(qc_mix(t) >> 62)) & cap_mask;
@@ -58,8 +58,8 @@ inline uint qc_home(uint3 t, uint region_first, ulong scale, uint cap_mask) {
 /* Probing leaves the home's neighbourhood after QC_NEAR_PROBES slots for a
  * home hashed from the whole triple, and goes on linearly from there. Many
  * classes can share a smallest cell (a fan of long triangles from one cell):
- * near probing alone made them one run of slots, each insert walking all of
- * it (quadratic: 80k such triangles took 2 s). Normal meshes have a few
+ * near probing alone would make them one run of slots, each insert walking
+ * all of it (quadratic time: docs/design.md#dedupe). Normal meshes have a few
  * classes per cell and never get this far. Insert and lookup follow the same
  * sequence, and a slot is never emptied within a call, so a lookup that
  * meets an empty slot has seen every slot its class could be in. */
@@ -132,7 +132,7 @@ __attribute__((always_inline)) inline int qc_insert_owned(__global const uint* r
 /* Insert (CPU devices), one item per region: the item walks every triangle
  * in order and inserts those of its region with plain stores, so a class's
  * first triangle is simply the first one seen and no atomics are needed
- * (compare-and-swap per triangle was most of this stage on PoCL). Items
+ * (compare-and-swap per triangle would be most of this stage on PoCL). Items
  * share no slot and no triangle; skipping another region's triangle costs
  * three loads and two compares. With `decide` (no drop_opposite) a
  * triangle's fate is known right there: the item also writes it, counts it

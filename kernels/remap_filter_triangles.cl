@@ -1,4 +1,4 @@
-/* Stage 4 (mirrors host/cpu/remap_filter_triangles.cpp): triangles become
+/* Stage 4 (mirrors host/backends/cpu/remap_filter_triangles.cpp): triangles become
  * cell triples; those with corners in fewer than 3 distinct cells go. One
  * pass over the triangles, order preserved: each item writes its block's
  * survivors at the block's own start in a scratch array (3 * per_item slots
@@ -14,8 +14,9 @@
 
 /* Block survivors, the mesh addressed in place (indices minus vbase) or as
  * gathered corners (soup: corner 3t + k). Separate loops, restrict-qualified
- * pointers: PoCL then keeps the loop as tight as the C++ one (the shared
- * loop with a corner helper ran ~1.4x slower per core). */
+ * pointers: PoCL then keeps the loop as tight as the C++ one (a shared loop
+ * with a corner helper runs markedly slower per core:
+ * docs/design.md#what-the-kernels-cost-on-cpu-drivers). */
 __kernel void write_block_survivors(__global const uint* restrict indices, ulong tri_begin, ulong count,
                                     uint per_item, uint vbase, int soup, __global const uint* restrict vertex_cell,
                                     __global uint* restrict block_count, __global uint* restrict scratch) {

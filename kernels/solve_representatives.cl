@@ -1,4 +1,4 @@
-/* Stage 3 (mirrors host/cpu/solve_representatives.cpp and host/core/quadric.cpp):
+/* Stage 3 (mirrors host/backends/cpu/solve_representatives.cpp and host/core/quadric.cpp):
  * per-cell position sums in 64-bit fixed point, then one representative per
  * cell, solved in double with the reference's operation order (Jacobi eigen
  * decomposition, pseudo-inverse about the mean, clamp to the cell), or for

@@ -1,4 +1,4 @@
-// Stage 2 (mirrors host/cpu/accumulate_quadrics.cpp and
+// Stage 2 (mirrors host/backends/cpu/accumulate_quadrics.cpp and
 // host/core/quadric.h triangle_quadric / quadric_to_fixed): each triangle's
 // plane quadric in float, in the reference's operation order with every
 // result `precise` (no fusing), converted to 64-bit fixed point by
@@ -8,15 +8,15 @@
 // (it runs them lane by lane), so each invocation walks a run of
 // QC_RUN consecutive triangles and sums corners into two
 // local accumulators (the two cells seen last), flushing one (11 atomics)
-// only when a third cell comes: coherent meshes change cells rarely. (Summing in
-// the subgroup instead was measured slower: lavapipe's int64 subgroupAdd
-// costs as much as the atomics it saves.)
+// only when a third cell comes: coherent meshes change cells rarely. (The
+// subgroup does not sum instead: lavapipe's int64 subgroupAdd costs as much
+// as the atomics it saves.)
 //  buf: 0 positions, 1 indices, 2 vertex cell, 3 cell quadrics (i64, 11 per
 //  cell), 4 counters (u32: [0] zero-area triangles); arg = first triangle;
 //  count = triangles in this chunk; element = run of triangles.
 //  PASS 1 also does remap_filter_triangles.comp's runs pass on the indices
 //  and vertex cells it has loaded anyway (on lavapipe every load is a loop
-//  over the lanes, so the second pass cost about as much again as its
+//  over the lanes, so a second pass would cost about as much again as its
 //  loads): buf 5 run counts (u32, runs + 1), 6 scratch (u32 x 3 per
 //  triangle); the gather pass of that shader, with this run length,
 //  finishes them.

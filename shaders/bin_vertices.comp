@@ -1,4 +1,4 @@
-// Stage 1 (mirrors host/cpu/bin_vertices.cpp): every referenced vertex gets
+// Stage 1 (mirrors host/backends/cpu/bin_vertices.cpp): every referenced vertex gets
 // the index of its cell among the occupied cells in ascending key order.
 //  PASS 0 insert_keys: each invocation walks a run of QC_VK_BIN_RUN
 //    vertices; each referenced vertex's key goes into an open-addressing

@@ -1,5 +1,5 @@
 // Shared by every quadcell shader: the layout (generated from
-// host/core/layout.h and host/vulkan/vk_push.h), buffer-reference views, the
+// host/core/layout.h and host/backends/vulkan/vk_push.h), buffer-reference views, the
 // push constants, and GLSL copies of host/core/grid.h (normalize_position,
 // cell_coordinate, morton_key, vertex_key) with the same float operations in
 // the same order. `precise` on every float result keeps the compiler from
@@ -37,12 +37,12 @@ bool qc_is_referenced(U64s bits, uint v) { return ((bits.v[v >> 6] >> (v & 63u))
 // Vertex v's position. pc.buf[0] is the positions buffer, or, for a mesh
 // whose positions exceed the device's largest allocation, a table of the
 // device addresses of windows of pc.grid.position_windows vertices each
-// (the host splits them: host/vulkan/vulkan_backend.cpp bind_mesh).
+// (the host splits them: host/backends/vulkan/vulkan_backend.cpp bind_mesh).
 // `pos` is F32s(pc.buf[0]), made once by the caller (so the usual case
-// reads as directly as before the windows existed).
+// reads the positions buffer directly).
 // The windowed form is its own pipeline (specialisation constant
-// QC_WINDOWED): compiled into every pipeline, even an untaken branch made
-// lavapipe's accumulate ~10% slower.
+// QC_WINDOWED): compiled into every pipeline, even an untaken branch slows
+// lavapipe's accumulate measurably (docs/design.md#memory-loads-on-lavapipe).
 layout(constant_id = 1) const bool QC_WINDOWED = false;
 // Elements per invocation of a pass that walks runs (accumulate, position
 // sums), set per pipeline and device by the host (Runtime::run_length).

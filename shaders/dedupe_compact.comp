@@ -1,4 +1,4 @@
-// Stage 5 (mirrors host/cpu/dedupe_compact.cpp). The reference walks the
+// Stage 5 (mirrors host/backends/cpu/dedupe_compact.cpp). The reference walks the
 // triangles in order keeping first occurrences; here:
 //  - each triangle is rotated so its smallest cell comes first (winding kept);
 //  - a hash table of canonical triples keeps, per class, the smallest

@@ -1,4 +1,4 @@
-// Stage 4 (mirrors host/cpu/remap_filter_triangles.cpp): triangles become
+// Stage 4 (mirrors host/backends/cpu/remap_filter_triangles.cpp): triangles become
 // cell triples; those whose corners fall in fewer than 3 distinct cells are
 // dropped; survivors keep input order. One pass over the triangles: each
 // invocation walks a run of QC_RUN triangles (QC_VK_REMAP_RUN) and writes

@@ -2,8 +2,9 @@
 // sum of u32 values in place. Each invocation owns a run of QC_VK_SCAN_RUN
 // consecutive values (a short loop, far below lavapipe's 65535-iteration
 // limit) and the host recurses over the runs' sums, so no pass needs a
-// workgroup barrier (llvmpipe runs barriers as coroutine switches: a
-// shared-memory block scan cost ~15x more here).
+// workgroup barrier (llvmpipe runs barriers as coroutine switches, which
+// makes a shared-memory block scan many times slower:
+// docs/design.md#what-the-kernels-cost-on-cpu-drivers).
 //  PASS 0 reduce: buf: 0 values, 1 run sums (one per run); arg = values;
 //    count = runs.
 //  PASS 1 scan: each run scanned in place, plus its offset from buf 1 when

@@ -1,4 +1,4 @@
-// Stage 3 (mirrors host/cpu/solve_representatives.cpp and host/core/quadric.cpp
+// Stage 3 (mirrors host/backends/cpu/solve_representatives.cpp and host/core/quadric.cpp
 // quadric_from_fixed / quadric_error / symmetric_eigen3 / solve_quadric):
 // double precision (shaderFloat64) in the reference's operation order, every
 // result `precise`; min/max/clamp written as the std:: ternaries.

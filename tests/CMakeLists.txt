@@ -24,8 +24,8 @@ set(QC_TEST_CACHES
 # test_support.cpp once, for every test executable (including the OpenCL and
 # Vulkan ones in tests/*.cmake).
 add_library(qc_test_support STATIC test_support.cpp)
-target_include_directories(qc_test_support PUBLIC ${PROJECT_SOURCE_DIR}/host ${PROJECT_SOURCE_DIR}/tests)
-target_link_libraries(qc_test_support PUBLIC quadcell_lib GTest::gtest PRIVATE ZLIB::ZLIB)
+target_include_directories(qc_test_support PUBLIC ${PROJECT_SOURCE_DIR}/tests)
+target_link_libraries(qc_test_support PUBLIC quadcell_internals GTest::gtest PRIVATE ZLIB::ZLIB)
 target_compile_definitions(qc_test_support PRIVATE ${QC_TEST_DEFS})
 add_dependencies(qc_test_support quadcell)
 

@@ -18,7 +18,8 @@
 #include <string>
 #include <vector>
 
-#include "core/backend.h"
+#include "backends/registry.h"
+#include "test_support.h"
 
 namespace qc::test {
 
@@ -73,6 +74,8 @@ inline SimplifyStats expect_same_as_cpu(Backend backend, const Mesh& in, const S
   }
   EXPECT_EQ(differ, 0u) << what << ": positions within tolerance but not bit-identical";
   EXPECT_EQ(got.mesh.normals, cpu.mesh.normals) << what;
+  EXPECT_EQ(got.mesh.uvs, cpu.mesh.uvs) << what;
+  EXPECT_EQ(got.mesh.colors, cpu.mesh.colors) << what;
   EXPECT_EQ(got.stats.occupied_cells, cpu.stats.occupied_cells) << what;
   EXPECT_EQ(got.stats.zero_area_triangles, cpu.stats.zero_area_triangles) << what;
   EXPECT_EQ(got.stats.dropped_degenerate, cpu.stats.dropped_degenerate) << what;
@@ -95,6 +98,19 @@ inline SimplifyOptions grid(uint32_t n, Representative r = Representative::kQuad
 constexpr Representative kReps[] = {Representative::kQuadric, Representative::kMean, Representative::kVertex};
 inline const char* rep_name(Representative r) {
   return r == Representative::kQuadric ? "quadric" : r == Representative::kMean ? "mean" : "vertex";
+}
+
+// `m` with a uv and a colour on every vertex, made from its position, so an
+// agreement check covers every attribute the output carries.
+inline Mesh with_uvs_and_colors(Mesh m) {
+  m.uvs.clear();
+  m.colors.clear();
+  for (size_t v = 0; v < m.vertex_count(); ++v) {
+    const float* p = &m.positions[3 * v];
+    m.uvs.insert(m.uvs.end(), {p[0] * 0.5f + 0.5f, p[1] * p[2]});
+    m.colors.insert(m.colors.end(), {std::fabs(p[0]) / (1 + std::fabs(p[0])), 0.25f, std::fabs(p[2]) / (1 + std::fabs(p[2])), 1.0f});
+  }
+  return m;
 }
 
 // Tiny meshes with every special case: a lone triangle at several grids;
@@ -217,6 +233,37 @@ inline void expect_accumulate_and_filter_matches(ComputeBackend& dev, const Mesh
     for (int k = 0; k < QC_QUADRIC_TERMS; ++k) ASSERT_EQ(ref.quadrics[i].q[k], cells.quadrics[i].q[k]) << "cell " << i;
   ASSERT_EQ(ref_triangles.cells, t.cells);
   EXPECT_EQ(ref_triangles.dropped_degenerate, t.dropped_degenerate);
+}
+
+// One backend serving meshes of growing and shrinking size in one process,
+// as a renderer building a scene's LODs does: every call must equal the
+// reference whatever the calls before it left in the backend's buffers
+// (tables sized for another mesh, scratch grown with headroom again and
+// again, state of a call cut short). The real and generated meshes get
+// expect_real_mesh_agrees' set (three grids x every representative, the
+// target search, sqrt-area with drop_opposite, the octree); between them a
+// ladder of generated meshes grows by 1.25x a step and shrinks back, at a
+// grid that keeps a few triangles per cell, so the cell tables are regrown
+// with headroom many times over.
+inline void expect_reuse_across_meshes_agrees(Backend backend) {
+  const Mesh cow = load(repo_data("cgal_cow.off")), fandisk = load(repo_data("cgal_fandisk.off"));
+  expect_real_mesh_agrees(backend, "cow (first call)", cow);
+  expect_real_mesh_agrees(backend, "fandisk (after cow)", fandisk);
+  std::vector<uint64_t> ladder;
+  for (double n = 4000; n < 120000; n *= 1.25) ladder.push_back(uint64_t(n));
+  for (size_t i = ladder.size() - 1; i-- > 0;) ladder.push_back(ladder[i]);
+  for (size_t step = 0; step < ladder.size(); ++step) {
+    const Mesh m = generated(ladder[step], uint32_t(100 + step));
+    const uint32_t n = uint32_t(std::sqrt(double(m.triangle_count())));
+    const std::string at = "ladder step " + std::to_string(step) + " (" + std::to_string(m.triangle_count()) + " triangles)";
+    expect_same_as_cpu(backend, m, grid(n, kReps[step % std::size(kReps)]), at + " grid " + std::to_string(n));
+  }
+  const Mesh small = generated(2000, 11), large = generated(300000, 13);
+  const Mesh coloured = with_uvs_and_colors(generated(50000, 12));
+  expect_real_mesh_agrees(backend, "large", large);
+  expect_real_mesh_agrees(backend, "small (after large)", small);
+  expect_real_mesh_agrees(backend, "uvs and colours", coloured);
+  expect_real_mesh_agrees(backend, "fandisk (last)", fandisk);
 }
 
 }  // namespace qc::test

@@ -13,7 +13,7 @@
 #include "test_meshes.h"
 
 namespace qc::detail {
-// host/core/generate.cpp: generate_mesh with an explicit thread count, so the
+// host/tools/generate.cpp: generate_mesh with an explicit thread count, so the
 // thread-count independence of the output can be tested.
 Status generate_mesh_threads(const GenerateOptions& options, unsigned threads, Mesh* mesh);
 }  // namespace qc::detail

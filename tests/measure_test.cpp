@@ -1,4 +1,4 @@
-// Two-sided distance (error/measure.h) on cases with known answers.
+// Two-sided distance (quadcell/measure.h) on cases with known answers.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -6,8 +6,8 @@
 #include <memory>
 #include <limits>
 
-#include "error/embree_scene.h"
-#include "error/measure.h"
+#include "measure/embree_scene.h"
+#include <quadcell/measure.h>
 #include "error_shapes.h"
 #include "test_support.h"
 

@@ -4,10 +4,11 @@
 #include <algorithm>
 #include <cmath>
 
-#include "core/backend.h"
-#include "core/clusterer.h"
-#include "core/octree.h"
-#include "error/measure.h"
+#include "backends/registry.h"
+#include "pipeline/clusterer.h"
+#include "octree/octree.h"
+#include "octree/octree_search.h"
+#include <quadcell/measure.h>
 #include "test_meshes.h"
 #include "test_support.h"
 
@@ -108,7 +109,7 @@ TEST(Octree, AdaptiveCutMixesLevelsAndRespectsTheBound) {
   Mesh out;
   SimplifyStats s;
   ASSERT_TRUE(simplify(m, o, &out, &s).ok());
-  EXPECT_LT(s.octree_level_min, s.octree_level_max);
+  EXPECT_LT(s.octree.level_min, s.octree.level_max);
   EXPECT_LE(s.max_cell_error, 0.002);
   EXPECT_GT(out.triangle_count(), 0u);
 }
@@ -122,10 +123,8 @@ TEST(Octree, TargetTrianglesWithinOnePercent) {
     Mesh out;
     SimplifyStats s;
     ASSERT_TRUE(simplify(m, o, &out, &s).ok());
-    if (s.target_met)
-      EXPECT_NEAR(double(out.triangle_count()), double(target), 0.01 * target);
-    else
-      EXPECT_NE(s.target_note.find("closest"), std::string::npos);
+    EXPECT_TRUE(s.target_met) << "target " << target << ": " << s.target_note;
+    EXPECT_NEAR(double(out.triangle_count()), double(target), 0.01 * target);
   }
 }
 
@@ -145,10 +144,8 @@ TEST(Octree, TargetSearchOnRealMeshes) {
     Mesh out;
     SimplifyStats s;
     ASSERT_TRUE(simplify(m, o, &out, &s).ok()) << file;
-    if (s.target_met)
-      EXPECT_NEAR(double(out.triangle_count()), double(o.target_triangles), 0.01 * o.target_triangles) << file;
-    else  // the closest count the octree can express, reported
-      EXPECT_NE(s.target_note.find("closest"), std::string::npos) << file;
+    EXPECT_TRUE(s.target_met) << file << ": " << s.target_note;
+    EXPECT_NEAR(double(out.triangle_count()), double(o.target_triangles), 0.01 * o.target_triangles) << file;
   }
 }
 
@@ -160,6 +157,12 @@ TEST(Octree, LodChainIsMonotoneAndMatchesSingleRuns) {
   ASSERT_TRUE(simplify_lods(m, SimplifyOptions{}, targets, &lods, &stats).ok());
   ASSERT_EQ(lods.size(), targets.size());
   for (size_t i = 1; i < lods.size(); ++i) EXPECT_LT(lods[i].triangle_count(), lods[i - 1].triangle_count());
+  ASSERT_EQ(stats.size(), targets.size());
+  for (size_t i = 0; i < lods.size(); ++i) {
+    EXPECT_TRUE(stats[i].target_met) << "level " << i << ": " << stats[i].target_note;
+    EXPECT_NEAR(double(lods[i].triangle_count()), double(targets[i]), 0.01 * double(targets[i])) << "level " << i;
+    EXPECT_EQ(stats[i].output_triangles, lods[i].triangle_count()) << "level " << i;
+  }
   // Level 2 equals a single octree run at that target without the measured
   // refinement (a chain cuts its one build by threshold).
   SimplifyOptions o;
@@ -171,7 +174,7 @@ TEST(Octree, LodChainIsMonotoneAndMatchesSingleRuns) {
   EXPECT_EQ(single.indices, lods[2].indices);
 }
 
-// The measured refinement (core/octree_refine.h) on bundled real meshes:
+// The measured refinement (octree/octree_refine.h) on bundled real meshes:
 // at the same count (both within 1%), lower mean and lower max two-sided
 // error than the uniform grid, as `quadcell measure` reports them.
 TEST(OctreeRefine, BeatsTheUniformGridOnRealMeshes) {
@@ -188,21 +191,24 @@ TEST(OctreeRefine, BeatsTheUniformGridOnRealMeshes) {
       ASSERT_TRUE(simplify(m, uniform, &u, &su).ok());
       ASSERT_TRUE(simplify(m, octree, &o, &so).ok());
       const std::string what = std::string(name) + " at " + std::to_string(target);
-      EXPECT_NEAR(double(o.triangle_count()), double(target), 0.02 * double(target)) << what;
+      EXPECT_TRUE(su.target_met) << what << ": " << su.target_note;
+      EXPECT_NEAR(double(u.triangle_count()), double(target), 0.01 * double(target)) << what;
+      EXPECT_TRUE(so.target_met) << what << ": " << so.target_note;
+      EXPECT_NEAR(double(o.triangle_count()), double(target), 0.01 * double(target)) << what;
       MeasureReport eu, eo;
       ASSERT_TRUE(measure_distance(m, u, MeasureOptions{}, &eu).ok());
       ASSERT_TRUE(measure_distance(m, o, MeasureOptions{}, &eo).ok());
       EXPECT_LT(eo.combined.mean, eu.combined.mean) << what;
       EXPECT_LT(eo.combined.max, eu.combined.max) << what;
-      EXPECT_GT(so.octree_refine_measurements, 0u) << what;
+      EXPECT_GT(so.octree.refine_measurements, 0u) << what;
     }
   }
 }
 
 // Small inputs try kOctreeManyFrames frames, shifted along each axis apart:
 // fandisk at 1% (129 triangles, ~70 cells) is the case where the three
-// diagonal frames found nothing below the uniform grid on both measures
-// (the result was the uniform grid's own cut, 0.922% / 5.55%).
+// diagonal frames find nothing below the uniform grid on both measures, so
+// only the shifted frames can beat it (docs/octree.md#count-targets-measured-refinement).
 TEST(OctreeRefine, ManyFramesOnSmallInputs) {
   const Mesh m = test::load(test::repo_data("cgal_fandisk.off"));
   ASSERT_LE(m.triangle_count(), kOctreeManyFramesUpTo);
@@ -215,7 +221,7 @@ TEST(OctreeRefine, ManyFramesOnSmallInputs) {
   SimplifyStats so;
   ASSERT_TRUE(simplify(m, uniform, &u, nullptr).ok());
   ASSERT_TRUE(simplify(m, octree, &o, &so).ok());
-  EXPECT_EQ(so.octree_frames, kOctreeManyFrames);
+  EXPECT_EQ(so.octree.frames, kOctreeManyFrames);
   EXPECT_NEAR(double(o.triangle_count()), double(uniform.target_triangles), 0.01 * double(uniform.target_triangles));
   MeasureReport eu, eo;
   ASSERT_TRUE(measure_distance(m, u, MeasureOptions{}, &eu).ok());
@@ -235,12 +241,12 @@ TEST(OctreeRefine, NeverWorseThanTheUniformStart) {
     Mesh out;
     SimplifyStats s;
     ASSERT_TRUE(simplify(m, o, &out, &s).ok());
-    ASSERT_GT(s.octree_uniform_mean, 0.0);
-    const double worst = std::max(s.octree_refine_mean / s.octree_uniform_mean,
-                                  s.octree_refine_max / s.octree_uniform_max);
+    ASSERT_GT(s.octree.uniform_mean, 0.0);
+    const double worst = std::max(s.octree.refine_mean / s.octree.uniform_mean,
+                                  s.octree.refine_max / s.octree.uniform_max);
     EXPECT_LE(worst, 1.0 + 1e-12) << target;
-    EXPECT_EQ(s.octree_frames, 3u);
-    EXPECT_LT(s.octree_frame, 3u);
+    EXPECT_EQ(s.octree.frames, 3u);
+    EXPECT_LT(s.octree.frame, 3u);
   }
 }
 
@@ -311,30 +317,34 @@ namespace qc {
 namespace {
 
 // Every backend runs the octree through the same stages; results must match.
-TEST(Octree, BackendsAgree) {
+class OctreeBackends : public ::testing::TestWithParam<Backend> {};
+
+TEST_P(OctreeBackends, AgreeWithTheReference) {
+  const Backend b = GetParam();
+  SimplifyOptions probe;
+  probe.backend = b;
+  Status st;
+  if (!make_backend(probe, &st)) GTEST_SKIP() << backend_name(b) << " backend unavailable here: " << st.message;
   const Mesh m = bumpy_sphere(80, 160);
-  for (Backend b : {Backend::kOpenCL, Backend::kVulkan}) {
-    SimplifyOptions probe;
-    probe.backend = b;
-    Status st;
-    if (!make_backend(probe, &st)) continue;  // not built, or no device here
-    for (auto rep : {Representative::kQuadric, Representative::kVertex}) {
-      SimplifyOptions o;
-      o.octree = true;
-      o.representative = rep;
-      o.target_triangles = 2000;
-      Mesh ref, got;
-      ASSERT_TRUE(simplify(m, o, &ref, nullptr).ok());
-      o.backend = b;
-      Status s = simplify(m, o, &got, nullptr);
-      ASSERT_TRUE(s.ok()) << backend_name(b) << ": " << s.message;
-      EXPECT_EQ(ref.indices, got.indices) << backend_name(b);
-      ASSERT_EQ(ref.positions.size(), got.positions.size());
-      for (size_t i = 0; i < ref.positions.size(); ++i)
-        ASSERT_NEAR(ref.positions[i], got.positions[i], 1e-6 * 3.0) << backend_name(b);
-    }
+  for (auto rep : {Representative::kQuadric, Representative::kVertex}) {
+    SimplifyOptions o;
+    o.octree = true;
+    o.representative = rep;
+    o.target_triangles = 2000;
+    Mesh ref, got;
+    ASSERT_TRUE(simplify(m, o, &ref, nullptr).ok());
+    o.backend = b;
+    Status s = simplify(m, o, &got, nullptr);
+    ASSERT_TRUE(s.ok()) << backend_name(b) << ": " << s.message;
+    EXPECT_EQ(ref.indices, got.indices) << backend_name(b);
+    ASSERT_EQ(ref.positions.size(), got.positions.size());
+    for (size_t i = 0; i < ref.positions.size(); ++i)
+      ASSERT_NEAR(ref.positions[i], got.positions[i], 1e-6 * 3.0) << backend_name(b);
   }
 }
+
+INSTANTIATE_TEST_SUITE_P(Devices, OctreeBackends, ::testing::Values(Backend::kOpenCL, Backend::kVulkan),
+                         [](const ::testing::TestParamInfo<Backend>& p) { return std::string(backend_name(p.param)); });
 
 }  // namespace
 }  // namespace qc
@@ -500,34 +510,71 @@ TEST(OctreeProbabilistic, TargetsAndChainsStillMet) {
     Mesh out;
     SimplifyStats s;
     ASSERT_TRUE(simplify(m, o, &out, &s).ok());
-    EXPECT_EQ(s.octree_build, "probabilistic");
-    EXPECT_GT(s.octree_slots, 0u);
+    EXPECT_EQ(s.octree.build, "probabilistic");
+    EXPECT_GT(s.octree.slots, 0u);
     EXPECT_TRUE(std::isfinite(s.max_cell_error));
-    if (s.target_met)
-      EXPECT_NEAR(double(out.triangle_count()), double(target), 0.01 * target);
-    else
-      EXPECT_NE(s.target_note.find("closest"), std::string::npos);
+    EXPECT_TRUE(s.target_met) << "target " << target << ": " << s.target_note;
+    EXPECT_NEAR(double(out.triangle_count()), double(target), 0.01 * target);
   }
   SimplifyOptions o;
   o.octree_build = OctreeBuild::kProbabilistic;
   std::vector<Mesh> lods;
   std::vector<SimplifyStats> stats;
+  const std::vector<uint64_t> targets = {20000, 5000, 2000};
+  ASSERT_TRUE(simplify_lods(m, o, targets, &lods, &stats).ok());
+  ASSERT_EQ(lods.size(), targets.size());
+  for (size_t i = 0; i < lods.size(); ++i) {
+    EXPECT_TRUE(stats[i].target_met) << "level " << i << ": " << stats[i].target_note;
+    EXPECT_NEAR(double(lods[i].triangle_count()), double(targets[i]), 0.01 * double(targets[i])) << "level " << i;
+    if (i > 0) {
+      EXPECT_LT(lods[i].triangle_count(), lods[i - 1].triangle_count());
+    }
+  }
+}
+
+// A chain cuts one probabilistic build by threshold: on this sphere no
+// threshold gives 1000 triangles within 1% (the count jumps from 1071 to
+// 876), so that level is the closest count, not met, and its note says so.
+TEST(OctreeProbabilistic, ChainLevelBetweenThresholdsIsTheClosestAndSaysSo) {
+  const Mesh m = bumpy_sphere(150, 300);
+  SimplifyOptions o;
+  o.octree_build = OctreeBuild::kProbabilistic;
+  std::vector<Mesh> lods;
+  std::vector<SimplifyStats> stats;
   ASSERT_TRUE(simplify_lods(m, o, {20000, 5000, 1000}, &lods, &stats).ok());
-  for (size_t i = 1; i < lods.size(); ++i) EXPECT_LT(lods[i].triangle_count(), lods[i - 1].triangle_count());
-  // A tiny table: heavy merging is counted; every level's quadrics are then
-  // mixtures, the count can jump past the target, and the note says so.
+  ASSERT_EQ(lods.size(), 3u);
+  EXPECT_TRUE(stats[1].target_met) << stats[1].target_note;
+  EXPECT_FALSE(stats[2].target_met);
+  EXPECT_GT(std::fabs(double(lods[2].triangle_count()) - 1000.0), 10.0);
+  EXPECT_NE(stats[2].target_note.find("target of 1000 triangles not reachable within 1%"), std::string::npos)
+      << stats[2].target_note;
+  EXPECT_NE(stats[2].target_note.find("closest is " + std::to_string(lods[2].triangle_count()) + " triangles"),
+            std::string::npos)
+      << stats[2].target_note;
+}
+
+// A tiny table: heavy merging is counted; every level's quadrics are then
+// mixtures, and between two thresholds the count jumps right past the
+// target (here from above 2000 to a dozen triangles), so the closest count
+// is returned, not met, and the note says which and why.
+TEST(OctreeProbabilistic, TinyTableCannotMeetTheTargetAndSaysWhy) {
+  const Mesh m = bumpy_sphere(150, 300);
+  SimplifyOptions o;
+  o.octree_build = OctreeBuild::kProbabilistic;
   o.octree = true;
   o.octree_capacity = 64;
   o.target_triangles = 2000;
   Mesh out;
   SimplifyStats s;
   ASSERT_TRUE(simplify(m, o, &out, &s).ok());
-  EXPECT_EQ(s.octree_slots, 64u);
-  EXPECT_GT(s.octree_collided_cells, s.octree_written_cells / 2);
-  if (s.target_met)
-    EXPECT_NEAR(double(out.triangle_count()), 2000.0, 20.0);
-  else
-    EXPECT_NE(s.target_note.find("closest"), std::string::npos);
+  EXPECT_EQ(s.octree.slots, 64u);
+  EXPECT_GT(s.octree.collided_cells, s.octree.written_cells / 2);
+  EXPECT_FALSE(s.target_met);
+  EXPECT_EQ(s.output_triangles, out.triangle_count());
+  EXPECT_NE(s.target_note.find("target of 2000 triangles not reachable within 1%"), std::string::npos) << s.target_note;
+  EXPECT_NE(s.target_note.find("closest is " + std::to_string(out.triangle_count()) + " triangles"), std::string::npos)
+      << s.target_note;
+  EXPECT_NE(s.target_note.find("the count jumps"), std::string::npos) << s.target_note;
 }
 
 TEST(OctreeProbabilistic, BadOptions) {

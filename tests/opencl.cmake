@@ -19,4 +19,11 @@ if(qc_have_opencl AND NOT QUADCELL_SANITIZE)
   endfunction()
   qc_add_opencl_test(test_opencl SOURCES opencl_test.cpp)
   qc_add_opencl_test(test_pipeline_opencl PREFIX "opencl." SOURCES pipeline_test.cpp DEFINES QC_TEST_BACKEND_OPENCL)
+  # Each binary's cases again in one process: ctest gives every case a
+  # process of its own, so state the backend keeps between calls would
+  # otherwise never meet the next case's mesh.
+  foreach(t test_opencl test_pipeline_opencl)
+    add_test(NAME ${t}.one_process COMMAND ${t})
+    set_tests_properties(${t}.one_process PROPERTIES LABELS opencl)
+  endforeach()
 endif()

@@ -13,7 +13,7 @@
 #include <random>
 #include <sys/wait.h>
 
-#include "core/backend.h"
+#include "backends/registry.h"
 #include "core/grid.h"
 #include "cpu/stages.h"
 #include "opencl/opencl_backend.h"
@@ -153,13 +153,28 @@ TEST(OpenCL, StartupIsReported) {
   auto b = make_opencl_backend("", &st);
   ASSERT_TRUE(b) << st.message;
   ASSERT_TRUE(ocl::startup_report("", &r).ok());
-  EXPECT_EQ(r.builds.size(), 5u);
-  for (const auto& [name, t] : r.builds) EXPECT_GE(t, 0.0) << name;
+  // One entry per kernel file, each a real measured time.
+  std::vector<std::string> names;
+  for (const auto& [name, t] : r.builds) {
+    names.push_back(name);
+    EXPECT_GT(t, 0.0) << name;
+    EXPECT_LT(t, 600.0) << name;
+  }
+  std::sort(names.begin(), names.end());
+  EXPECT_EQ(names, (std::vector<std::string>{"accumulate_quadrics.cl", "bin_vertices.cl", "dedupe_compact.cl",
+                                             "remap_filter_triangles.cl", "solve_representatives.cl"}));
+  EXPECT_EQ(r.cached.size(), r.builds.size());
+  EXPECT_GT(r.context_seconds, 0.0);
 }
 
 // ------------------------------------------------------------------ tiny meshes
 
 TEST(OpenCLAgreement, TinyMeshes) { test::expect_tiny_meshes_agree(Backend::kOpenCL); }
+
+// A backend reused for meshes of growing and shrinking size, in one process.
+TEST(OpenCLAgreement, ReusedAcrossMeshesOfGrowingAndShrinkingSize) {
+  test::expect_reuse_across_meshes_agrees(Backend::kOpenCL);
+}
 
 // ------------------------------------------------------------------ real meshes
 
@@ -377,8 +392,8 @@ TEST(OpenCLStages, DedupeWithManyDuplicatesAndOpposites) {
 TEST(OpenCLStages, DedupeFanOfClassesSharingOneSmallestCell) {
   // 100k classes whose smallest cell is cell 0 (a fan of long triangles from
   // one cell), with rotated duplicates and opposite windings among them: the
-  // table's probing leaves cell 0's neighbourhood for hashed homes. Before
-  // it did, this took quadratic time (80k such triangles: 2 s).
+  // table's probing leaves cell 0's neighbourhood for hashed homes, without
+  // which this takes quadratic time (docs/design.md#dedupe).
   TriangleCells t;
   for (uint32_t i = 0; i < 100000; ++i) {
     const uint32_t a = 0, b = 2 * i + 1, c = 2 * i + 2;

@@ -1,4 +1,4 @@
-// The CPU thread pool's contract (host/cpu/parallel.h).
+// The CPU thread pool's contract (host/core/parallel.h).
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -6,7 +6,7 @@
 #include <thread>
 #include <vector>
 
-#include "cpu/parallel.h"
+#include "core/parallel.h"
 
 namespace qc {
 namespace {
@@ -16,10 +16,10 @@ namespace {
 // the other if two threads run them at once. The grid search's sampled
 // count once passed 0 through and ran on one thread on every default run.
 TEST(ParallelFor, ZeroThreadsIsEveryCore) {
-  if (cpu::resolve_threads(0) < 2) GTEST_SKIP() << "one core";
+  if (resolve_threads(0) < 2) GTEST_SKIP() << "one core";
   std::atomic<int> started{0};
   std::vector<int> saw_other(2, 0);
-  cpu::parallel_for(0, 2, [&](size_t task, unsigned) {
+  parallel_for(0, 2, [&](size_t task, unsigned) {
     started.fetch_add(1);
     const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(10);
     while (started.load() < 2 && std::chrono::steady_clock::now() < give_up) std::this_thread::yield();
@@ -30,10 +30,10 @@ TEST(ParallelFor, ZeroThreadsIsEveryCore) {
 
 TEST(ParallelFor, EveryTaskOnceWithWorkersInRange) {
   for (unsigned threads : {0u, 1u, 2u, 3u}) {
-    const unsigned resolved = cpu::resolve_threads(threads);
+    const unsigned resolved = resolve_threads(threads);
     std::vector<std::atomic<int>> runs(1000);
     std::atomic<bool> worker_ok{true};
-    cpu::parallel_for(threads, runs.size(), [&](size_t task, unsigned worker) {
+    parallel_for(threads, runs.size(), [&](size_t task, unsigned worker) {
       runs[task].fetch_add(1);
       if (worker >= resolved) worker_ok = false;
     });

@@ -3,10 +3,11 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <numeric>
 #include <random>
 
-#include "core/backend.h"
+#include "backends/registry.h"
 #include "core/grid.h"
 #include "cpu/stages.h"
 #include "test_meshes.h"
@@ -215,12 +216,27 @@ TEST(Pipeline, BadOptionsAreErrors) {
   EXPECT_EQ(simplify(in, o, &out, nullptr).code, StatusCode::kInvalidArgument);
   o = grid_options(QC_MAX_GRID + 1);
   EXPECT_EQ(simplify(in, o, &out, nullptr).code, StatusCode::kInvalidArgument);
-  o = grid_options(4);
+}
+
+// Asking for Vulkan gives its result where the backend is built (the test
+// machines have lavapipe), and a kUnsupported that names it where it is not.
+TEST(Pipeline, VulkanIsServedOrUnsupported) {
+  const Mesh in = plane_grid(2);
+  SimplifyOptions o = grid_options(4);
   o.backend = Backend::kVulkan;
-  Status s = simplify(in, o, &out, nullptr);
-  if (!s.ok()) {
-    EXPECT_EQ(s.code, StatusCode::kUnsupported);
-  }
+  Mesh out;
+  const Status s = simplify(in, o, &out, nullptr);
+#ifdef QUADCELL_HAVE_VULKAN
+  ASSERT_TRUE(s.ok()) << s.message;
+  Mesh ref;
+  o.backend = Backend::kCpu;
+  ASSERT_TRUE(simplify(in, o, &ref, nullptr).ok());
+  EXPECT_EQ(out.indices, ref.indices);
+  EXPECT_EQ(out.positions, ref.positions);
+#else
+  EXPECT_EQ(s.code, StatusCode::kUnsupported);
+  EXPECT_NE(s.message.find("vulkan"), std::string::npos) << s.message;
+#endif
 }
 
 // A closed bumpy sphere: the workhorse for invariants.
@@ -247,16 +263,26 @@ TEST(Pipeline, QuadricSumsDoNotDependOnTriangleOrder) {
   std::shuffle(order.begin(), order.end(), std::mt19937(1));
   for (size_t t = 0; t < order.size(); ++t)
     for (int k = 0; k < 3; ++k) shuffled.indices[3 * t + k] = in.indices[3 * order[t] + k];
-  auto cells_of = [](const Mesh& m) {
+  // On the backend under test, through its stages (not the reference's).
+  Status st;
+  std::unique_ptr<ComputeBackend> dev = make_backend(grid_options(10), &st);
+  ASSERT_TRUE(dev) << st.message;
+  EXPECT_STREQ(dev->name(), backend_name(kTestBackend));
+  auto cells_of = [&dev](const Mesh& m) {
     MeshBounds b = compute_bounds(m, Weight::kArea);
     GridSpec g = make_grid(b, 10, m.vertex_count(), Weight::kArea);
     CellTable cells;
-    cpu::bin_vertices(m, b.referenced.data(), g, &cells);
+    EXPECT_TRUE(dev->bin_vertices(m, b.referenced.data(), g, &cells).ok());
     cells.quadrics.assign(cells.cell_count(), QcCellQuadric{});
-    cpu::accumulate_quadrics(m, 0, m.triangle_count(), g, &cells);
+    uint64_t zero_area = 0;
+    EXPECT_TRUE(dev->begin_accumulate(cells).ok());
+    EXPECT_TRUE(dev->accumulate_quadrics(m, 0, m.triangle_count(), g, &cells, &zero_area).ok());
+    EXPECT_TRUE(dev->end_accumulate(&cells, &zero_area).ok());
+    EXPECT_EQ(zero_area, 0u);
     return cells;
   };
   const CellTable a = cells_of(in), b = cells_of(shuffled);
+  ASSERT_GT(a.cell_count(), 100u);
   ASSERT_EQ(a.cell_count(), b.cell_count());
   for (size_t c = 0; c < a.cell_count(); ++c)
     for (int k = 0; k < QC_QUADRIC_TERMS; ++k) ASSERT_EQ(a.quadrics[c].q[k], b.quadrics[c].q[k]);
@@ -356,35 +382,55 @@ TEST(Pipeline, TargetErrorIsMetByTheCoarsestGrid) {
     SimplifyOptions coarser = grid_options(chosen - 1);
     SimplifyStats s2;
     run(in, coarser, &s2);
-    if (coarser.grid >= 1 && s.grid_searches > 1) {
-      EXPECT_GT(s2.max_cell_error, e);
-    }
+    EXPECT_GT(s2.max_cell_error, e) << "grid " << coarser.grid;
   }
 }
 
-TEST(Pipeline, AttributesAreAveragedAndNormalsRenormalised) {
-  Mesh in = plane_grid(8);
-  const size_t nv = in.vertex_count();
-  for (size_t v = 0; v < nv; ++v) {
-    const float tilt = 0.3f * float(v % 3);
-    in.normals.insert(in.normals.end(), {tilt, 0.0f, 1.0f});
-    in.uvs.insert(in.uvs.end(), {in.positions[3 * v] / 8.0f, in.positions[3 * v + 1] / 8.0f});
-    in.colors.insert(in.colors.end(), {1.0f, 0.5f, 0.0f, 1.0f});
+// A 2 x 2 square grid at grid 2 has four cells: A holds vertex (0,0); B
+// (1,0), (2,0); C (0,1), (0,2); D the other four. A vertex weighs the area
+// of every input triangle around it (each 0.5): (1,0) and (0,1) touch 3
+// triangles, (2,0) and (0,2) one, (1,1) six, (2,1) and (1,2) three, (2,2)
+// two. Each output attribute is its cell's weighted mean, worked out below
+// from n = (x, -y, 2), uv = (x/2, y^2/4), colour = (x/2, y/2, 1 - (x+y)/4, 1).
+TEST(Pipeline, AttributesAreAreaWeightedCellMeans) {
+  Mesh in = plane_grid(2);
+  for (size_t v = 0; v < in.vertex_count(); ++v) {
+    const float x = in.positions[3 * v], y = in.positions[3 * v + 1];
+    in.normals.insert(in.normals.end(), {x, -y, 2.0f});
+    in.uvs.insert(in.uvs.end(), {x / 2, y * y / 4});
+    in.colors.insert(in.colors.end(), {x / 2, y / 2, 1 - (x + y) / 4, 1.0f});
   }
-  const Mesh out = run(in, grid_options(4));
+  SimplifyOptions o = grid_options(2);
+  o.representative = Representative::kMean;  // plain means: A (0,0), B (1.5,0), C (0,1.5), D (1.5,1.5)
+  const Mesh out = run(in, o);
+  ASSERT_EQ(out.vertex_count(), 4u);
+  ASSERT_EQ(out.triangle_count(), 2u);
   ASSERT_EQ(out.normals.size(), 3 * out.vertex_count());
   ASSERT_EQ(out.uvs.size(), 2 * out.vertex_count());
   ASSERT_EQ(out.colors.size(), 4 * out.vertex_count());
-  for (size_t v = 0; v < out.vertex_count(); ++v) {
-    const float* n = &out.normals[3 * v];
-    EXPECT_NEAR(n[0] * n[0] + n[1] * n[1] + n[2] * n[2], 1.0f, 1e-5f);
-    EXPECT_GT(n[2], 0.9f);
-    EXPECT_FLOAT_EQ(out.colors[4 * v + 1], 0.5f);
-    // uv means stay within the uv range of their cell.
-    EXPECT_GE(out.uvs[2 * v], 0.0f);
-    EXPECT_LE(out.uvs[2 * v], 1.0f);
-  }
-  SimplifyOptions o = grid_options(4);
+  struct Expected {
+    double x, y;       // the cell's mean position
+    double n[3];       // weighted normal sum (normalised before comparing)
+    double uv[2];
+    double rgba[4];
+  };
+  const Expected cells[4] = {
+      {0.0, 0.0, {0, 0, 2}, {0, 0}, {0, 0, 1, 1}},
+      {1.5, 0.0, {2.5, 0, 4}, {0.625, 0}, {0.625, 0, 0.6875, 1}},
+      {0.0, 1.5, {0, -2.5, 4}, {0, 0.4375}, {0, 0.625, 0.6875, 1}},
+      {1.5, 1.5, {9.5, -9.5, 14}, {4.75 / 7, 3.625 / 7}, {4.75 / 7, 4.75 / 7, 2.25 / 7, 1}},
+  };
+  int matched = 0;
+  for (const Expected& e : cells)
+    for (size_t v = 0; v < out.vertex_count(); ++v) {
+      if (std::fabs(out.positions[3 * v] - e.x) > 1e-6 || std::fabs(out.positions[3 * v + 1] - e.y) > 1e-6) continue;
+      ++matched;
+      const double len = std::sqrt(e.n[0] * e.n[0] + e.n[1] * e.n[1] + e.n[2] * e.n[2]);
+      for (int k = 0; k < 3; ++k) EXPECT_NEAR(out.normals[3 * v + k], e.n[k] / len, 1e-6) << "cell at " << e.x << "," << e.y;
+      for (int k = 0; k < 2; ++k) EXPECT_NEAR(out.uvs[2 * v + k], e.uv[k], 1e-6) << "cell at " << e.x << "," << e.y;
+      for (int k = 0; k < 4; ++k) EXPECT_NEAR(out.colors[4 * v + k], e.rgba[k], 1e-6) << "cell at " << e.x << "," << e.y;
+    }
+  EXPECT_EQ(matched, 4);
   o.keep_attributes = false;
   const Mesh bare = run(in, o);
   EXPECT_TRUE(bare.normals.empty() && bare.uvs.empty() && bare.colors.empty());

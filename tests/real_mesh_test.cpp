@@ -70,11 +70,7 @@ TEST(RealMeshes, TargetTrianglesWithinFivePercent) {
       Mesh out;
       SimplifyStats s;
       ASSERT_TRUE(simplify(in, o, &out, &s).ok());
-      if (!s.target_met) {
-        // Allowed only when neighbouring grids straddle the target: say so.
-        EXPECT_NE(s.target_note.find("grids"), std::string::npos) << file << ": " << s.target_note;
-        continue;
-      }
+      EXPECT_TRUE(s.target_met) << file << " target " << o.target_triangles << ": " << s.target_note;
       EXPECT_NEAR(double(out.triangle_count()), double(o.target_triangles), 0.05 * o.target_triangles)
           << file << " target " << o.target_triangles;
     }

@@ -1,4 +1,4 @@
-// Pictures (error/render.h): pixel-level facts that hold for any good
+// Pictures (quadcell/render.h): pixel-level facts that hold for any good
 // rendering, not a stored golden image.
 #include <gtest/gtest.h>
 
@@ -6,7 +6,7 @@
 #include <cmath>
 #include <fstream>
 
-#include "error/render.h"
+#include <quadcell/render.h>
 #include "error_shapes.h"
 #include "test_support.h"
 

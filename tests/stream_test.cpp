@@ -12,9 +12,9 @@
 #include <cstring>
 #include <filesystem>
 
-#include "core/backend.h"
+#include "backends/registry.h"
 #include "core/grid.h"
-#include "core/grid_search.h"
+#include "pipeline/grid_search.h"
 #include "test_support.h"
 
 namespace qc {
@@ -29,21 +29,25 @@ using test::spit;
   return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), 4 * a.size()) == 0);
 }
 
-// Backends that can run here (the CPU always; OpenCL / Vulkan when built and a device answers).
-[[maybe_unused]] std::vector<Backend> backends() {
-  std::vector<Backend> out;
+// Why `b` cannot run here, or "" when it can (the CPU always can; OpenCL
+// and Vulkan when built and a device answers). A test on a backend that
+// cannot run is skipped with this reason, never passed with no checks.
+[[maybe_unused]] std::string unavailable(Backend b) {
 #ifdef QC_TEST_CPU_ONLY
   // The sanitizer build: GPU drivers' JITs in an ASan process are out of
   // scope (as for test_opencl / test_vulkan).
-  return {Backend::kCpu};
+  if (b != Backend::kCpu) return "the sanitizer build runs the CPU backend only";
 #endif
-  for (Backend b : {Backend::kCpu, Backend::kOpenCL, Backend::kVulkan}) {
-    SimplifyOptions o;
-    o.backend = b;
-    Status s;
-    if (make_backend(o, &s)) out.push_back(b);
-  }
-  return out;
+  SimplifyOptions o;
+  o.backend = b;
+  Status s;
+  if (make_backend(o, &s)) return "";
+  return std::string(backend_name(b)) + " backend unavailable here: " + s.message;
+}
+
+[[maybe_unused]] constexpr Backend kAllBackends[] = {Backend::kCpu, Backend::kOpenCL, Backend::kVulkan};
+[[maybe_unused]] std::string backend_param_name(const ::testing::TestParamInfo<Backend>& info) {
+  return backend_name(info.param);
 }
 
 // In-core and streamed at `chunk`, compared exactly.
@@ -74,11 +78,11 @@ using test::spit;
   EXPECT_EQ(sa.grid_searches, sb.grid_searches);
   for (int k = 0; k < 3; ++k) EXPECT_EQ(sa.grid[k], sb.grid[k]);
   EXPECT_EQ(sa.max_cell_error, sb.max_cell_error);
-  EXPECT_GE(sb.input_passes, 2u);
-  EXPECT_GT(sb.input_file_reads, 0u);
-  EXPECT_FALSE(sb.input_mode.empty());
+  EXPECT_GE(sb.stream.input_passes, 2u);
+  EXPECT_GT(sb.stream.input_file_reads, 0u);
+  EXPECT_FALSE(sb.stream.input_mode.empty());
   if (chunk < sb.input_triangles) {
-    EXPECT_LE(sb.peak_chunk_bytes, 2 * 4 * 3 * (2 * chunk) + 256);
+    EXPECT_LE(sb.stream.peak_chunk_bytes, 2 * 4 * 3 * (2 * chunk) + 256);
   }
 }
 
@@ -124,32 +128,40 @@ class Generated : public ::testing::Test {
 };
 std::string* Generated::dir_ = nullptr;
 
-TEST_F(Generated, GridMatchesInCoreForEveryChunkSizeAndBackend) {
-  for (Backend b : backends()) {
-    SimplifyOptions o;
-    o.grid = 48;
-    o.backend = b;
-    // Chunks of 1 and 7 on the 200k mesh on the CPU; other backends re-bind
-    // their buffers per chunk (cost per chunk, not per triangle), so they
-    // take the small chunks on the small meshes below.
-    for (size_t chunk : {size_t(1), size_t(7), size_t(1000), size_t(1) << 20})
-      if (b == Backend::kCpu || chunk >= 1000)
-        expect_stream_matches(path("g.ply"), o, chunk, std::string("g.ply ") + backend_name(b));
-  }
+class GeneratedOnBackend : public Generated, public ::testing::WithParamInterface<Backend> {};
+
+TEST_P(GeneratedOnBackend, GridMatchesInCoreForEveryChunkSize) {
+  const Backend b = GetParam();
+  if (const std::string why = unavailable(b); !why.empty()) GTEST_SKIP() << why;
+  SimplifyOptions o;
+  o.grid = 48;
+  o.backend = b;
+  // Chunks of 1 and 7 on the 200k mesh on the CPU; other backends re-bind
+  // their buffers per chunk (cost per chunk, not per triangle), so they
+  // take the small chunks on the small meshes below.
+  for (size_t chunk : {size_t(1), size_t(7), size_t(1000), size_t(1) << 20})
+    if (b == Backend::kCpu || chunk >= 1000)
+      expect_stream_matches(path("g.ply"), o, chunk, std::string("g.ply ") + backend_name(b));
 }
 
-TEST(StreamBundled, SmallChunksOnEveryBackend) {
-  for (Backend b : backends()) {
-    SimplifyOptions o;
-    o.grid = 3;
-    o.backend = b;
-    for (const char* f : {"pyramid_le.ply", "pyramid_binary.stl"})
-      for (size_t chunk : {size_t(1), size_t(2), size_t(1000)})
-        expect_stream_matches(test::test_data(f), o, chunk, std::string(f) + " " + backend_name(b));
-    o.grid = 12;
-    expect_stream_matches(test::repo_data("cgal_pig.stl"), o, 7, std::string("pig ") + backend_name(b));
-  }
+INSTANTIATE_TEST_SUITE_P(Backends, GeneratedOnBackend, ::testing::ValuesIn(kAllBackends), backend_param_name);
+
+class StreamBundledOnBackend : public ::testing::TestWithParam<Backend> {};
+
+TEST_P(StreamBundledOnBackend, SmallChunks) {
+  const Backend b = GetParam();
+  if (const std::string why = unavailable(b); !why.empty()) GTEST_SKIP() << why;
+  SimplifyOptions o;
+  o.grid = 3;
+  o.backend = b;
+  for (const char* f : {"pyramid_le.ply", "pyramid_binary.stl"})
+    for (size_t chunk : {size_t(1), size_t(2), size_t(1000)})
+      expect_stream_matches(test::test_data(f), o, chunk, std::string(f) + " " + backend_name(b));
+  o.grid = 12;
+  expect_stream_matches(test::repo_data("cgal_pig.stl"), o, 7, std::string("pig ") + backend_name(b));
 }
+
+INSTANTIATE_TEST_SUITE_P(Backends, StreamBundledOnBackend, ::testing::ValuesIn(kAllBackends), backend_param_name);
 
 TEST_F(Generated, EveryFormatMatchesInCore) {
   SimplifyOptions o;
@@ -182,11 +194,11 @@ TEST_F(Generated, GridPassCountAndFileReads) {
   SimplifyStats st;
   StreamOptions so;
   ASSERT_TRUE(simplify_stream(path("g.ply"), o, so, &out, &st).ok());
-  EXPECT_EQ(st.input_passes, 2u);      // bounds, then accumulate + filter together
-  EXPECT_EQ(st.input_file_reads, 2u);  // the faces are re-read from the file
+  EXPECT_EQ(st.stream.input_passes, 2u);      // bounds, then accumulate + filter together
+  EXPECT_EQ(st.stream.input_file_reads, 2u);  // the faces are re-read from the file
   ASSERT_TRUE(simplify_stream(path("g_ascii.ply"), o, so, &out, &st).ok());
-  EXPECT_EQ(st.input_passes, 2u);
-  EXPECT_EQ(st.input_file_reads, 1u);  // text is parsed once, then spooled
+  EXPECT_EQ(st.stream.input_passes, 2u);
+  EXPECT_EQ(st.stream.input_file_reads, 1u);  // text is parsed once, then spooled
 }
 
 // The CPU stages and the bounds pass run in blocks on several threads; the
@@ -370,7 +382,11 @@ TEST_F(Generated, StandardInputMatchesTheFile) {
 // A size target large enough for the sampled estimate: the search's first
 // exact grid is kept and accumulated in its own pass, so the file is read
 // twice (bounds, then that grid), not three times, with the in-core result.
-TEST(StreamPasses, SizeTargetKeptAtTheFirstExactGridReadsTheFileTwice) {
+class StreamPassesOnBackend : public ::testing::TestWithParam<Backend> {};
+
+TEST_P(StreamPassesOnBackend, SizeTargetKeptAtTheFirstExactGridReadsTheFileTwice) {
+  const Backend b = GetParam();
+  if (const std::string why = unavailable(b); !why.empty()) GTEST_SKIP() << why;
   GenerateOptions g;
   g.target_triangles = 300000;
   Mesh m;
@@ -380,20 +396,19 @@ TEST(StreamPasses, SizeTargetKeptAtTheFirstExactGridReadsTheFileTwice) {
   SimplifyOptions o;
   o.ratio = 0.1;
   ASSERT_GT(count_sample_stride(m.triangle_count(), target_count(o, m.triangle_count())), 0u);
-  for (Backend b : backends()) {
-    SCOPED_TRACE(backend_name(b));
-    o.backend = b;
-    Mesh in_core, streamed;
-    SimplifyStats si, ss;
-    ASSERT_TRUE(simplify(m, o, &in_core, &si).ok());
-    const Status st = simplify_stream(f, o, StreamOptions{}, &streamed, &ss);
-    ASSERT_TRUE(st.ok()) << st.message;
-    EXPECT_EQ(streamed.indices, in_core.indices);
-    EXPECT_TRUE(same_bits(streamed.positions, in_core.positions));
-    EXPECT_EQ(ss.grid_searches, 1u);
-    EXPECT_EQ(ss.input_passes, 2u);
-  }
+  o.backend = b;
+  Mesh in_core, streamed;
+  SimplifyStats si, ss;
+  ASSERT_TRUE(simplify(m, o, &in_core, &si).ok());
+  const Status st = simplify_stream(f, o, StreamOptions{}, &streamed, &ss);
+  ASSERT_TRUE(st.ok()) << st.message;
+  EXPECT_EQ(streamed.indices, in_core.indices);
+  EXPECT_TRUE(same_bits(streamed.positions, in_core.positions));
+  EXPECT_EQ(ss.grid_searches, 1u);
+  EXPECT_EQ(ss.stream.input_passes, 2u);
 }
+
+INSTANTIATE_TEST_SUITE_P(Backends, StreamPassesOnBackend, ::testing::ValuesIn(kAllBackends), backend_param_name);
 
 TEST_F(Generated, StatsReportPassesAndNoProgressWithoutATerminal) {
   std::string log;
@@ -491,8 +506,10 @@ TEST(StreamSlow, TwentyMillionTrianglesBoundedMemoryAndExact) {
 
   Mesh in = test::load(file);
   Mesh a;
-  ASSERT_TRUE(simplify(in, o, &a, nullptr).ok());
-  std::string bytes = result.substr(0, 16);
+  SimplifyStats sa;
+  ASSERT_TRUE(simplify(in, o, &a, &sa).ok());
+  const uint64_t in_core_counts[2] = {sa.occupied_cells, sa.output_triangles};
+  std::string bytes(reinterpret_cast<const char*>(in_core_counts), 16);
   bytes.append(reinterpret_cast<const char*>(a.indices.data()), 4 * a.indices.size());
   bytes.append(reinterpret_cast<const char*>(a.positions.data()), 4 * a.positions.size());
   EXPECT_TRUE(result == bytes);

@@ -25,6 +25,12 @@ if(qc_have_vulkan AND NOT QUADCELL_SANITIZE)
   # pipeline_test.cpp again, on this backend (QC_TEST_BACKEND_VULKAN).
   set(qc_pipeline_src ${CMAKE_CURRENT_SOURCE_DIR}/pipeline_test.cpp)
   qc_add_vulkan_test(test_pipeline_vulkan PREFIX "vulkan." SOURCES ${qc_pipeline_src} DEFINES QC_TEST_BACKEND_VULKAN)
+  # Each binary's cases again in one process (as for OpenCL): state the
+  # backend keeps between calls meets every later case's mesh.
+  foreach(t test_vulkan test_pipeline_vulkan)
+    add_test(NAME ${t}.one_process COMMAND ${t})
+    set_tests_properties(${t}.one_process PROPERTIES LABELS vulkan)
+  endforeach()
 
   # 10M triangles on both backends: minutes, so `slow`.
   foreach(t VulkanAgreement.Generated10M)

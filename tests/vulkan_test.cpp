@@ -13,7 +13,7 @@
 #include <random>
 #include <sys/wait.h>
 
-#include "core/backend.h"
+#include "backends/registry.h"
 #include "core/grid.h"
 #include "backend_agreement.h"
 #include "test_support.h"
@@ -127,13 +127,21 @@ TEST(Vulkan, StartupIsReported) {
   auto b = vk::create_backend("", &st);
   ASSERT_TRUE(b) << st.message;
   const vk::Startup s = b->startup();
-  EXPECT_GE(s.instance, 0.0);
-  EXPECT_GT(s.device + s.pipelines, 0.0);
+  // Each phase is a measured time: none is left at zero, none absurd.
+  for (double t : {s.loader, s.instance, s.device, s.pipelines}) {
+    EXPECT_GT(t, 0.0);
+    EXPECT_LT(t, 600.0);
+  }
 }
 
 // ------------------------------------------------------------------ tiny meshes
 
 TEST(VulkanAgreement, TinyMeshes) { test::expect_tiny_meshes_agree(Backend::kVulkan); }
+
+// A backend reused for meshes of growing and shrinking size, in one process.
+TEST(VulkanAgreement, ReusedAcrossMeshesOfGrowingAndShrinkingSize) {
+  test::expect_reuse_across_meshes_agrees(Backend::kVulkan);
+}
 
 // ------------------------------------------------------------------ real meshes
 
@@ -199,7 +207,7 @@ TEST(VulkanAgreement, BuffersBeyondTheLargestAllocation) {
       Mesh out;
       SimplifyStats st;
       ASSERT_TRUE(simplify(in, vo, &out, &st).ok());
-      EXPECT_NE(st.input_mode.find("in chunks of"), std::string::npos) << st.input_mode;
+      EXPECT_NE(st.stream.input_mode.find("in chunks of"), std::string::npos) << st.stream.input_mode;
     }
     SimplifyOptions o;
     o.ratio = 0.02;

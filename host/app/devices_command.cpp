@@ -1,32 +1,25 @@
 // `quadcell devices`: what each compute backend can run on.
 #include "app/devices_command.h"
 
+#include <quadcell/quadcell.h>
+
 #include <cstdio>
 #include <string>
-
-#include "app/vulkan_devices.h"
-#ifdef QUADCELL_HAVE_OPENCL
-#include "opencl/opencl_backend.h"
-#endif
 
 namespace qc::app {
 namespace {
 
 std::string g_which = "all";
 
-int print_opencl_devices() {
-#ifdef QUADCELL_HAVE_OPENCL
+// One backend's listing on stdout, or its one-line error on stderr: the exit code.
+int print_devices(Backend backend) {
   std::string text;
-  if (qc::Status s = qc::ocl::describe_devices(&text); !s.ok()) {
+  if (Status s = describe_devices(backend, &text); !s.ok()) {
     std::fprintf(stderr, "quadcell: error: %s\n", s.message.c_str());
     return 1;
   }
   std::fputs(text.c_str(), stdout);
   return 0;
-#else
-  std::fprintf(stderr, "quadcell: error: this quadcell was built without OpenCL\n");
-  return 1;
-#endif
 }
 
 }  // namespace
@@ -41,10 +34,10 @@ CLI::App* add_devices_command(CLI::App& app) {
 // One backend: its exit code. All: 0 when at least one backend has a
 // device (each one that has none says so in one line).
 int run_devices_command() {
-  if (g_which == "opencl") return print_opencl_devices();
-  if (g_which == "vulkan") return print_vulkan_devices();
-  const int cl = print_opencl_devices();
-  const int vk = print_vulkan_devices();
+  if (g_which == "opencl") return print_devices(Backend::kOpenCL);
+  if (g_which == "vulkan") return print_devices(Backend::kVulkan);
+  const int cl = print_devices(Backend::kOpenCL);
+  const int vk = print_devices(Backend::kVulkan);
   return cl == 0 || vk == 0 ? 0 : 1;
 }
 

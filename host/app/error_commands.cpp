@@ -7,7 +7,7 @@
 #include <thread>
 #include <unistd.h>
 
-#include "error/render.h"
+#include <quadcell/render.h>
 
 namespace qc::app {
 

@@ -10,7 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "error/measure.h"
+#include <quadcell/measure.h>
 
 namespace qc::app {
 

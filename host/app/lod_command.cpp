@@ -123,8 +123,8 @@ int run_lods(const std::string& in, const std::string& out, const SimplifyOption
                         {"vertices", s.output_vertices},
                         {"target_met", s.target_met},
                         {"cut_searches", s.grid_searches},
-                        {"octree_threshold_relative", s.octree_threshold},
-                        {"octree_levels", {s.octree_level_min, s.octree_level_max}},
+                        {"octree_threshold_relative", s.octree.threshold},
+                        {"octree_levels", {s.octree.level_min, s.octree.level_max}},
                         {"max_cell_error_relative", s.max_cell_error},
                         {"seconds", s.total_seconds}};
     if (measure) l["error"] = measure_json(errors[i]);
@@ -133,7 +133,7 @@ int run_lods(const std::string& in, const std::string& out, const SimplifyOption
   if (!stats_path.empty()) {
     const nlohmann::json j = {{"input", {{"file", in}, {"triangles", mesh.triangle_count()}, {"vertices", mesh.vertex_count()}}},
                               {"octree_depth", options.max_depth},
-                              {"octree_bytes", stats.empty() ? 0 : stats[0].octree_bytes},
+                              {"octree_bytes", stats.empty() ? 0 : stats[0].octree.bytes},
                               {"levels", levels},
                               {"seconds", total}};
     const std::string tmp = stats_path + ".tmp-" + std::to_string(getpid());

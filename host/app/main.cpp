@@ -16,9 +16,6 @@
 #include "app/lod_command.h"
 #include "app/devices_command.h"
 #include "app/stream_command.h"
-#ifdef QUADCELL_HAVE_OPENCL
-#include "opencl/opencl_backend.h"
-#endif
 
 namespace {
 
@@ -99,37 +96,37 @@ json stats_json(const qc::SimplifyStats& s, const qc::SimplifyOptions& o, const 
       {"weight", o.weight == qc::Weight::kArea ? "area" : "sqrt-area"},
       {"seconds", {{"stages", stages}, {"simplify", s.total_seconds}}},
   };
-  if (s.input_passes > 0)
-    j["stream"] = {{"input_passes", s.input_passes},
-                   {"input_file_reads", s.input_file_reads},
-                   {"peak_chunk_bytes", s.peak_chunk_bytes},
-                   {"staged_vertex_bytes", s.staged_vertex_bytes},
-                   {"mode", s.input_mode}};
-  else if (!s.input_mode.empty())
-    j["input"]["mode"] = s.input_mode;  // in memory, but in chunks (the device's largest buffer)
-  if (s.octree_depth > 0)
-    j["octree"] = {{"depth", s.octree_depth},
-                   {"levels_used", {s.octree_level_min, s.octree_level_max}},
-                   {"threshold_relative", s.octree_threshold},
-                   {"bytes", s.octree_bytes},
-                   {"build", s.octree_build},
-                   {"build_bytes", s.octree_build_bytes}};
-  if (s.octree_build == "probabilistic")
-    j["octree"].update({{"slots", s.octree_slots},
-                        {"written_cells", s.octree_written_cells},
-                        {"collided_cells", s.octree_collided_cells},
-                        {"unsampled_cells", s.octree_unsampled_cells}});
-  if (s.octree_refine_measurements > 0)
-    j["octree"]["refine"] = {{"measurements", s.octree_refine_measurements},
-                             {"rounds_kept", s.octree_refine_accepted},
-                             {"start_mean_relative", s.octree_refine_start_mean},
-                             {"start_max_relative", s.octree_refine_start_max},
-                             {"mean_relative", s.octree_refine_mean},
-                             {"max_relative", s.octree_refine_max},
-                             {"uniform_mean_relative", s.octree_uniform_mean},
-                             {"uniform_max_relative", s.octree_uniform_max},
-                             {"frames", s.octree_frames},
-                             {"frame_kept", s.octree_frame}};
+  if (s.stream.input_passes > 0)
+    j["stream"] = {{"input_passes", s.stream.input_passes},
+                   {"input_file_reads", s.stream.input_file_reads},
+                   {"peak_chunk_bytes", s.stream.peak_chunk_bytes},
+                   {"staged_vertex_bytes", s.stream.staged_vertex_bytes},
+                   {"mode", s.stream.input_mode}};
+  else if (!s.stream.input_mode.empty())
+    j["input"]["mode"] = s.stream.input_mode;  // in memory, but in chunks (the device's largest buffer)
+  if (s.octree.depth > 0)
+    j["octree"] = {{"depth", s.octree.depth},
+                   {"levels_used", {s.octree.level_min, s.octree.level_max}},
+                   {"threshold_relative", s.octree.threshold},
+                   {"bytes", s.octree.bytes},
+                   {"build", s.octree.build},
+                   {"build_bytes", s.octree.build_bytes}};
+  if (s.octree.build == "probabilistic")
+    j["octree"].update({{"slots", s.octree.slots},
+                        {"written_cells", s.octree.written_cells},
+                        {"collided_cells", s.octree.collided_cells},
+                        {"unsampled_cells", s.octree.unsampled_cells}});
+  if (s.octree.refine_measurements > 0)
+    j["octree"]["refine"] = {{"measurements", s.octree.refine_measurements},
+                             {"rounds_kept", s.octree.refine_accepted},
+                             {"start_mean_relative", s.octree.refine_start_mean},
+                             {"start_max_relative", s.octree.refine_start_max},
+                             {"mean_relative", s.octree.refine_mean},
+                             {"max_relative", s.octree.refine_max},
+                             {"uniform_mean_relative", s.octree.uniform_mean},
+                             {"uniform_max_relative", s.octree.uniform_max},
+                             {"frames", s.octree.frames},
+                             {"frame_kept", s.octree.frame}};
   return j;
 }
 
@@ -154,7 +151,8 @@ int cmd_simplify(const std::string& in, const std::string& out, qc::SimplifyOpti
     }
     if (stats.input_triangles == 0) return fail(in + ": mesh has no triangles");
   } else {
-    // A device backend starts while the file is read (it takes 0.1-0.3 s);
+    // A device backend starts while the file is read (a start takes a few
+    // tenths of a second: docs/performance.md#device-backend-start-up);
     // simplify() then finds it in the idle pool.
     std::thread setup;
     if (o.backend != qc::Backend::kCpu)
@@ -285,9 +283,7 @@ int cmd_generate(const std::string& out, uint64_t triangles, uint32_t seed, bool
 }  // namespace
 
 int main(int argc, char** argv) {
-#ifdef QUADCELL_HAVE_OPENCL
-  qc::ocl::request_pocl_basic_device();  // before any thread starts: it may set POCL_DEVICES
-#endif
+  qc::prepare_device_drivers();  // before any thread starts
   CLI::App app{"quadcell: mesh simplification by vertex clustering with quadric error metrics"};
   app.set_version_flag("--version", std::string(qc::version()));
   app.require_subcommand(1);

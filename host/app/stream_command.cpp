@@ -8,7 +8,6 @@
 #include <sstream>
 #include <vector>
 
-#include "stream/triangle_stream.h"
 
 namespace qc::app {
 
@@ -30,7 +29,7 @@ bool decide_streaming(const std::string& in, const StreamCli& cli, const Simplif
     return false;
   }
   bool want = cli.stream || in == "-";
-  if (!want && !cli.in_core && stream::can_stream(in)) {
+  if (!want && !cli.in_core && qc::can_stream(in)) {
     struct stat st {};
     want = ::stat(in.c_str(), &st) == 0 && (unsigned long long)st.st_size >= kAutoStreamBytes;
   }
@@ -43,7 +42,7 @@ bool decide_streaming(const std::string& in, const StreamCli& cli, const Simplif
     *error = "standard input is read by streaming; drop --in-core";
     return false;
   }
-  if (!stream::can_stream(in)) {
+  if (!qc::can_stream(in)) {
     *error = in + ": this format cannot be streamed (PLY, OBJ and STL can, plain or .gz/.bz2)";
     return false;
   }

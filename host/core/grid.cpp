@@ -1,6 +1,6 @@
 #include "core/grid.h"
 
-#include "cpu/parallel.h"
+#include "core/parallel.h"
 
 #include <algorithm>
 #include <cmath>
@@ -25,7 +25,7 @@ double Bounds::longest_extent() const {
 void BoundsPass::begin(size_t vertex_count, unsigned threads) {
   bounds = MeshBounds{};
   vertex_count_ = vertex_count;
-  threads_ = cpu::resolve_threads(threads);
+  threads_ = resolve_threads(threads);
   // Only referenced vertices count: a stray unreferenced vertex must not
   // stretch the grid.
   const size_t words = (vertex_count + 63) / 64;
@@ -40,7 +40,8 @@ namespace {
 // triangles' areas and weights in double, in triangle order. Everything the
 // loop reads is a local or a restrict pointer, so the compiler keeps the sums
 // in registers instead of reloading the captures after every bit store
-// (measured: the lambda form spent a third of its time on such reloads).
+// (a large share of a lambda form's time:
+// docs/performance.md#first-touch-and-host-passes).
 // Returns the first triangle with an out-of-range index, else SIZE_MAX.
 template <Weight kWeight>
 size_t add_triangles(const uint32_t* __restrict idx, const float* __restrict pos, size_t nv, size_t t0,
@@ -83,7 +84,7 @@ bool BoundsPass::add(const MeshView& mesh, size_t first, size_t count, size_t gl
   const size_t global_end = global_first + count;
   const size_t pieces = count == 0 ? 0 : (global_end - 1) / kBlock - global_first / kBlock + 1;
   pieces_.assign(pieces, Piece{});
-  cpu::parallel_for(threads_, pieces, [&](size_t i, unsigned worker) {
+  parallel_for(threads_, pieces, [&](size_t i, unsigned worker) {
     const size_t g0 = i == 0 ? global_first : (global_first / kBlock + i) * kBlock;
     const size_t g1 = std::min(global_end, (global_first / kBlock + i + 1) * kBlock);
     uint64_t* used = worker == 0 ? bounds.referenced.data() : used_[worker - 1].data();
@@ -130,7 +131,7 @@ void BoundsPass::finish(const float* pos) {
   // min and max are exact, so the blocks may combine in any order. The box
   // lives in locals (a Box& would alias `pos` and be stored every vertex),
   // and a word of 64 referenced vertices takes the unconditional loop.
-  cpu::parallel_for(threads_, tasks, [&](size_t k, unsigned) {
+  parallel_for(threads_, tasks, [&](size_t k, unsigned) {
     const size_t w0 = k * kWords, w1 = std::min(words, w0 + kWords);
     for (const std::vector<uint64_t>& other : used_)
       for (size_t i = w0; i < w1; ++i) used[i] |= other[i];

@@ -29,9 +29,9 @@ struct MeshBounds {
   // Input check done on the way: the first triangle with an index out of
   // range (compute_bounds stops there), or SIZE_MAX.
   size_t bad_triangle = SIZE_MAX;
-  // Per vertex, one bit: set if a triangle uses it. Bits, not bytes: on this
-  // class of VM first-touching fresh memory costs ~2.5 ms per MB, more than
-  // the pass that fills it.
+  // Per vertex, one bit: set if a triangle uses it. Bits, not bytes: on a VM
+  // first-touching fresh memory costs more than the pass that fills it
+  // (docs/design.md#idle-backends).
   std::vector<uint64_t> referenced;
 };
 // threads: as SimplifyOptions::threads (1 = this thread alone); the result

@@ -89,6 +89,13 @@ Status write_gltf_lods(const std::string& path, const std::vector<Mesh>& lods) {
   const bool binary = ends_with(path, ".glb");
   if (!binary && !ends_with(path, ".gltf"))
     return Status::error(StatusCode::kUnsupported, path + ": LOD files are written as .gltf or .glb");
+  // glTF has no empty primitive (an accessor's count is at least 1), so a
+  // level that kept no triangle cannot be written as one.
+  for (size_t i = 0; i < lods.size(); ++i)
+    if (lods[i].triangle_count() == 0)
+      return Status::error(StatusCode::kInvalidArgument,
+                           path + ": level " + std::to_string(i) +
+                               " has no triangles (its target is coarser than the mesh can express)");
   tinygltf::Model model;
   model.asset.version = "2.0";
   model.asset.generator = std::string("quadcell ") + version();

@@ -114,9 +114,10 @@ class OutputFile {
   std::string tmp_;
   int fd_ = -1;
   bool committed_ = false;
-  // Not a vector: its zero fill touched all 8 MiB up front, and a page fault
-  // costs microseconds in a VM (25-30 ms for a 190 KB output). Untouched pages
-  // of a plain allocation are never faulted in.
+  // Not a vector: its zero fill would touch all 8 MiB up front, and page
+  // faults are costly in a VM, far more than writing a small output
+  // (docs/performance.md#first-touch-and-host-passes). Untouched pages of a
+  // plain allocation are never faulted in.
   std::unique_ptr<char[]> buf_;
   size_t capacity_ = 0;
   size_t used_ = 0;

@@ -20,12 +20,13 @@
 #include <cstdio>
 #include <string>
 
-#include "core/attributes.h"
-#include "core/backend.h"
-#include "core/clusterer.h"
+#include "pipeline/attributes.h"
+#include "backends/registry.h"
+#include "pipeline/clusterer.h"
+#include "simplify/simplify.h"
 #include "core/grid.h"
-#include "core/grid_search.h"
-#include "cpu/parallel.h"
+#include "pipeline/grid_search.h"
+#include "core/parallel.h"
 #include "stream/triangle_stream.h"
 
 namespace qc {
@@ -270,6 +271,8 @@ class StreamChunks final : public TriangleChunks {
 
 }  // namespace
 
+bool can_stream(const std::string& path) { return stream::can_stream(path); }
+
 Status simplify_stream(const std::string& path, const SimplifyOptions& options, const StreamOptions& so,
                        Mesh* output, SimplifyStats* stats_out) {
   const auto t_start = Clock::now();
@@ -295,7 +298,7 @@ Status simplify_stream(const std::string& path, const SimplifyOptions& options, 
 
   std::unique_ptr<stream::TriangleStream> in = stream::make_triangle_stream(path, &status);
   if (!in) return status;
-  in->set_threads(cpu::resolve_threads(options.threads));
+  in->set_threads(resolve_threads(options.threads));
   Progress progress(so.progress);
 
   // Open: header and vertices (formats parsed whole are parsed here).
@@ -392,11 +395,11 @@ Status simplify_stream(const std::string& path, const SimplifyOptions& options, 
     return s;
   }
   stats.stage_times.push_back({"read_faces", chunks.read_seconds()});
-  stats.input_passes = 1 + chunks.passes();
-  stats.input_file_reads = in->input_reads();
-  stats.peak_chunk_bytes = std::max(peak_chunk, chunks.peak_bytes());
-  stats.staged_vertex_bytes = in->staged_bytes() + vertex_weights.capacity() * sizeof(double);
-  stats.input_mode = in->description();
+  stats.stream.input_passes = 1 + chunks.passes();
+  stats.stream.input_file_reads = in->input_reads();
+  stats.stream.peak_chunk_bytes = std::max(peak_chunk, chunks.peak_bytes());
+  stats.stream.staged_vertex_bytes = in->staged_bytes() + vertex_weights.capacity() * sizeof(double);
+  stats.stream.input_mode = in->description();
   stats.total_seconds = seconds_since(t_start);
   if (stats_out) *stats_out = stats;
   return Status::success();

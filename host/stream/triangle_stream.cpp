@@ -10,22 +10,24 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <optional>
 
-#include "cpu/parallel.h"
+#include "core/parallel.h"
 #include "io/byte_source.h"
 #include "io/mesh_io.h"
+#include "io/obj_parser.h"
 #include "io/ply_reader.h"
+#include "io/stl_parser.h"
 #include "io/text_scan.h"
 
 namespace qc::stream {
 
-using io::BufferedReader;
 using io::ByteSource;
 using io::kUnknownSize;
 
 uint64_t TriangleStream::staged_bytes() const {
-  return sizeof(float) * (staged_.positions.capacity() + staged_.normals.capacity() + staged_.uvs.capacity() +
-                          staged_.colors.capacity());
+  return sizeof(float) * (staged_.positions.capacity() + staged_.normals.capacity() +
+                          staged_.uvs.capacity() + staged_.colors.capacity());
 }
 
 namespace {
@@ -138,7 +140,9 @@ class Spool {
     const char* dir = std::getenv("TMPDIR");
     std::string tmpl = std::string(dir && *dir ? dir : "/tmp") + "/quadcell-spool-XXXXXX";
     fd_ = ::mkstemp(tmpl.data());
-    if (fd_ < 0) return errno_error(name, "cannot create a spool file in " + std::string(dir && *dir ? dir : "/tmp"));
+    if (fd_ < 0)
+      return errno_error(
+          name, "cannot create a spool file in " + std::string(dir && *dir ? dir : "/tmp"));
     ::unlink(tmpl.c_str());
     return Status::success();
   }
@@ -204,7 +208,8 @@ struct Input {
   bool plain_file = false;             // seekable, uncompressed
 };
 
-Status open_input(const std::string& path, const std::string& name, io::Compression compression, Input* in) {
+Status open_input(const std::string& path, const std::string& name, io::Compression compression,
+                  Input* in) {
   int fd;
   bool owned = true;
   if (path == "-") {
@@ -231,8 +236,11 @@ const char* nonfinite(float v) { return std::isnan(v) ? "NaN" : "infinite"; }
 
 class PlyStream final : public TriangleStream {
  public:
-  PlyStream(std::string path, io::Compression compression, std::unique_ptr<ByteSource> preopened = nullptr)
-      : path_(std::move(path)), name_(path_ == "-" ? "<stdin>" : path_), compression_(compression),
+  PlyStream(std::string path, io::Compression compression,
+            std::unique_ptr<ByteSource> preopened = nullptr)
+      : path_(std::move(path)),
+        name_(path_ == "-" ? "<stdin>" : path_),
+        compression_(compression),
         preopened_(std::move(preopened)) {}
   ~PlyStream() override {
     if (map_) ::munmap(map_, map_bytes_);
@@ -259,7 +267,7 @@ class PlyStream final : public TriangleStream {
   uint64_t face_count_ = 0;
   uint64_t next_face_ = 0;
   uint64_t header_bytes_ = 0, face_start_ = 0;
-  bool reread_ = false;     // plain binary file: passes re-read the face block
+  bool reread_ = false;  // plain binary file: passes re-read the face block
   bool first_pass_ = true;
   uint32_t passes_ = 0;
   bool spooling_ = false;
@@ -272,7 +280,9 @@ bool is_xyz_float_only(const io::PlyElement& e) {
   if (e.props.size() != 3) return false;
   static const char* const kNames[] = {"x", "y", "z"};
   for (int k = 0; k < 3; ++k)
-    if (e.props[k].is_list || e.props[k].type != io::PlyType::kFloat32 || e.props[k].name != kNames[k]) return false;
+    if (e.props[k].is_list || e.props[k].type != io::PlyType::kFloat32 ||
+        e.props[k].name != kNames[k])
+      return false;
   return true;
 }
 
@@ -302,15 +312,19 @@ Status PlyStream::open() {
   }
   if (vertex_index == SIZE_MAX) return io::parse_error(name_, "header has no vertex element");
   if (face_index_ != SIZE_MAX && face_index_ < vertex_index)
-    return Status::error(StatusCode::kUnsupported,
-                         name_ + ": the face element comes before the vertex element, which streaming cannot "
-                                 "read (read it in-core, without --stream)");
+    return Status::error(
+        StatusCode::kUnsupported,
+        name_ +
+            ": the face element comes before the vertex element, which streaming cannot "
+            "read (read it in-core, without --stream)");
   const io::PlyElement& ve = elements[vertex_index];
   if (ve.count > uint64_t(UINT32_MAX) - 1)
-    return io::parse_error(name_, "header declares " + std::to_string(ve.count) + " vertices, more than 4294967294");
+    return io::parse_error(
+        name_, "header declares " + std::to_string(ve.count) + " vertices, more than 4294967294");
   vertex_count_ = size_t(ve.count);
   face_count_ = face_index_ == SIZE_MAX ? 0 : elements[face_index_].count;
-  triangle_count_ = face_count_;  // exact for triangle meshes; polygons add more (known after pass 1)
+  // Exact for triangle meshes; polygons add more (known after pass 1).
+  triangle_count_ = face_count_;
 
   // Where the face block starts, when every element before it has
   // fixed-size records: then each pass seeks there.
@@ -325,17 +339,18 @@ Status PlyStream::open() {
   }
   reread_ = fixed && face_index_ != SIZE_MAX;
   face_start_ = offset;
-  const bool mappable = reread_ && reader_->encoding() == io::PlyEncoding::kBinaryLittle && is_xyz_float_only(ve) &&
-                        vertex_offset % alignof(float) == 0 && vertex_count_ > 0;
+  const bool mappable = reread_ && reader_->encoding() == io::PlyEncoding::kBinaryLittle &&
+                        is_xyz_float_only(ve) && vertex_offset % alignof(float) == 0 &&
+                        vertex_count_ > 0;
   if (mappable) {
     // The vertex block stays in the file: map it read-only, no copy and no
-    // fresh anonymous memory to fault in (decoding 600 MB costs ~1.3 s more
-    // here). Its pages are the page cache's, mapped up front (MAP_POPULATE:
-    // one call instead of a fault per 64 kB, and the finite check below
-    // reads every page anyway) and kept: binning and solving scan every
-    // vertex, so the peak holds them all once whatever a pass drops (12 B a
-    // vertex, as staging would), and dropping them between passes only
-    // brought the faults back (~9,000 per re-touch of 600 MB).
+    // fresh anonymous memory to fault in (decoding a large block costs far
+    // more: docs/performance.md#first-touch-and-host-passes). Its pages are
+    // the page cache's, mapped up front (MAP_POPULATE: one call instead of a
+    // fault per 64 kB, and the finite check below reads every page anyway)
+    // and kept: binning and solving scan every vertex, so the peak holds them
+    // all once whatever a pass drops (12 B a vertex, as staging would), and
+    // dropping them between passes would only bring the faults back.
     const int fd = ::open(path_.c_str(), O_RDONLY | O_CLOEXEC);
     if (fd < 0) return errno_error(name_, "cannot open");
     const uint64_t page = uint64_t(::sysconf(_SC_PAGESIZE));
@@ -347,14 +362,15 @@ Status PlyStream::open() {
       map_ = nullptr;
       return errno_error(name_, "cannot map the vertex block");
     }
-    positions_ = reinterpret_cast<const float*>(static_cast<const uint8_t*>(map_) + (vertex_offset - map_from));
+    positions_ = reinterpret_cast<const float*>(static_cast<const uint8_t*>(map_) +
+                                                (vertex_offset - map_from));
     // The check the in-core reader makes (finish_mesh): finite coordinates,
     // in blocks on the stages' threads; the first bad one is reported.
     const uint32_t* bits = reinterpret_cast<const uint32_t*>(positions_);
     const size_t nf = 3 * vertex_count_;
     constexpr size_t kBlock = size_t(1) << 18;
     std::vector<size_t> first_bad((nf + kBlock - 1) / kBlock, SIZE_MAX);
-    cpu::parallel_for(threads_, first_bad.size(), [&](size_t b, unsigned) {
+    parallel_for(threads_, first_bad.size(), [&](size_t b, unsigned) {
       for (size_t i0 = b * kBlock, end = std::min(nf, i0 + kBlock); i0 < end; i0 += 4096) {
         const size_t i1 = std::min(end, i0 + 4096);
         uint32_t bad = 0;
@@ -369,14 +385,16 @@ Status PlyStream::open() {
     });
     for (const size_t i : first_bad)
       if (i != SIZE_MAX)
-        return io::parse_error(name_, "vertex " + std::to_string(i / 3) + ": coordinate is " + nonfinite(positions_[i]));
+        return io::parse_error(name_, "vertex " + std::to_string(i / 3) + ": coordinate is " +
+                                          nonfinite(positions_[i]));
     description_ = "binary PLY, vertex block memory-mapped, faces re-read from the file each pass";
     ++input_reads_;
     return open_spliced();
   }
   // Decode the vertex block (and skip what comes before the faces).
   for (size_t i = 0; i < std::min(face_index_, elements.size()); ++i) {
-    Status s = i == vertex_index ? reader_->read_vertices(elements[i], &staged_) : reader_->skip_element(elements[i]);
+    Status s = i == vertex_index ? reader_->read_vertices(elements[i], &staged_)
+                                 : reader_->skip_element(elements[i]);
     if (!s.ok()) return s;
   }
   if (face_index_ == SIZE_MAX) {  // no faces: check the rest as the in-core reader does
@@ -388,13 +406,17 @@ Status PlyStream::open() {
   face_reader_ = reader_.get();
   ++input_reads_;
   if (reread_) {
-    description_ = std::string(reader_->encoding() == io::PlyEncoding::kBinaryLittle ? "binary little-endian" : "binary big-endian") +
-                   " PLY, vertices decoded into memory, faces re-read from the file each pass";
+    description_ =
+        std::string(reader_->encoding() == io::PlyEncoding::kBinaryLittle ? "binary little-endian"
+                                                                          : "binary big-endian") +
+        " PLY, vertices decoded into memory, faces re-read from the file each pass";
   } else {
     spooling_ = true;
-    description_ = std::string(reader_->encoding() == io::PlyEncoding::kAscii ? "ascii PLY" : "binary PLY") +
-                   (compression_ != io::Compression::kNone ? " (compressed)" : "") + (path_ == "-" ? " from standard input" : "") +
-                   ", vertices decoded into memory, faces parsed once and spooled to a temporary file";
+    description_ =
+        std::string(reader_->encoding() == io::PlyEncoding::kAscii ? "ascii PLY" : "binary PLY") +
+        (compression_ != io::Compression::kNone ? " (compressed)" : "") +
+        (path_ == "-" ? " from standard input" : "") +
+        ", vertices decoded into memory, faces parsed once and spooled to a temporary file";
     if (Status s = spool_.create(name_); !s.ok()) return s;
   }
   return Status::success();
@@ -462,8 +484,10 @@ Status PlyStream::next_chunk(size_t max_triangles, std::vector<uint32_t>* indice
     return Status::success();
   }
   const io::PlyElement& fe = face_reader_->elements()[face_index_];
-  const uint64_t n = std::min<uint64_t>(std::max<size_t>(max_triangles, 1), face_count_ - next_face_);
-  if (Status s = face_reader_->read_faces_range(fe, vertex_count_, next_face_, n, indices); !s.ok()) return s;
+  const uint64_t n =
+      std::min<uint64_t>(std::max<size_t>(max_triangles, 1), face_count_ - next_face_);
+  if (Status s = face_reader_->read_faces_range(fe, vertex_count_, next_face_, n, indices); !s.ok())
+    return s;
   next_face_ += n;
   position_.triangles += indices->size() / 3;
   if (spooling_ && first_pass_)
@@ -480,8 +504,11 @@ Status PlyStream::next_chunk(size_t max_triangles, std::vector<uint32_t>* indice
 // Formats parsed whole in open(): vertices staged, indices spooled.
 class SpooledStream : public TriangleStream {
  public:
-  SpooledStream(std::string path, io::Compression compression, std::unique_ptr<ByteSource> preopened)
-      : path_(std::move(path)), name_(path_ == "-" ? "<stdin>" : path_), compression_(compression),
+  SpooledStream(std::string path, io::Compression compression,
+                std::unique_ptr<ByteSource> preopened)
+      : path_(std::move(path)),
+        name_(path_ == "-" ? "<stdin>" : path_),
+        compression_(compression),
         preopened_(std::move(preopened)) {}
 
   Status open() override {
@@ -505,7 +532,8 @@ class SpooledStream : public TriangleStream {
     return spool_->begin_read(name_);
   }
   Status next_chunk(size_t max_triangles, std::vector<uint32_t>* indices) override {
-    if (Status s = spool_->read(name_, std::max<size_t>(max_triangles, 1), indices); !s.ok()) return s;
+    if (Status s = spool_->read(name_, std::max<size_t>(max_triangles, 1), indices); !s.ok())
+      return s;
     position_.triangles += indices->size() / 3;
     position_.triangles_total = triangle_count_;
     position_.bytes = spool_->read_bytes();
@@ -529,440 +557,116 @@ class SpooledStream : public TriangleStream {
   std::unique_ptr<Spool> spool_ = std::make_unique<Spool>();
 };
 
-bool starts_with_solid(const uint8_t* p, size_t n) {
-  size_t i = 0;
-  while (i < n && io::is_space(p[i])) ++i;
-  return n - i >= 5 && io::iequals(std::string_view(reinterpret_cast<const char*>(p + i), 5), "solid");
-}
-
-// STL: the same checks, messages and welding as host/io/stl_reader.cpp, a
-// window of triangles at a time. Binary or ascii is decided by the size
-// (84 + 50 n bytes) where it is known; from a pipe or a compressed file, by
-// whether the first bytes are "solid" followed by text with "facet".
-class StlStream final : public SpooledStream {
+// STL: the shared parser (host/io/stl_parser.h), welded as read with
+// io::Welder exactly as the in-core reader does, the indices spooled a batch
+// at a time.
+class StlStream final : public SpooledStream, private io::StlSink {
  public:
   using SpooledStream::SpooledStream;
 
  private:
-  Status parse() override {
-    BufferedReader r(in_.source.get());
-    r.fill(1024);
-    if (r.failed()) return io::truncated_error(name_, r, "");
-    if (r.available() == 0) return io::parse_error(name_, "file is empty");
-    const uint64_t size = in_.source->exact_size();
-    const bool solid = starts_with_solid(r.data(), r.available());
-    bool binary;
-    if (size != kUnknownSize) {
-      binary = false;
-      if (size >= 84) {
-        uint32_t n;
-        std::memcpy(&n, r.data() + 80, 4);
-        binary = size == 84 + 50 * uint64_t(n);
-        if (!binary && !solid)
-          return io::parse_error(name_, "binary STL header declares " + std::to_string(n) + " triangles (" +
-                                            std::to_string(84 + 50 * uint64_t(n)) + " bytes) but the file has " +
-                                            std::to_string(size) + " bytes");
-      } else if (!solid) {
-        return io::parse_error(name_, "file of " + std::to_string(size) +
-                                          " bytes is neither ascii STL nor binary STL (which needs at least 84 bytes)");
-      }
-    } else {
-      const std::string_view head(reinterpret_cast<const char*>(r.data()), std::min<size_t>(r.available(), 1024));
-      binary = !(solid && head.find("facet") != std::string_view::npos);
-      if (binary && r.available() < 84) return io::parse_error(name_, "binary STL needs at least 84 bytes");
-    }
-    description_ = std::string(binary ? "binary" : "ascii") + " STL" +
-                   (compression_ != io::Compression::kNone ? " (compressed)" : "") + (path_ == "-" ? " from standard input" : "") +
-                   ", welded as read (vertices in memory), indices spooled to a temporary file";
-    return binary ? parse_binary(r) : parse_ascii(r);
-  }
+  Status parse() override { return io::parse_stl(in_.source.get(), name_, this); }
 
-  Status parse_binary(BufferedReader& r) {
-    uint32_t n;
-    std::memcpy(&n, r.data() + 80, 4);
-    r.consume(84);
-    io::Welder welder(&staged_, std::min<size_t>(n, size_t(1) << 24));
-    std::vector<float> soup;
-    std::vector<uint32_t> idx;
-    uint64_t i = 0;
-    while (i < n) {
-      if (r.available() < 50 && !r.fill(50))
-        return io::truncated_error(name_, r, "truncated: triangle " + std::to_string(i) + " of " + std::to_string(n));
-      const uint64_t here = std::min<uint64_t>(std::min<uint64_t>(r.available() / 50, n - i), 1 << 16);
-      soup.resize(size_t(9 * here));
-      const uint8_t* p = r.data();
-      for (uint64_t j = 0; j < here; ++j, p += 50, ++i) {
-        float v[9];
-        std::memcpy(v, p + 12, 36);
-        for (int c = 0; c < 9; ++c)
-          if (!std::isfinite(v[c]))
-            return io::parse_error(name_, "triangle " + std::to_string(i) + ": vertex coordinate is " + nonfinite(v[c]));
-        std::memcpy(&soup[9 * j], v, sizeof v);
-      }
-      idx.resize(size_t(3 * here));
-      welder.add(soup.data(), size_t(3 * here), idx.data());
-      if (Status s = emit(idx.data(), idx.size()); !s.ok()) return s;
-      r.consume(size_t(here * 50));
-      report(i);
-    }
-    if (in_.source->exact_size() == kUnknownSize) {  // a pipe: the size check comes at the end
-      if (r.available() > 0 || r.fill_more())
-        return io::parse_error(name_, "binary STL header declares " + std::to_string(n) +
-                                          " triangles, but more data follows them");
-      if (r.failed()) return io::truncated_error(name_, r, "");
-    }
+  Status begin(bool binary, uint64_t triangles) override {
+    description_ = std::string(binary ? "binary" : "ascii") + " STL" +
+                   (compression_ != io::Compression::kNone ? " (compressed)" : "") +
+                   (path_ == "-" ? " from standard input" : "") +
+                   ", welded as read (vertices in memory), indices spooled to a temporary file";
+    // A pipe's header count is not vouched for by a size: the table starts
+    // bounded and grows with the soup.
+    welder_.emplace(&staged_,
+                    binary ? std::min<size_t>(triangles, size_t(1) << 24) : size_t(1) << 16);
+    return Status::success();
+  }
+  Status soup(const float* positions, size_t corners) override {
+    idx_.resize(corners);
+    welder_->add(positions, corners, idx_.data());
+    if (Status s = emit(idx_.data(), idx_.size()); !s.ok()) return s;
+    triangles_ += corners / 3;
+    report(triangles_);
     return Status::success();
   }
 
-  Status parse_ascii(BufferedReader& r) {
-    io::TokenScanner tokens(&r);
-    io::Welder welder(&staged_, 1 << 16);
-    auto at = [&](std::string_view what) {
-      return io::parse_error(name_, "line " + std::to_string(tokens.line()) + ": " + std::string(what));
-    };
-    auto expect = [&](const char* word) -> Status {
-      std::string_view tok;
-      if (!tokens.next(&tok))
-        return io::truncated_error(name_, r, "line " + std::to_string(tokens.line()) + ": unexpected end of file, expected '" + word + "'");
-      if (!io::iequals(tok, word)) return at("expected '" + std::string(word) + "', found '" + io::printable(tok) + "'");
-      return Status::success();
-    };
-    auto number = [&](float* out) -> Status {
-      std::string_view tok;
-      if (!tokens.next(&tok))
-        return io::truncated_error(name_, r, "line " + std::to_string(tokens.line()) + ": unexpected end of file, expected a number");
-      if (!io::parse_float(tok, out)) return at(io::quoted(tok) + " is not a number");
-      return Status::success();
-    };
-    std::string_view tok;
-    if (!tokens.next(&tok) || !io::iequals(tok, "solid")) return at("ascii STL does not start with 'solid'");
-    tokens.skip_line();
-    uint64_t facets = 0;
-    std::vector<uint32_t> idx;
-    Status s;
-    for (;;) {
-      if (!tokens.next(&tok)) {
-        if (tokens.too_long()) return at("token is too long");
-        if (r.failed()) return io::truncated_error(name_, r, "");
-        return Status::success();
-      }
-      if (io::iequals(tok, "endsolid")) {
-        tokens.skip_line();
-        if (!tokens.next(&tok)) {
-          if (r.failed()) return io::truncated_error(name_, r, "");
-          return Status::success();
-        }
-        if (!io::iequals(tok, "solid"))
-          return at("expected 'solid' or the end of the file after 'endsolid', found '" + io::printable(tok) + "'");
-        tokens.skip_line();
-        continue;
-      }
-      if (!io::iequals(tok, "facet")) return at("expected 'facet' or 'endsolid', found '" + io::printable(tok) + "'");
-      // facet
-      if (!tokens.next(&tok))
-        return io::truncated_error(name_, r, "line " + std::to_string(tokens.line()) + ": unexpected end of file in a facet");
-      bool have_outer = false;
-      if (io::iequals(tok, "normal")) {
-        float nrm;
-        for (int c = 0; c < 3; ++c)
-          if (!(s = number(&nrm)).ok()) return s;
-      } else if (io::iequals(tok, "outer")) {
-        have_outer = true;
-      } else {
-        return at("expected 'normal' or 'outer', found '" + io::printable(tok) + "'");
-      }
-      if (!have_outer && !(s = expect("outer")).ok()) return s;
-      if (!(s = expect("loop")).ok()) return s;
-      uint32_t first = 0, prev = 0;
-      int k = 0;
-      idx.clear();
-      for (;;) {
-        if (!tokens.next(&tok))
-          return io::truncated_error(name_, r, "line " + std::to_string(tokens.line()) + ": unexpected end of file in a facet");
-        if (io::iequals(tok, "endloop")) break;
-        if (!io::iequals(tok, "vertex")) return at("expected 'vertex' or 'endloop', found '" + io::printable(tok) + "'");
-        float v[3];
-        for (int c = 0; c < 3; ++c) {
-          if (!(s = number(&v[c])).ok()) return s;
-          if (!std::isfinite(v[c])) return at("triangle " + std::to_string(facets) + ": vertex coordinate is " + nonfinite(v[c]));
-        }
-        uint32_t cur;
-        welder.add(v, 1, &cur);
-        if (k == 0) first = cur;
-        else if (k >= 2) idx.insert(idx.end(), {first, prev, cur});
-        prev = cur;
-        ++k;
-      }
-      if (k < 3) return at("facet has " + std::to_string(k) + " vertices (a facet needs 3 or more)");
-      if (!(s = expect("endfacet")).ok()) return s;
-      if (!(s = emit(idx.data(), idx.size())).ok()) return s;
-      ++facets;
-      if ((facets & 0xffff) == 0) report(facets);
-    }
-  }
+  std::optional<io::Welder> welder_;
+  std::vector<uint32_t> idx_;
+  uint64_t triangles_ = 0;
 };
 
-// OBJ: the statements, checks and messages of host/io/obj_reader.cpp; faces
-// are spooled as position indices, and vt / vn kept when they are aligned
-// with the positions (then the in-core reader keeps vertices as written too).
-class ObjStream final : public SpooledStream {
+// OBJ: the shared parser (host/io/obj_parser.h); faces are spooled as
+// position indices, and vt / vn kept when they are aligned with the
+// positions (then the in-core reader keeps vertices as written too).
+class ObjStream final : public SpooledStream, private io::ObjSink {
  public:
   using SpooledStream::SpooledStream;
 
  private:
-  struct ForwardRef {
-    uint64_t line, index;
-    uint8_t kind;
-  };
-  static constexpr uint32_t kNone = UINT32_MAX;
-
   Status parse() override {
-    BufferedReader r(in_.source.get());
-    io::LineScanner lines(&r);
-    if (!r.fill(1)) return io::truncated_error(name_, r, "file is empty");
-    description_ = std::string("OBJ") + (compression_ != io::Compression::kNone ? " (compressed)" : "") +
+    description_ = std::string("OBJ") +
+                   (compression_ != io::Compression::kNone ? " (compressed)" : "") +
                    (path_ == "-" ? " from standard input" : "") +
                    ", parsed once: vertices in memory, indices spooled to a temporary file";
-    static const char* const kKind[] = {"vertex", "texture coordinate", "normal"};
-    auto at = [&](std::string_view what) {
-      return io::parse_error(name_, "line " + std::to_string(lines.line()) + ": " + std::string(what));
-    };
-    std::vector<float> tex, nrm, col;
-    size_t colored = 0;
-    std::vector<ForwardRef> forward;
-    uint64_t corners = 0;
-    bool every_t = true, every_n = true, t_aligned = true, n_aligned = true;
-    std::vector<uint32_t> idx, tn;
-    Spool tn_spool;  // (vt, vn) per corner, for an OBJ that turns out not aligned
-    if (Status s = tn_spool.create(name_); !s.ok()) return s;
+    if (Status s = tn_spool_.create(name_); !s.ok()) return s;
+    io::ObjParser parser(in_.source.get(), name_, this);
+    if (Status s = parser.parse(); !s.ok()) return s;
+    const io::ObjLayout layout = parser.layout();
+    io::ObjVertices& v = parser.vertices();
+    if (!layout.aligned) return split_corners(layout, v);
     Mesh& m = staged_;
-    auto read_floats = [&](io::FieldSplitter* f, float* out, size_t max, size_t* count, const char* what) -> Status {
-      std::string_view tok;
-      size_t n = 0;
-      while (f->next(&tok)) {
-        if (tok[0] == '#') break;
-        if (n == max) return at("too many values (a " + std::string(what) + " has at most " + std::to_string(max) + ")");
-        if (!io::parse_float(tok, &out[n])) return at(io::quoted(tok) + " is not a number");
-        if (!std::isfinite(out[n])) return at(std::string(what) + " is " + (std::isnan(out[n]) ? "NaN" : "infinite"));
-        ++n;
-      }
-      *count = n;
-      return Status::success();
-    };
-    auto resolve = [&](std::string_view text, uint8_t kind, uint32_t* out) -> Status {
-      int64_t v;
-      if (!io::parse_int(text, &v)) return at(io::quoted(text) + " is not a " + kKind[kind] + " index");
-      const size_t have = kind == 0 ? m.positions.size() / 3 : kind == 1 ? tex.size() / 2 : nrm.size() / 3;
-      if (v == 0) return at(std::string(kKind[kind]) + " index 0 is invalid (OBJ indices start at 1)");
-      if (v < 0) {
-        if (uint64_t(-(v + 1)) >= have)
-          return at("relative " + std::string(kKind[kind]) + " index " + std::to_string(v) + " refers before the first " +
-                    kKind[kind] + " (only " + std::to_string(have) + " so far)");
-        *out = uint32_t(int64_t(have) + v);
-        return Status::success();
-      }
-      if (uint64_t(v) > uint64_t(UINT32_MAX))
-        return at(std::string(kKind[kind]) + " index " + std::to_string(v) + " is too large");
-      if (uint64_t(v) > have) forward.push_back({lines.line(), uint64_t(v), kind});
-      *out = uint32_t(v - 1);
-      return Status::success();
-    };
-    std::string_view line;
-    Status s;
-    uint64_t triangles = 0;
-    while (lines.next(&line)) {
-      io::FieldSplitter f(line);
-      std::string_view kw;
-      if (!f.next(&kw) || kw[0] == '#') continue;
-      if (kw == "v") {
-        float v[7];
-        size_t n;
-        if (!(s = read_floats(&f, v, 7, &n, "vertex coordinate")).ok()) return s;
-        if (n < 3) return at("vertex needs 3 coordinates, found " + std::to_string(n));
-        m.positions.insert(m.positions.end(), v, v + 3);
-        if (n >= 6) {
-          col.insert(col.end(), {v[3], v[4], v[5], n == 7 ? v[6] : 1.0f});
-          ++colored;
-        } else if (colored > 0) {
-          col.insert(col.end(), {0.0f, 0.0f, 0.0f, 1.0f});
-        }
-      } else if (kw == "vt") {
-        float v[3];
-        size_t n;
-        if (!(s = read_floats(&f, v, 3, &n, "texture coordinate")).ok()) return s;
-        if (n < 1) return at("texture coordinate has no values");
-        tex.insert(tex.end(), {v[0], n > 1 ? v[1] : 0.0f});
-      } else if (kw == "vn") {
-        float v[3];
-        size_t n;
-        if (!(s = read_floats(&f, v, 3, &n, "normal")).ok()) return s;
-        if (n != 3) return at("normal needs 3 values, found " + std::to_string(n));
-        nrm.insert(nrm.end(), v, v + 3);
-      } else if (kw == "f" || kw == "fo") {
-        std::string_view tok;
-        size_t k = 0;
-        uint32_t first = 0, prev = 0, first_t = kNone, first_n = kNone, prev_t = kNone, prev_n = kNone;
-        idx.clear();
-        tn.clear();
-        while (f.next(&tok)) {
-          if (tok[0] == '#') break;
-          uint32_t cv = kNone, ct = kNone, cn = kNone;
-          const size_t s1 = tok.find('/');
-          if (!(s = resolve(tok.substr(0, s1), 0, &cv)).ok()) return s;
-          if (s1 != std::string_view::npos) {
-            std::string_view rest = tok.substr(s1 + 1);
-            const size_t s2 = rest.find('/');
-            const std::string_view vt = rest.substr(0, s2);
-            if (!vt.empty() && !(s = resolve(vt, 1, &ct)).ok()) return s;
-            if (s2 != std::string_view::npos) {
-              const std::string_view vn = rest.substr(s2 + 1);
-              if (!vn.empty() && !(s = resolve(vn, 2, &cn)).ok()) return s;
-            }
-          }
-          if (k == 0) {
-            first = cv;
-            first_t = ct;
-            first_n = cn;
-          } else if (k >= 2) {
-            idx.insert(idx.end(), {first, prev, cv});
-            tn.insert(tn.end(), {first_t, first_n, prev_t, prev_n, ct, cn});
-            corners += 3;
-          }
-          prev_t = ct;
-          prev_n = cn;
-          // Alignment over the corners the in-core reader keeps (every
-          // corner but a polygon's first two is in some triangle; those two
-          // are too, as the fan's first triangle).
-          every_t &= ct != kNone;
-          every_n &= cn != kNone;
-          t_aligned &= ct == kNone || ct == cv;
-          n_aligned &= cn == kNone || cn == cv;
-          prev = cv;
-          ++k;
-        }
-        if (k < 3) return at("face has " + std::to_string(k) + " corners (a face needs 3 or more)");
-        if (!(s = emit(idx.data(), idx.size())).ok()) return s;
-        if (every_t || every_n)
-          if (!(s = tn_spool.write(name_, tn.data(), tn.size())).ok()) return s;
-        triangles += idx.size() / 3;
-        if ((triangles & 0xffff) < idx.size() / 3) report(triangles);
-      } else if (!is_ignored_statement(kw)) {
-        return at("unknown statement '" + io::printable(kw) + "'");
-      }
+    m.positions = std::move(v.pos);
+    if (layout.colors) m.colors = std::move(v.col);
+    if (layout.all_t) m.uvs = std::move(v.tex);
+    if (layout.all_n) m.normals = std::move(v.nrm);
+    return Status::success();
+  }
+
+  Status triangles(const io::ObjCorner* corners, size_t count, bool corner_attributes) override {
+    idx_.resize(count);
+    for (size_t i = 0; i < count; ++i) idx_[i] = corners[i].v;
+    if (Status s = emit(idx_.data(), idx_.size()); !s.ok()) return s;
+    if (corner_attributes) {  // kept for split_corners, which may yet need them
+      tn_.resize(2 * count);
+      for (size_t i = 0; i < count; ++i) tn_[2 * i] = corners[i].t, tn_[2 * i + 1] = corners[i].n;
+      if (Status s = tn_spool_.write(name_, tn_.data(), tn_.size()); !s.ok()) return s;
     }
-    if (lines.too_long()) return io::parse_error(name_, "line " + std::to_string(lines.line() + 1) + " is longer than 16 MB");
-    if (r.failed()) return io::truncated_error(name_, r, "");
-    const size_t nv = m.positions.size() / 3, nt = tex.size() / 2, nn = nrm.size() / 3;
-    for (const ForwardRef& fr : forward) {
-      const size_t have = fr.kind == 0 ? nv : fr.kind == 1 ? nt : nn;
-      if (fr.index > have)
-        return io::parse_error(name_, "line " + std::to_string(fr.line) + ": face references " + kKind[fr.kind] + " " +
-                                          std::to_string(fr.index) + " but the file has " + std::to_string(have));
-    }
-    const bool all_t = corners > 0 && every_t, all_n = corners > 0 && every_n;
-    const bool aligned = (!all_t || (nt == nv && t_aligned)) && (!all_n || (nn == nv && n_aligned));
-    const bool colors = colored > 0 && colored == nv;
-    if (!aligned) return split_corners(all_t, all_n, colors, tex, nrm, col, &tn_spool);
-    if (colors) m.colors = std::move(col);
-    if (all_t) m.uvs = std::move(tex);
-    if (all_n) m.normals = std::move(nrm);
+    triangles_ += count / 3;
+    report(triangles_);
     return Status::success();
   }
 
   // What the in-core reader does when corners pair one position with
   // different vt / vn: one vertex per distinct (v, vt, vn), in order of
   // first use. One more pass over the spools (disk), a table per vertex.
-  Status split_corners(bool all_t, bool all_n, bool colors, const std::vector<float>& tex,
-                       const std::vector<float>& nrm, const std::vector<float>& col, Spool* tn_spool) {
-    struct Corner {
-      uint32_t v, t, n;
-    };
-    auto hash = [](const Corner& c) {
-      uint64_t h = uint64_t(c.v) * 0x9E3779B97F4A7C15ull;
-      h ^= (uint64_t(c.t) + 0x632BE59BD9B4E019ull) * 0xC2B2AE3D27D4EB4Full;
-      h ^= (uint64_t(c.n) + 0x165667B19E3779F9ull) * 0x94D049BB133111EBull;
-      h ^= h >> 31;
-      return h;
-    };
-    const std::vector<float> pos = std::move(staged_.positions);
-    const size_t nv = pos.size() / 3;
-    size_t cap = 1024;
-    while (cap < 2 * nv) cap *= 2;
-    std::vector<uint32_t> slots(cap, kNone);
-    std::vector<Corner> keys;
-    keys.reserve(nv);
-    size_t mask = cap - 1;
+  Status split_corners(const io::ObjLayout& layout, const io::ObjVertices& v) {
+    io::ObjCornerSplit split(layout, v.pos.size() / 3);
     auto out = std::make_unique<Spool>();
     if (Status s = out->create(name_); !s.ok()) return s;
     if (Status s = spool_->begin_read(name_); !s.ok()) return s;
-    if (Status s = tn_spool->begin_read(name_); !s.ok()) return s;
+    if (Status s = tn_spool_.begin_read(name_); !s.ok()) return s;
     std::vector<uint32_t> vs, tns, ids;
     for (;;) {
       if (Status s = spool_->read(name_, 1 << 16, &vs); !s.ok()) return s;
       if (vs.empty()) break;
-      if (Status s = tn_spool->read(name_, 2 * (vs.size() / 3), &tns); !s.ok()) return s;  // 2 words a corner
+      // Two words a corner: as many "triangles" of the (vt, vn) spool as
+      // two thirds of the corners.
+      if (Status s = tn_spool_.read(name_, 2 * (vs.size() / 3), &tns); !s.ok()) return s;
       ids.resize(vs.size());
-      for (size_t i = 0; i < vs.size(); ++i) {
-        Corner c{vs[i], all_t ? tns[2 * i] : kNone, all_n ? tns[2 * i + 1] : kNone};
-        size_t h = size_t(hash(c)) & mask;
-        uint32_t id;
-        for (;;) {
-          id = slots[h];
-          if (id == kNone) {
-            id = uint32_t(keys.size());
-            slots[h] = id;
-            keys.push_back(c);
-            break;
-          }
-          const Corner& k = keys[id];
-          if (k.v == c.v && k.t == c.t && k.n == c.n) break;
-          h = (h + 1) & mask;
-        }
-        ids[i] = id;
-        if (keys.size() * 2 > cap) {
-          cap *= 2;
-          mask = cap - 1;
-          slots.assign(cap, kNone);
-          for (size_t j = 0; j < keys.size(); ++j) {
-            size_t g = size_t(hash(keys[j])) & mask;
-            while (slots[g] != kNone) g = (g + 1) & mask;
-            slots[g] = uint32_t(j);
-          }
-        }
-      }
+      for (size_t i = 0; i < vs.size(); ++i) ids[i] = split.id({vs[i], tns[2 * i], tns[2 * i + 1]});
       if (Status s = out->write(name_, ids.data(), ids.size()); !s.ok()) return s;
     }
-    const size_t n = keys.size();
-    Mesh& m = staged_;
-    m.positions.resize(3 * n);
-    if (all_t) m.uvs.resize(2 * n);
-    if (all_n) m.normals.resize(3 * n);
-    if (colors) m.colors.resize(4 * n);
-    for (size_t j = 0; j < n; ++j) {
-      const Corner& k = keys[j];
-      std::memcpy(&m.positions[3 * j], &pos[3 * size_t(k.v)], 12);
-      if (all_t) std::memcpy(&m.uvs[2 * j], &tex[2 * size_t(k.t)], 8);
-      if (all_n) std::memcpy(&m.normals[3 * j], &nrm[3 * size_t(k.n)], 12);
-      if (colors) std::memcpy(&m.colors[4 * j], &col[4 * size_t(k.v)], 16);
-    }
+    split.gather(v, &staged_);
     spool_ = std::move(out);
     description_ += "; corners with their own vt/vn split into vertices as in-core";
     return Status::success();
   }
 
-  static bool is_ignored_statement(std::string_view kw) {
-    static const char* const kIgnored[] = {
-        "vp", "l", "p", "g", "o", "s", "usemtl", "mtllib", "cstype", "deg", "bmat", "step", "curv", "curv2",
-        "surf", "parm", "trim", "hole", "scrv", "sp", "end", "con", "mg", "bevel", "c_interp", "d_interp",
-        "lod", "maplib", "usemap", "shadow_obj", "trace_obj", "ctech", "stech", "call", "csh", "res"};
-    for (const char* k : kIgnored)
-      if (kw == k) return true;
-    return false;
-  }
+  Spool tn_spool_;  // (vt, vn) per corner, for an OBJ that turns out not aligned
+  std::vector<uint32_t> idx_, tn_;
+  uint64_t triangles_ = 0;
 };
 
 // Standard input: the first bytes decide the format (and the compression).
-Status sniff_stdin(std::unique_ptr<ByteSource>* source, io::MeshFormat* format, io::Compression* compression) {
+Status sniff_stdin(std::unique_ptr<ByteSource>* source, io::MeshFormat* format,
+                   io::Compression* compression) {
   auto raw = io::fd_source(0, false, kUnknownSize);
   std::vector<uint8_t> head(4096);
   size_t got = 0;
@@ -993,15 +697,17 @@ Status sniff_stdin(std::unique_ptr<ByteSource>* source, io::MeshFormat* format, 
   const std::string_view text(reinterpret_cast<const char*>(head.data()), head.size());
   if (text.size() >= 4 && text.substr(0, 3) == "ply" && io::is_space(uint8_t(text[3]))) {
     *format = io::MeshFormat::kPly;
-  } else if (starts_with_solid(head.data(), head.size()) && text.find("facet") != std::string_view::npos) {
+  } else if (io::stl_starts_with_solid(head.data(), head.size()) &&
+             text.find("facet") != std::string_view::npos) {
     *format = io::MeshFormat::kStl;
   } else {
     // OBJ if the first statement looks like one; else binary STL.
     size_t i = 0;
     while (i < text.size() && io::is_space(uint8_t(text[i]))) ++i;
     const std::string_view rest = text.substr(i);
-    const bool obj = rest.empty() || rest[0] == '#' || rest.substr(0, 2) == "v " || rest.substr(0, 3) == "vn " ||
-                     rest.substr(0, 3) == "vt " || rest.substr(0, 2) == "f " || rest.substr(0, 2) == "o " ||
+    const bool obj = rest.empty() || rest[0] == '#' || rest.substr(0, 2) == "v " ||
+                     rest.substr(0, 3) == "vn " || rest.substr(0, 3) == "vt " ||
+                     rest.substr(0, 2) == "f " || rest.substr(0, 2) == "o " ||
                      rest.substr(0, 2) == "g " || rest.substr(0, 7) == "mtllib ";
     *format = obj ? io::MeshFormat::kObj : io::MeshFormat::kStl;
   }
@@ -1015,7 +721,8 @@ bool can_stream(const std::string& path) {
   if (path == "-") return true;
   io::FormatChoice c;
   if (!io::format_from_path(path, &c)) return false;
-  return c.format == io::MeshFormat::kPly || c.format == io::MeshFormat::kObj || c.format == io::MeshFormat::kStl;
+  return c.format == io::MeshFormat::kPly || c.format == io::MeshFormat::kObj ||
+         c.format == io::MeshFormat::kStl;
 }
 
 std::unique_ptr<TriangleStream> make_triangle_stream(const std::string& path, Status* status) {
@@ -1027,17 +734,24 @@ std::unique_ptr<TriangleStream> make_triangle_stream(const std::string& path, St
       return nullptr;
     }
   } else if (!io::format_from_path(path, &c)) {
-    *status = Status::error(StatusCode::kUnsupported, path + ": unknown mesh format (by extension)");
+    *status =
+        Status::error(StatusCode::kUnsupported, path + ": unknown mesh format (by extension)");
     return nullptr;
   }
   switch (c.format) {
-    case io::MeshFormat::kPly: return std::make_unique<PlyStream>(path, c.compression, std::move(pre));
-    case io::MeshFormat::kStl: return std::make_unique<StlStream>(path, c.compression, std::move(pre));
-    case io::MeshFormat::kObj: return std::make_unique<ObjStream>(path, c.compression, std::move(pre));
-    default: break;
+    case io::MeshFormat::kPly:
+      return std::make_unique<PlyStream>(path, c.compression, std::move(pre));
+    case io::MeshFormat::kStl:
+      return std::make_unique<StlStream>(path, c.compression, std::move(pre));
+    case io::MeshFormat::kObj:
+      return std::make_unique<ObjStream>(path, c.compression, std::move(pre));
+    default:
+      break;
   }
-  *status = Status::error(StatusCode::kUnsupported,
-                          path + ": this format cannot be streamed (PLY, OBJ and STL can); read it in-core, without --stream");
+  *status =
+      Status::error(StatusCode::kUnsupported, path +
+                                                  ": this format cannot be streamed (PLY, OBJ and "
+                                                  "STL can); read it in-core, without --stream");
   return nullptr;
 }
 

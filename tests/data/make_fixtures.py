@@ -129,6 +129,15 @@ def gen_ply():
         "0 0 0 0 0 1\n1 0 0 0 0 1\n0 1 0 nan 0 1\n3 0 1 2\n")
     bad("index_out_of_range.ply", hdr + ok_body[:37] + struct.pack("<3i", 0, 1, 99))
     bad("index_out_of_range_ascii.ply", nan_hdr + "0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n")
+    # An index equal to the vertex count: the first value past the end (an
+    # off-by-one in the check lets it through), in each binary face path.
+    bad("index_equal_count.ply", hdr + ok_body[:37] + struct.pack("<3i", 0, 3, 2))
+    bad("index_equal_count_be.ply",
+        ply_header("binary_big_endian", [("vertex", 3, tri3), ("face", 1, ["list uchar uint vertex_indices"])]) +
+        struct.pack(">9f", 0, 0, 0, 1, 0, 0, 0, 1, 0) + bytes([3]) + struct.pack(">3I", 0, 1, 3))
+    bad("index_equal_count_uchar.ply",
+        ply_header("binary_little_endian", [("vertex", 3, tri3), ("face", 1, ["list uchar uchar vertex_indices"])]) +
+        struct.pack("<9f", 0, 0, 0, 1, 0, 0, 0, 1, 0) + bytes([3, 3, 1, 2]))
     bad("negative_index.ply", hdr + ok_body[:37] + struct.pack("<3i", 0, -1, 2))
     bad("negative_index_ascii.ply", nan_hdr + "0 0 0\n1 0 0\n0 1 0\n3 0 -2 1\n")
     bad("two_corner_face.ply", hdr + ok_body[:36] + bytes([2]) + struct.pack("<2i", 0, 1) + bytes(16))
@@ -274,6 +283,9 @@ def gen_stl():
     bad("inf_ascii.stl", stl_ascii([((0, 0, 0), (1, 0, 0), (0, float("inf"), 0))]).replace("inf", "inf"))
     bad("truncated_binary.stl", stl_binary(one * 4)[:84 + 50 * 3 + 20])
     bad("count_too_big.stl", stl_binary(one)[:80] + struct.pack("<I", 0xFFFFFFFF) + stl_binary(one)[84:])
+    # 84 + 50 n for n = 2^31 + 1 is 134 modulo 2^32, this file's size: only
+    # a size check done in 64 bits refuses it.
+    bad("count_wraps_to_size.stl", stl_binary(one)[:80] + struct.pack("<I", 2 ** 31 + 1) + stl_binary(one)[84:])
     bad("truncated_ascii.stl", stl_ascii(one)[:60])
     bad("ascii_garbage.stl", stl_ascii(one).replace("vertex 1 ", "vertex one "))
     bad("ascii_two_vertices.stl", "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nendloop\nendfacet\nendsolid x\n")
@@ -366,6 +378,10 @@ def gen_gltf():
     bad("accessor_past_buffer.glb", glb(doc, blob))
     doc, blob = gltf_doc(extra_accessor=(1, {"byteOffset": 40}))
     bad("accessor_offset_past_view.glb", glb(doc, blob))
+    # The last element ends 4 bytes past its 60-byte view (less than one
+    # element): the bound must count the last element's own size.
+    doc, blob = gltf_doc(extra_accessor=(0, {"byteOffset": 4}))
+    bad("accessor_end_past_view.glb", glb(doc, blob))
     doc, blob = gltf_doc()
     doc["bufferViews"][0]["byteLength"] = 100000
     bad("view_past_buffer.glb", glb(doc, blob))

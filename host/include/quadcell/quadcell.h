@@ -4,7 +4,7 @@
 // includes a GPU header, and no exception crosses it: every entry point
 // returns a Status.
 //
-// Data flow (host/core/pipeline.cpp writes this order once):
+// Data flow (host/simplify/simplify.cpp writes this order once):
 //   read mesh -> bounds -> bin_vertices -> accumulate_quadrics
 //     -> solve_representatives -> remap_filter_triangles -> dedupe_compact
 //     -> write mesh
@@ -113,10 +113,6 @@ enum class Backend {
 
 // How the grid size is chosen. Exactly one of grid / target_triangles /
 // ratio / target_error is used; the first that is set wins in that order.
-constexpr uint64_t kOctreeFramesUpTo = uint64_t(1) << 18;
-constexpr uint64_t kOctreeManyFramesUpTo = uint64_t(1) << 15;  // kOctreeManyFrames frames up to here
-constexpr uint32_t kOctreeManyFrames = 16;
-constexpr uint64_t kOctreeRefineUpTo = uint64_t(1) << 22;
 
 struct SimplifyOptions {
   // Cells along the longest bounding-box axis; cells are cubes. 1 .. 2^21.
@@ -151,28 +147,27 @@ struct SimplifyOptions {
   // express it). grid is not used with the octree.
   bool octree = false;
   uint32_t max_depth = 10;  // finest level: 2^max_depth cells per axis, 1 .. 21
-  OctreeBuild octree_build = OctreeBuild::kExact;  // measured the better default (README)
+  OctreeBuild octree_build = OctreeBuild::kExact;  // measured the better default (docs/octree.md)
   // kProbabilistic: hash slots, a power of two (0: 4x the sampled cells,
   // rounded up), and how many of the levels 1..max_depth each vertex writes
   // (1 .. max_depth; max_depth with no collisions reproduces the exact build).
   uint64_t octree_capacity = 0;
   uint32_t octree_writes = 1;
   // Count targets (target_triangles / ratio), in-core, no focus: rounds of
-  // measured refinement of the cut (core/octree_refine.h): each measures
+  // measured refinement of the cut (octree/octree_refine.h): each measures
   // the two-sided error, splits the cells where it is largest and merges
   // the cheapest elsewhere, kept only if neither mean nor max gets worse.
-  // 0: the threshold cut alone. Inputs over kOctreeFramesUpTo triangles run
-  // a quarter of the rounds (at least 1): every candidate there re-filters
+  // 0: the threshold cut alone. Inputs over 256K (2^18) triangles run a
+  // quarter of the rounds (at least 1): every candidate there re-filters
   // all the input's triangles several times while its count is fitted.
-  // Inputs over kOctreeRefineUpTo (4M) take the threshold cut: there the
-  // rounds cost several builds (10M blob: 17 s against a 3.3 s build) and
-  // kept no gain in our measurements.
+  // Inputs over 4M (2^22) take the threshold cut: there the
+  // rounds cost several builds' time and give no gain (docs/octree.md#cost).
   uint32_t octree_refine = 8;
   // With octree_refine: frames tried, each its own build (the uniform
   // grid's, and copies shifted by j/frames of a cell); the one whose result
-  // beats the uniform grid's measured error by the most is kept. 0: 3 for
-  // inputs up to kOctreeFramesUpTo triangles (256K), 1 above (each frame
-  // costs a build and its measurements).
+  // beats the uniform grid's measured error by the most is kept. 0: 16 for
+  // inputs up to 32K (2^15) triangles, 3 up to 256K (2^18), 1 above (each
+  // frame costs a build and its measurements).
   uint32_t octree_frames = 0;
   // View-dependent cuts: the error threshold scales with distance from
   // `focus` (model units): target_error at focus_falloff x bbox diagonal,
@@ -197,6 +192,42 @@ struct StageTime {
   double seconds = 0.0;
 };
 
+// SimplifyStats::octree: what an octree run built, cut and refined.
+struct OctreeStats {
+  // The finest level, the coarsest and finest levels the cut used, the
+  // error threshold it used (relative to the diagonal), the tree's memory.
+  uint32_t depth = 0, level_min = 0, level_max = 0;
+  double threshold = 0.0;
+  uint64_t bytes = 0;
+  // How it was built ("exact" / "probabilistic"), the largest transient
+  // quadric storage of the build, and for the probabilistic build: hash
+  // slots, (level, cell) pairs written, cells whose slot another written
+  // cell shares (their quadrics merged), and cells of levels 1..depth no
+  // vertex wrote (cuts refine past them).
+  std::string build;
+  uint64_t build_bytes = 0, slots = 0, written_cells = 0, collided_cells = 0, unsampled_cells = 0;
+  // Measured refinement (octree_refine): measurements made, rounds kept, and
+  // the two-sided error (relative to the diagonal) before and after.
+  uint32_t refine_measurements = 0, refine_accepted = 0;
+  double refine_start_mean = 0, refine_start_max = 0;
+  double refine_mean = 0, refine_max = 0;
+  double uniform_mean = 0, uniform_max = 0;  // the uniform grid's, measured alike
+  uint32_t frames = 0, frame = 0;            // frames tried, the one kept
+};
+
+// SimplifyStats::stream: how a streamed run read its input. Passes over the
+// triangles (the bounds pass, one per grid the search evaluated, the final
+// one), complete reads of the input file among them (the others read a
+// spool of indices), the largest chunk buffer, the vertex data held in
+// memory, and how the input was read.
+struct StreamStats {
+  uint32_t input_passes = 0;
+  uint32_t input_file_reads = 0;
+  uint64_t peak_chunk_bytes = 0;
+  uint64_t staged_vertex_bytes = 0;
+  std::string input_mode;
+};
+
 struct SimplifyStats {
   uint64_t input_vertices = 0;
   uint64_t input_triangles = 0;
@@ -213,41 +244,13 @@ struct SimplifyStats {
   bool target_met = true;                // false: the closest reachable result was returned
   std::string target_note;               // why a target was not met, and what was reached
   double max_cell_error = 0.0;           // relative to bbox diagonal (see target_error)
-  // Octree runs: finest level, the coarsest and finest levels the cut used,
-  // the error threshold it used (relative to the diagonal), and the tree's memory.
-  uint32_t octree_depth = 0, octree_level_min = 0, octree_level_max = 0;
-  double octree_threshold = 0.0;
-  uint64_t octree_bytes = 0;
-  // Measured refinement (octree_refine): measurements made, rounds kept, and
-  // the two-sided error (relative to the diagonal) before and after.
-  uint32_t octree_refine_measurements = 0, octree_refine_accepted = 0;
-  double octree_refine_start_mean = 0, octree_refine_start_max = 0;
-  double octree_refine_mean = 0, octree_refine_max = 0;
-  double octree_uniform_mean = 0, octree_uniform_max = 0;  // the uniform grid's, measured alike
-  uint32_t octree_frames = 0, octree_frame = 0;            // frames tried, the one kept
   double bbox_min[3] = {0, 0, 0};
   double bbox_max[3] = {0, 0, 0};
   std::string backend;
   std::vector<StageTime> stage_times;    // in pipeline order
-  // How it was built ("exact" / "probabilistic"), the largest transient
-  // quadric storage of the build, and for the probabilistic build: hash
-  // slots, (level, cell) pairs written, cells whose slot another written
-  // cell shares (their quadrics merged), and cells of levels 1..depth no
-  // vertex wrote (cuts refine past them).
-  std::string octree_build;
-  uint64_t octree_build_bytes = 0, octree_slots = 0, octree_written_cells = 0,
-           octree_collided_cells = 0, octree_unsampled_cells = 0;
   double total_seconds = 0.0;
-  // Streamed runs (simplify_stream): passes over the triangles (the bounds
-  // pass, one per grid the search evaluated, the final one), complete reads
-  // of the input file among them (the others read a spool of indices), the
-  // largest chunk buffer, the vertex data held in memory, and how the input
-  // was read.
-  uint32_t input_passes = 0;
-  uint32_t input_file_reads = 0;
-  uint64_t peak_chunk_bytes = 0;
-  uint64_t staged_vertex_bytes = 0;
-  std::string input_mode;
+  OctreeStats octree;  // octree runs only
+  StreamStats stream;  // simplify_stream only
 };
 
 // ---------------------------------------------------------------- entry points
@@ -258,7 +261,8 @@ Status simplify(const MeshView& input, const SimplifyOptions& options, Mesh* out
 
 // Starts the backend options.backend names (on options.device): the OpenCL
 // context and programs, or the Vulkan instance, device and pipelines, which
-// take 0.1-0.3 s on first use in a process. The next simplify() then finds it
+// take a few tenths of a second on first use in a process
+// (docs/performance.md#device-backend-start-up). The next simplify() then finds it
 // ready. Optional: simplify() starts it itself when needed. Meant to run on
 // another thread while the input is read (the CLI does); an error here
 // (no device) is reported again by simplify().
@@ -290,6 +294,10 @@ struct StreamOptions {
   bool have_bounds = false;
   float bounds_min[3] = {0, 0, 0}, bounds_max[3] = {0, 0, 0};
 };
+
+// Whether simplify_stream can read `path` (by its extension, or "-" for
+// standard input): PLY, OBJ and STL, plain or compressed.
+bool can_stream(const std::string& path);
 
 // Simplifies the mesh file at `path` by streaming it; options as simplify()
 // (grid, target_triangles, ratio, target_error, octree: each extra grid a
@@ -344,6 +352,18 @@ struct GenerateOptions {
 Status generate_mesh(const GenerateOptions& options, Mesh* mesh);
 
 const char* backend_name(Backend b);
+
+// Process-wide driver settings that must be made before any thread starts
+// (PoCL's device list, so that small dedupes can run on its one-thread
+// device beside the thread pool). Call it first thing in main; a program
+// that does not still gets every backend. The tool calls it.
+void prepare_device_drivers();
+
+// The devices `backend` (kOpenCL or kVulkan) can run on, with their limits,
+// as text: the names and indices SimplifyOptions::device accepts.
+// kUnsupported when that backend is not built in; kBackendError (one line)
+// when it finds no platform, driver or device.
+Status describe_devices(Backend backend, std::string* text);
 const char* version();
 
 }  // namespace qc

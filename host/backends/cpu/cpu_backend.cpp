@@ -1,0 +1,51 @@
+// The reference backend: the stage functions, behind the backend interface.
+// With threads > 1 the stages run in blocks on the pool (core/parallel.h);
+// their results are the single-threaded ones bit for bit.
+#include "cpu/stages.h"
+
+namespace qc {
+namespace {
+
+class CpuBackend final : public ComputeBackend {
+ public:
+  explicit CpuBackend(unsigned threads) { workers_.threads = threads; }
+  const char* name() const override { return "cpu"; }
+
+  Status bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSpec& grid,
+                      CellTable* cells) override {
+    cpu::bin_vertices(mesh, referenced, grid, cells, &workers_);
+    return Status::success();
+  }
+  Status accumulate_quadrics(const MeshView& mesh, size_t first, size_t count,
+                             const GridSpec& grid, CellTable* cells,
+                             uint64_t* zero_area) override {
+    *zero_area += cpu::accumulate_quadrics(mesh, first, count, grid, cells, &workers_);
+    return Status::success();
+  }
+  Status solve_representatives(const MeshView& mesh, const GridSpec& grid, Representative mode,
+                               CellTable* cells) override {
+    cpu::solve_representatives(mesh, grid, mode, cells, &workers_);
+    return Status::success();
+  }
+  Status remap_filter_triangles(const MeshView& mesh, size_t first, size_t count,
+                                const CellTable& cells, TriangleCells* out) override {
+    cpu::remap_filter_triangles(mesh, first, count, cells, out, &workers_);
+    return Status::success();
+  }
+  Status dedupe_compact(const TriangleCells& triangles, size_t cell_count, bool drop_opposite,
+                        CompactMesh* out) override {
+    cpu::dedupe_compact(triangles, cell_count, drop_opposite, out);
+    return Status::success();
+  }
+
+ private:
+  cpu::Workers workers_;
+};
+
+}  // namespace
+
+std::unique_ptr<ComputeBackend> make_cpu_backend(unsigned threads) {
+  return std::make_unique<CpuBackend>(resolve_threads(threads));
+}
+
+}  // namespace qc

@@ -1,0 +1,58 @@
+// A backend that hands every stage to another one it holds. The device
+// backends' leases are this, plus what they do on return (give the backend
+// back to its idle pool) and where they differ (OpenCL's small dedupes).
+#pragma once
+
+#include <memory>
+#include <utility>
+
+#include "pipeline/backend.h"
+
+namespace qc {
+
+// Base: the interface the lease implements (ComputeBackend or a backend's
+// own extension of it); Target: the held backend, which implements Base.
+template <typename Base, typename Target>
+class ForwardingBackend : public Base {
+ public:
+  explicit ForwardingBackend(std::unique_ptr<Target> b) : b_(std::move(b)) {}
+
+  const char* name() const override { return b_->name(); }
+  Status bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSpec& grid,
+                      CellTable* cells) override {
+    return b_->bin_vertices(mesh, referenced, grid, cells);
+  }
+  Status begin_accumulate(const CellTable& cells) override { return b_->begin_accumulate(cells); }
+  Status accumulate_quadrics(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
+                             CellTable* cells, uint64_t* zero_area) override {
+    return b_->accumulate_quadrics(mesh, first, count, grid, cells, zero_area);
+  }
+  Status end_accumulate(CellTable* cells, uint64_t* zero_area) override {
+    return b_->end_accumulate(cells, zero_area);
+  }
+  Status solve_representatives(const MeshView& mesh, const GridSpec& grid, Representative mode,
+                               CellTable* cells) override {
+    return b_->solve_representatives(mesh, grid, mode, cells);
+  }
+  Status remap_filter_triangles(const MeshView& mesh, size_t first, size_t count,
+                                const CellTable& cells, TriangleCells* out) override {
+    return b_->remap_filter_triangles(mesh, first, count, cells, out);
+  }
+  bool accumulates_while_filtering() const override { return b_->accumulates_while_filtering(); }
+  Status accumulate_and_filter(const MeshView& mesh, size_t first, size_t count,
+                               const GridSpec& grid, CellTable* cells, uint64_t* zero_area,
+                               TriangleCells* out) override {
+    return b_->accumulate_and_filter(mesh, first, count, grid, cells, zero_area, out);
+  }
+  Status dedupe_compact(const TriangleCells& triangles, size_t cell_count, bool drop_opposite,
+                        CompactMesh* out) override {
+    return b_->dedupe_compact(triangles, cell_count, drop_opposite, out);
+  }
+  void cells_changed(const CellTable& cells) override { b_->cells_changed(cells); }
+  uint64_t max_triangles_per_call() const override { return b_->max_triangles_per_call(); }
+
+ protected:
+  std::unique_ptr<Target> b_;
+};
+
+}  // namespace qc

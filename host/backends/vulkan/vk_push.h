@@ -1,0 +1,46 @@
+/* The push constants every quadcell compute shader takes, shared by the C++
+ * host (host/vulkan) and the shaders (shaders/) through the same generated
+ * GLSL copy as host/core/layout.h: one source of truth. Plain C in the
+ * subset host/backends/vulkan/layout_glsl.cmake understands.
+ *
+ * The shaders take no descriptors: every buffer is a buffer device address
+ * (so no binding is limited by maxStorageBufferRange), passed in buf[]; what
+ * each slot means is written at the top of each shader's pass. 128 bytes, the
+ * minimum maxPushConstantsSize every Vulkan device has. */
+#ifndef QUADCELL_VK_PUSH_H
+#define QUADCELL_VK_PUSH_H
+
+#include "core/layout.h"
+
+/* Invocations per workgroup of every quadcell shader (the scan's block). */
+#define QC_VK_GROUP 256
+/* Elements per invocation of the passes that walk runs and flush local
+ * sums when the cell changes (loops well under lavapipe's 65535-iteration
+ * limit). On a GPU short runs keep enough invocations in flight; on a CPU
+ * device (lavapipe) longer runs flush less often, which makes both passes
+ * faster there (docs/design.md#accumulation-strategy). The pipeline gets its
+ * run as specialisation constant 2 (QC_RUN; Runtime::run_length). */
+#define QC_VK_ACCUMULATE_RUN 16
+#define QC_VK_ACCUMULATE_RUN_CPU 64
+#define QC_VK_SUMS_RUN 16
+#define QC_VK_SUMS_RUN_CPU 64
+/* Vertices per invocation in bin_vertices' insert pass. */
+#define QC_VK_BIN_RUN 16
+/* Triangles per invocation in remap_filter_triangles (the gather copies at
+ * most 3x this many values). */
+#define QC_VK_REMAP_RUN 64
+/* Buffer address slots per dispatch. */
+#define QC_VK_BUFFERS 7
+/* An empty slot of the key / triangle hash tables; "no vertex" in vertex mode. */
+#define QC_VK_EMPTY 0xffffffffu
+
+typedef struct QcVkPush {
+  QcGridParams grid;          /* the stage's grid (bin, accumulate, solve) */
+  qc_u64 buf[QC_VK_BUFFERS];  /* buffer device addresses, per pass */
+  float box_max[3];           /* mesh bounding box top (solve clamps to it) */
+  qc_u32 arg;                 /* pass argument: hash mask, flags, first triangle ... */
+  qc_u32 base;                /* first element of this dispatch (host splits at 65535 groups) */
+  qc_u32 count;               /* elements in the whole pass */
+} QcVkPush;
+
+#endif /* QUADCELL_VK_PUSH_H */

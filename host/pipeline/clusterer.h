@@ -1,0 +1,113 @@
+// Runs the stages at one resolution, and remembers what it has run, so the
+// grid search and the final pass share work. The stage order itself is
+// written in Clusterer::run (host/simplify/simplify.cpp).
+#pragma once
+
+#include <functional>
+
+#include "pipeline/backend.h"
+#include "core/grid.h"
+
+namespace qc {
+
+// What a caller needs from a run: cells and triangles only (kTopology: to
+// count the output), cells and quadrics only (kQuadrics: to measure error),
+// everything (kAll), or binning only (kCells). kTopologyWithSums: the
+// output triangles, and the cells' quadric sums too where they share the
+// filter's pass (a streamed file, read once for both, or a backend that
+// accumulates while it filters): the grid search's likely last evaluation,
+// so the final pass only solves. Elsewhere it is kTopology.
+enum class Need { kTopology, kTopologyWithSums, kQuadrics, kAll, kCells };
+
+struct ClusterRun {
+  GridSpec grid;
+  CellTable cells;
+  TriangleCells triangles;
+  CompactMesh compact;
+  uint64_t zero_area = 0;
+  uint32_t level_min = 0, level_max = 0;  // octree cuts: levels used
+  bool binned = false, accumulated = false, solved = false, filtered = false;
+
+  void reset();
+  uint64_t output_triangles() const;
+  double max_error_relative() const;  // largest cell error / bbox diagonal
+};
+
+struct StageTimes {
+  double bin_vertices = 0, accumulate_quadrics = 0, solve_representatives = 0,
+         remap_filter_triangles = 0, dedupe_compact = 0;
+};
+
+// Where a run's triangles come from. In-core (no TriangleChunks) they are
+// ranges of the mesh; the streaming path (host/stream) hands out one pass
+// over the file per call, so the same stages, search and order serve both:
+// "the in-core pipeline is the out-of-core pipeline fed one chunk".
+class TriangleChunks {
+ public:
+  using Visit = std::function<Status(const MeshView& chunk, size_t first, size_t count)>;
+  virtual ~TriangleChunks() = default;
+  // Calls visit for consecutive chunks covering every triangle once, in
+  // input order: triangles [first, first + count) of `chunk`, whose
+  // positions are the whole mesh's (indices are global vertex numbers).
+  virtual Status for_each(const Visit& visit) = 0;
+  // Triangles 0, stride, 2 stride, ... as a view over the mesh's positions
+  // (the count search's cheap estimate), or null when not at hand.
+  virtual const MeshView* sample(size_t /*stride*/) { return nullptr; }
+};
+
+class Clusterer {
+ public:
+  Clusterer(const MeshView& mesh, const SimplifyOptions& options, ComputeBackend& backend,
+            const MeshBounds& bounds, TriangleChunks* chunks = nullptr)
+      : mesh_(mesh), options_(options), backend_(backend), bounds_(bounds), chunks_(chunks) {}
+
+  Status run(float resolution, Need need, ClusterRun* run);
+
+  // The last two stages alone, on whatever cells `run` holds (an octree cut).
+  Status filter(ClusterRun* run);
+  // accumulate_quadrics alone over every triangle chunk, into whatever cells
+  // `run` holds (the probabilistic octree's hash slots); zeroes the quadrics
+  // first unless `add`.
+  Status accumulate(ClusterRun* run, bool add);
+  // `run`'s cells were rewritten outside the stages (an octree cut).
+  void cells_changed(const ClusterRun& run) { backend_.cells_changed(run.cells); }
+
+  const MeshBounds& bounds() const { return bounds_; }
+  // The mesh: positions always; indices only in-core (null when streaming).
+  const MeshView& mesh() const { return mesh_; }
+  TriangleChunks* chunks() const { return chunks_; }
+  // The mesh for the vertex stages: when streaming, no triangles (the
+  // backends bind indices with the mesh, and there are none at hand).
+  MeshView vertices() const {
+    MeshView v = mesh_;
+    if (!v.indices) v.triangle_count = 0;
+    return v;
+  }
+  const StageTimes& times() const { return times_; }
+  void reset_times() { times_ = StageTimes{}; }
+
+ private:
+  Status bin(ClusterRun* run);
+  Status solve(ClusterRun* run);
+  // Pieces of solve and filter, so a streamed run can do both in one pass.
+  Status begin_accumulate(ClusterRun* run, bool add);
+  Status accumulate_chunk(const MeshView& m, size_t first, size_t count, ClusterRun* run);
+  Status end_accumulate(ClusterRun* run);
+  Status finish_solve(ClusterRun* run);
+  void begin_filter(ClusterRun* run);
+  Status filter_chunk(const MeshView& m, size_t first, size_t count, ClusterRun* run);
+  Status finish_filter(ClusterRun* run);
+  // Accumulation and filtering in one pass over the chunks (a streamed file
+  // read once, or a backend that does both in one kernel).
+  Status accumulate_and_filter(ClusterRun* run);
+  Status for_chunks(const TriangleChunks::Visit& visit);
+
+  const MeshView mesh_;  // a view: pointers, copied so a temporary view cannot dangle
+  const SimplifyOptions& options_;
+  ComputeBackend& backend_;
+  const MeshBounds& bounds_;
+  TriangleChunks* chunks_;
+  StageTimes times_;
+};
+
+}  // namespace qc

@@ -140,9 +140,8 @@ void BM_accumulate_quadrics_vulkan(benchmark::State& state) {
              [&] {
                cells.quadrics.assign(cells.cell_count(), QcCellQuadric{});
                uint64_t zero = 0;
-               return in->backend->begin_accumulate(cells).ok() &&
-                      in->backend->accumulate_quadrics(in->view, 0, in->view.triangle_count, in->grid, &cells, &zero).ok() &&
-                      in->backend->end_accumulate(&cells, &zero).ok();
+               TriangleRanges triangles(in->view);
+               return in->backend->accumulate_quadrics(triangles, in->grid, &cells, &zero, nullptr).ok();
              },
              [](const StageInput& i) {
                return std::equal(cells.quadrics.begin(), cells.quadrics.end(), i.cells.quadrics.begin(),
@@ -168,7 +167,8 @@ void BM_remap_filter_triangles_vulkan(benchmark::State& state) {
              [&] {
                tris.cells.clear();
                tris.dropped_degenerate = 0;
-               return in->backend->remap_filter_triangles(in->view, 0, in->view.triangle_count, in->cells, &tris).ok();
+               TriangleRanges triangles(in->view);
+               return in->backend->remap_filter_triangles(triangles, in->cells, &tris).ok();
              },
              [](const StageInput& i) { return tris.cells == i.triangles.cells; });
 }

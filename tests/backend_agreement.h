@@ -209,7 +209,7 @@ inline Mesh with_zero_area_triangles(const Mesh& m) {
   return z;
 }
 
-// ComputeBackend::accumulate_and_filter on `dev` over `chunk`-triangle
+// ComputeBackend::accumulate_quadrics with survivors on `dev` over `chunk`-triangle
 // chunks, into `cells` (as `dev` binned them; their quadrics are zeroed
 // here), gives what the reference's separate stages gave: `ref`'s sums,
 // `ref_zero_area` and `ref_triangles`.
@@ -219,14 +219,8 @@ inline void expect_accumulate_and_filter_matches(ComputeBackend& dev, const Mesh
   cells.quadrics.assign(cells.cell_count(), QcCellQuadric{});
   uint64_t zero_area = 0;
   TriangleCells t;
-  Status st = dev.begin_accumulate(cells);
-  ASSERT_TRUE(st.ok()) << st.message;
-  for (size_t first = 0; first < mesh.triangle_count(); first += chunk) {
-    const size_t n = std::min(chunk, mesh.triangle_count() - first);
-    st = dev.accumulate_and_filter(mesh, first, n, g, &cells, &zero_area, &t);
-    ASSERT_TRUE(st.ok()) << st.message;
-  }
-  st = dev.end_accumulate(&cells, &zero_area);
+  TriangleRanges chunks(mesh, 0, mesh.triangle_count(), chunk);
+  Status st = dev.accumulate_quadrics(chunks, g, &cells, &zero_area, &t);
   ASSERT_TRUE(st.ok()) << st.message;
   EXPECT_EQ(ref_zero_area, zero_area);
   for (size_t i = 0; i < ref.cell_count(); ++i)

@@ -267,17 +267,9 @@ void expect_same_stages(const Mesh& mesh, float resolution, ocl::Accumulation ac
   a.quadrics.assign(a.cell_count(), QcCellQuadric{});
   c.quadrics.assign(c.cell_count(), QcCellQuadric{});
   uint64_t za = 0, zc = 0;
-  ASSERT_TRUE(cpu->begin_accumulate(a).ok());
-  st = cl->begin_accumulate(c);
-  ASSERT_TRUE(st.ok()) << st.message;
-  for (size_t first = 0; first < mesh.triangle_count(); first += chunk) {
-    const size_t n = std::min(chunk, mesh.triangle_count() - first);
-    ASSERT_TRUE(cpu->accumulate_quadrics(mesh, first, n, g, &a, &za).ok());
-    st = cl->accumulate_quadrics(mesh, first, n, g, &c, &zc);
-    ASSERT_TRUE(st.ok()) << st.message;
-  }
-  ASSERT_TRUE(cpu->end_accumulate(&a, &za).ok());
-  st = cl->end_accumulate(&c, &zc);
+  TriangleRanges chunks(mesh, 0, mesh.triangle_count(), chunk);
+  ASSERT_TRUE(cpu->accumulate_quadrics(chunks, g, &a, &za, nullptr).ok());
+  st = cl->accumulate_quadrics(chunks, g, &c, &zc, nullptr);
   ASSERT_TRUE(st.ok()) << st.message;
   if (acc != ocl::Accumulation::kAuto) {
     EXPECT_EQ(cl->last_accumulation(), acc);
@@ -296,11 +288,8 @@ void expect_same_stages(const Mesh& mesh, float resolution, ocl::Accumulation ac
     ASSERT_EQ(a.errors, c.errors) << rep_name(r);
   }
   TriangleCells ta, tc;
-  for (size_t first = 0; first < mesh.triangle_count(); first += chunk) {
-    const size_t n = std::min(chunk, mesh.triangle_count() - first);
-    ASSERT_TRUE(cpu->remap_filter_triangles(mesh, first, n, a, &ta).ok());
-    ASSERT_TRUE(cl->remap_filter_triangles(mesh, first, n, c, &tc).ok());
-  }
+  ASSERT_TRUE(cpu->remap_filter_triangles(chunks, a, &ta).ok());
+  ASSERT_TRUE(cl->remap_filter_triangles(chunks, c, &tc).ok());
   ASSERT_EQ(ta.cells, tc.cells);
   EXPECT_EQ(ta.dropped_degenerate, tc.dropped_degenerate);
   // Both in one pass: one kernel on the private tables of a CPU device,

@@ -275,9 +275,8 @@ TEST(Pipeline, QuadricSumsDoNotDependOnTriangleOrder) {
     EXPECT_TRUE(dev->bin_vertices(m, b.referenced.data(), g, &cells).ok());
     cells.quadrics.assign(cells.cell_count(), QcCellQuadric{});
     uint64_t zero_area = 0;
-    EXPECT_TRUE(dev->begin_accumulate(cells).ok());
-    EXPECT_TRUE(dev->accumulate_quadrics(m, 0, m.triangle_count(), g, &cells, &zero_area).ok());
-    EXPECT_TRUE(dev->end_accumulate(&cells, &zero_area).ok());
+    TriangleRanges triangles(m);
+    EXPECT_TRUE(dev->accumulate_quadrics(triangles, g, &cells, &zero_area, nullptr).ok());
     EXPECT_EQ(zero_area, 0u);
     return cells;
   };

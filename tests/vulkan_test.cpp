@@ -277,17 +277,9 @@ void expect_same_stages(const Mesh& mesh, float resolution, size_t chunk) {
   a.quadrics.assign(a.cell_count(), QcCellQuadric{});
   c.quadrics.assign(c.cell_count(), QcCellQuadric{});
   uint64_t za = 0, zc = 0;
-  ASSERT_TRUE(cpu->begin_accumulate(a).ok());
-  st = vk->begin_accumulate(c);
-  ASSERT_TRUE(st.ok()) << st.message;
-  for (size_t first = 0; first < mesh.triangle_count(); first += chunk) {
-    const size_t n = std::min(chunk, mesh.triangle_count() - first);
-    ASSERT_TRUE(cpu->accumulate_quadrics(mesh, first, n, g, &a, &za).ok());
-    st = vk->accumulate_quadrics(mesh, first, n, g, &c, &zc);
-    ASSERT_TRUE(st.ok()) << st.message;
-  }
-  ASSERT_TRUE(cpu->end_accumulate(&a, &za).ok());
-  st = vk->end_accumulate(&c, &zc);
+  TriangleRanges chunks(mesh, 0, mesh.triangle_count(), chunk);
+  ASSERT_TRUE(cpu->accumulate_quadrics(chunks, g, &a, &za, nullptr).ok());
+  st = vk->accumulate_quadrics(chunks, g, &c, &zc, nullptr);
   ASSERT_TRUE(st.ok()) << st.message;
   EXPECT_EQ(za, zc);
   for (size_t i = 0; i < a.cell_count(); ++i)
@@ -304,11 +296,8 @@ void expect_same_stages(const Mesh& mesh, float resolution, size_t chunk) {
     ASSERT_EQ(a.errors, c.errors) << rep_name(r);
   }
   TriangleCells ta, tc;
-  for (size_t first = 0; first < mesh.triangle_count(); first += chunk) {
-    const size_t n = std::min(chunk, mesh.triangle_count() - first);
-    ASSERT_TRUE(cpu->remap_filter_triangles(mesh, first, n, a, &ta).ok());
-    ASSERT_TRUE(vk->remap_filter_triangles(mesh, first, n, c, &tc).ok());
-  }
+  ASSERT_TRUE(cpu->remap_filter_triangles(chunks, a, &ta).ok());
+  ASSERT_TRUE(vk->remap_filter_triangles(chunks, c, &tc).ok());
   ASSERT_EQ(ta.cells, tc.cells);
   EXPECT_EQ(ta.dropped_degenerate, tc.dropped_degenerate);
   // Both in one pass (what the pipeline asks of a backend that accumulates

@@ -22,28 +22,19 @@ class ForwardingBackend : public Base {
                       CellTable* cells) override {
     return b_->bin_vertices(mesh, referenced, grid, cells);
   }
-  Status begin_accumulate(const CellTable& cells) override { return b_->begin_accumulate(cells); }
-  Status accumulate_quadrics(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
-                             CellTable* cells, uint64_t* zero_area) override {
-    return b_->accumulate_quadrics(mesh, first, count, grid, cells, zero_area);
-  }
-  Status end_accumulate(CellTable* cells, uint64_t* zero_area) override {
-    return b_->end_accumulate(cells, zero_area);
+  Status accumulate_quadrics(TriangleChunks& triangles, const GridSpec& grid, CellTable* cells,
+                             uint64_t* zero_area, TriangleCells* survivors) override {
+    return b_->accumulate_quadrics(triangles, grid, cells, zero_area, survivors);
   }
   Status solve_representatives(const MeshView& mesh, const GridSpec& grid, Representative mode,
                                CellTable* cells) override {
     return b_->solve_representatives(mesh, grid, mode, cells);
   }
-  Status remap_filter_triangles(const MeshView& mesh, size_t first, size_t count,
-                                const CellTable& cells, TriangleCells* out) override {
-    return b_->remap_filter_triangles(mesh, first, count, cells, out);
+  Status remap_filter_triangles(TriangleChunks& triangles, const CellTable& cells,
+                                TriangleCells* out) override {
+    return b_->remap_filter_triangles(triangles, cells, out);
   }
   bool accumulates_while_filtering() const override { return b_->accumulates_while_filtering(); }
-  Status accumulate_and_filter(const MeshView& mesh, size_t first, size_t count,
-                               const GridSpec& grid, CellTable* cells, uint64_t* zero_area,
-                               TriangleCells* out) override {
-    return b_->accumulate_and_filter(mesh, first, count, grid, cells, zero_area, out);
-  }
   Status dedupe_compact(const TriangleCells& triangles, size_t cell_count, bool drop_opposite,
                         CompactMesh* out) override {
     return b_->dedupe_compact(triangles, cell_count, drop_opposite, out);

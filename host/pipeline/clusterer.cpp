@@ -14,43 +14,71 @@ Status Clusterer::bin(ClusterRun* run) {
   return s;
 }
 
-Status Clusterer::for_chunks(const TriangleChunks::Visit& visit) {
-  if (chunks_) return chunks_->for_each(visit);
-  for (size_t first = 0; first < mesh_.triangle_count; first += options_.chunk_triangles) {
-    const size_t count = std::min(options_.chunk_triangles, mesh_.triangle_count - first);
-    if (Status s = visit(mesh_, first, count); !s.ok()) return s;
+namespace {
+
+// Forwards a chunk source, keeping the time spent outside the visits: the
+// source's own (reading a file), which is not the stage's.
+class TimedChunks final : public TriangleChunks {
+ public:
+  explicit TimedChunks(TriangleChunks& source) : source_(source) {}
+  Status for_each(const Visit& visit) override {
+    const auto t0 = Clock::now();
+    double in_visits = 0;
+    Status s = source_.for_each([&](const MeshView& chunk, size_t first, size_t count) {
+      const auto t = Clock::now();
+      Status st = visit(chunk, first, count);
+      in_visits += seconds_since(t);
+      return st;
+    });
+    source_seconds_ += seconds_since(t0) - in_visits;
+    return s;
   }
-  return Status::success();
+  const MeshView* sample(size_t stride) override { return source_.sample(stride); }
+  double source_seconds() const { return source_seconds_; }
+
+ private:
+  TriangleChunks& source_;
+  double source_seconds_ = 0;
+};
+
+}  // namespace
+
+template <typename Call>
+Status Clusterer::timed_over_chunks(double* seconds, Call call) {
+  // In-core, the mesh's triangles in chunks of chunk_triangles, as the
+  // streaming path hands out a file's, so both paths run the same code.
+  TriangleRanges ranges(mesh_, 0, chunks_ ? 0 : mesh_.triangle_count, options_.chunk_triangles);
+  TimedChunks timed(chunks_ ? *chunks_ : ranges);
+  const auto t0 = Clock::now();
+  Status s = call(timed);
+  *seconds += seconds_since(t0) - timed.source_seconds();
+  return s;
 }
 
 // add: keep the sums already in the table (the octree adds a second pass).
-Status Clusterer::begin_accumulate(ClusterRun* run, bool add) {
-  const auto t0 = Clock::now();
+Status Clusterer::accumulate_pass(ClusterRun* run, bool add, bool filter_too) {
   if (!add) {
     run->cells.quadrics.assign(run->cells.cell_count(), QcCellQuadric{});
     run->zero_area = 0;
   }
-  Status s = backend_.begin_accumulate(run->cells);
-  times_.accumulate_quadrics += seconds_since(t0);
-  return s;
-}
-
-Status Clusterer::accumulate_chunk(const MeshView& m, size_t first, size_t count, ClusterRun* run) {
-  const auto t0 = Clock::now();
-  Status s = backend_.accumulate_quadrics(m, first, count, run->grid, &run->cells, &run->zero_area);
-  times_.accumulate_quadrics += seconds_since(t0);
-  return s;
-}
-
-Status Clusterer::end_accumulate(ClusterRun* run) {
-  const auto t0 = Clock::now();
-  Status s = backend_.end_accumulate(&run->cells, &run->zero_area);
-  times_.accumulate_quadrics += seconds_since(t0);
+  if (filter_too) {
+    run->triangles.cells.clear();
+    run->triangles.dropped_degenerate = 0;
+  }
+  // A pass that does both counts as the accumulation (the larger part).
+  Status s = timed_over_chunks(&times_.accumulate_quadrics, [&](TriangleChunks& triangles) {
+    return backend_.accumulate_quadrics(triangles, run->grid, &run->cells, &run->zero_area,
+                                        filter_too ? &run->triangles : nullptr);
+  });
   run->accumulated = s.ok();
   return s;
 }
 
-Status Clusterer::finish_solve(ClusterRun* run) {
+Status Clusterer::accumulate(ClusterRun* run, bool add) { return accumulate_pass(run, add, false); }
+
+Status Clusterer::solve(ClusterRun* run) {
+  if (!run->accumulated)
+    if (Status s = accumulate(run, false); !s.ok()) return s;
   const auto t0 = Clock::now();
   Status s = backend_.solve_representatives(vertices(), run->grid, options_.representative, &run->cells);
   times_.solve_representatives += seconds_since(t0);
@@ -58,19 +86,7 @@ Status Clusterer::finish_solve(ClusterRun* run) {
   return s;
 }
 
-void Clusterer::begin_filter(ClusterRun* run) {
-  run->triangles.cells.clear();
-  run->triangles.dropped_degenerate = 0;
-}
-
-Status Clusterer::filter_chunk(const MeshView& m, size_t first, size_t count, ClusterRun* run) {
-  const auto t0 = Clock::now();
-  Status s = backend_.remap_filter_triangles(m, first, count, run->cells, &run->triangles);
-  times_.remap_filter_triangles += seconds_since(t0);
-  return s;
-}
-
-Status Clusterer::finish_filter(ClusterRun* run) {
+Status Clusterer::dedupe(ClusterRun* run) {
   const auto t0 = Clock::now();
   Status s = backend_.dedupe_compact(run->triangles, run->cells.cell_count(),
                                      options_.drop_opposite, &run->compact);
@@ -79,54 +95,17 @@ Status Clusterer::finish_filter(ClusterRun* run) {
   return s;
 }
 
-Status Clusterer::accumulate(ClusterRun* run, bool add) {
-  // accumulate_quadrics consumes triangles chunk by chunk, as the streaming
-  // path does, so both paths run the same code.
-  if (Status s = begin_accumulate(run, add); !s.ok()) return s;
-  if (Status s = for_chunks([&](const MeshView& m, size_t first, size_t count) {
-        return accumulate_chunk(m, first, count, run);
-      });
-      !s.ok())
-    return s;
-  return end_accumulate(run);
-}
-
-Status Clusterer::solve(ClusterRun* run) {
-  if (!run->accumulated)
-    if (Status s = accumulate(run, false); !s.ok()) return s;
-  return finish_solve(run);
-}
-
-Status Clusterer::accumulate_and_filter(ClusterRun* run) {
-  if (Status s = begin_accumulate(run, false); !s.ok()) return s;
-  begin_filter(run);
-  const bool one_call = backend_.accumulates_while_filtering();
-  if (Status s = for_chunks([&](const MeshView& m, size_t first, size_t count) {
-        if (!one_call) {
-          if (Status st = accumulate_chunk(m, first, count, run); !st.ok()) return st;
-          return filter_chunk(m, first, count, run);
-        }
-        // One pass does both: its time is the accumulation's (the larger part).
-        const auto t0 = Clock::now();
-        Status st = backend_.accumulate_and_filter(m, first, count, run->grid, &run->cells, &run->zero_area,
-                                                   &run->triangles);
-        times_.accumulate_quadrics += seconds_since(t0);
-        return st;
-      });
-      !s.ok())
-    return s;
-  if (Status s = end_accumulate(run); !s.ok()) return s;
-  return finish_filter(run);
-}
-
 Status Clusterer::filter(ClusterRun* run) {
-  begin_filter(run);
-  if (Status s = for_chunks([&](const MeshView& m, size_t first, size_t count) {
-        return filter_chunk(m, first, count, run);
-      });
+  run->triangles.cells.clear();
+  run->triangles.dropped_degenerate = 0;
+  if (Status s = timed_over_chunks(&times_.remap_filter_triangles,
+                                   [&](TriangleChunks& triangles) {
+                                     return backend_.remap_filter_triangles(triangles, run->cells,
+                                                                            &run->triangles);
+                                   });
       !s.ok())
     return s;
-  return finish_filter(run);
+  return dedupe(run);
 }
 
 // The stage order, written once. A run is filled as far as `need` asks;
@@ -148,8 +127,10 @@ Status Clusterer::run(float resolution, Need need, ClusterRun* run) {
   // read the same indices and vertex cells). They are independent: one
   // writes quadrics, the other reads only the vertex cells, and the results
   // are those of the two loops.
-  if (sums && topology && (chunks_ || fused) && !run->accumulated && !run->solved && !run->filtered)
-    if (Status s = accumulate_and_filter(run); !s.ok()) return s;
+  if (sums && topology && (chunks_ || fused) && !run->accumulated && !run->solved && !run->filtered) {
+    if (Status s = accumulate_pass(run, false, true); !s.ok()) return s;
+    if (Status s = dedupe(run); !s.ok()) return s;
+  }
   if ((need == Need::kQuadrics || need == Need::kAll) && !run->solved)
     if (Status s = solve(run); !s.ok()) return s;
   if (topology && !run->filtered)

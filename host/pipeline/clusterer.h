@@ -38,23 +38,6 @@ struct StageTimes {
          remap_filter_triangles = 0, dedupe_compact = 0;
 };
 
-// Where a run's triangles come from. In-core (no TriangleChunks) they are
-// ranges of the mesh; the streaming path (host/stream) hands out one pass
-// over the file per call, so the same stages, search and order serve both:
-// "the in-core pipeline is the out-of-core pipeline fed one chunk".
-class TriangleChunks {
- public:
-  using Visit = std::function<Status(const MeshView& chunk, size_t first, size_t count)>;
-  virtual ~TriangleChunks() = default;
-  // Calls visit for consecutive chunks covering every triangle once, in
-  // input order: triangles [first, first + count) of `chunk`, whose
-  // positions are the whole mesh's (indices are global vertex numbers).
-  virtual Status for_each(const Visit& visit) = 0;
-  // Triangles 0, stride, 2 stride, ... as a view over the mesh's positions
-  // (the count search's cheap estimate), or null when not at hand.
-  virtual const MeshView* sample(size_t /*stride*/) { return nullptr; }
-};
-
 class Clusterer {
  public:
   Clusterer(const MeshView& mesh, const SimplifyOptions& options, ComputeBackend& backend,
@@ -89,18 +72,15 @@ class Clusterer {
  private:
   Status bin(ClusterRun* run);
   Status solve(ClusterRun* run);
-  // Pieces of solve and filter, so a streamed run can do both in one pass.
-  Status begin_accumulate(ClusterRun* run, bool add);
-  Status accumulate_chunk(const MeshView& m, size_t first, size_t count, ClusterRun* run);
-  Status end_accumulate(ClusterRun* run);
-  Status finish_solve(ClusterRun* run);
-  void begin_filter(ClusterRun* run);
-  Status filter_chunk(const MeshView& m, size_t first, size_t count, ClusterRun* run);
-  Status finish_filter(ClusterRun* run);
-  // Accumulation and filtering in one pass over the chunks (a streamed file
-  // read once, or a backend that does both in one kernel).
-  Status accumulate_and_filter(ClusterRun* run);
-  Status for_chunks(const TriangleChunks::Visit& visit);
+  // Stage 2, with stage 4 in the same pass when `filter_too` (a streamed
+  // file read once for both, or a backend that does both in one kernel).
+  Status accumulate_pass(ClusterRun* run, bool add, bool filter_too);
+  Status dedupe(ClusterRun* run);
+  // Times a stage call over the run's triangle chunks: its wall time less
+  // what the chunk source spent producing them (a streamed file's reading,
+  // counted as read_faces).
+  template <typename Call>
+  Status timed_over_chunks(double* seconds, Call call);
 
   const MeshView mesh_;  // a view: pointers, copied so a temporary view cannot dangle
   const SimplifyOptions& options_;

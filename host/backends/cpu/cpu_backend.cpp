@@ -16,21 +16,25 @@ class CpuBackend final : public ComputeBackend {
     cpu::bin_vertices(mesh, referenced, grid, cells, &workers_);
     return Status::success();
   }
-  Status accumulate_quadrics(const MeshView& mesh, size_t first, size_t count,
-                             const GridSpec& grid, CellTable* cells,
-                             uint64_t* zero_area) override {
-    *zero_area += cpu::accumulate_quadrics(mesh, first, count, grid, cells, &workers_);
-    return Status::success();
+  Status accumulate_quadrics(TriangleChunks& triangles, const GridSpec& grid, CellTable* cells,
+                             uint64_t* zero_area, TriangleCells* survivors) override {
+    return triangles.for_each([&](const MeshView& mesh, size_t first, size_t count) {
+      *zero_area += cpu::accumulate_quadrics(mesh, first, count, grid, cells, &workers_);
+      if (survivors) cpu::remap_filter_triangles(mesh, first, count, *cells, survivors, &workers_);
+      return Status::success();
+    });
   }
   Status solve_representatives(const MeshView& mesh, const GridSpec& grid, Representative mode,
                                CellTable* cells) override {
     cpu::solve_representatives(mesh, grid, mode, cells, &workers_);
     return Status::success();
   }
-  Status remap_filter_triangles(const MeshView& mesh, size_t first, size_t count,
-                                const CellTable& cells, TriangleCells* out) override {
-    cpu::remap_filter_triangles(mesh, first, count, cells, out, &workers_);
-    return Status::success();
+  Status remap_filter_triangles(TriangleChunks& triangles, const CellTable& cells,
+                                TriangleCells* out) override {
+    return triangles.for_each([&](const MeshView& mesh, size_t first, size_t count) {
+      cpu::remap_filter_triangles(mesh, first, count, cells, out, &workers_);
+      return Status::success();
+    });
   }
   Status dedupe_compact(const TriangleCells& triangles, size_t cell_count, bool drop_opposite,
                         CompactMesh* out) override {

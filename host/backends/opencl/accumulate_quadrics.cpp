@@ -95,7 +95,7 @@ Status AccumulateQuadricsStage::add(const MeshView& mesh, size_t first, size_t c
   if (count == 0 || nc == 0) return Status::success();
   if (!acc_.open || acc_.cells != nc)
     return Status::error(StatusCode::kInvalidArgument,
-                         std::string(q_->stage()) + ": no begin_accumulate for these cells");
+                         std::string(q_->stage()) + ": no accumulation open for these cells");
   if (Status s = mesh_->bind(mesh); !s.ok()) return s;
   std::vector<TriBatch> batches;
   std::vector<Mem> keep;
@@ -155,7 +155,7 @@ Status AccumulateQuadricsStage::end(CellTable* cells, uint64_t* zero_area) {
   acc_.open = false;
   if (cells->cell_count() != nc || cells->quadrics.size() != nc)
     return Status::error(StatusCode::kInvalidArgument,
-                         "end_accumulate: not the cells begin_accumulate had");
+                         "accumulate_quadrics: the cells changed during the accumulation");
   const cl_ulong table_longs = nc * QC_QUADRIC_TERMS;
   if (acc_.use_private)
     if (Status s = tables_.merge(quadrics_.mem.get(), table_longs); !s.ok()) return s;

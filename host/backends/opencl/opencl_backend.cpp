@@ -126,32 +126,36 @@ class Backend final : public OpenClBackend {
                       CellTable* cells) override {
     return bin_.run(mesh, referenced, grid, cells);
   }
-  Status begin_accumulate(const CellTable& cells) override { return accumulate_.begin(cells); }
-  Status accumulate_quadrics(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
-                             CellTable* cells, uint64_t* zero_area) override {
-    (void)zero_area;  // counted on the device, read by end_accumulate
-    return accumulate_.add(mesh, first, count, grid, cells, nullptr);
+  // One accumulation: the table goes up once, every chunk adds to it on the
+  // device (filtering in the same kernel where the open tables allow:
+  // AccumulateQuadricsStage::filters_in_open_tables), and the sums come back
+  // once.
+  Status accumulate_quadrics(TriangleChunks& triangles, const GridSpec& grid, CellTable* cells,
+                             uint64_t* zero_area, TriangleCells* survivors) override {
+    if (Status s = accumulate_.begin(*cells); !s.ok()) return s;
+    if (Status s = triangles.for_each([&](const MeshView& mesh, size_t first, size_t count) {
+          if (!survivors) return accumulate_.add(mesh, first, count, grid, cells, nullptr);
+          if (count > 0 && cells->cell_count() > 0 && accumulate_.filters_in_open_tables())
+            return accumulate_.add(mesh, first, count, grid, cells, survivors);
+          if (Status st = accumulate_.add(mesh, first, count, grid, cells, nullptr); !st.ok()) return st;
+          return remap_.run(mesh, first, count, *cells, survivors);
+        });
+        !s.ok())
+      return s;
+    return accumulate_.end(cells, zero_area);
   }
   bool accumulates_while_filtering() const override {
     return accumulate_.accumulates_while_filtering();
-  }
-  Status accumulate_and_filter(const MeshView& mesh, size_t first, size_t count,
-                               const GridSpec& grid, CellTable* cells, uint64_t* zero_area,
-                               TriangleCells* out) override {
-    if (count == 0 || cells->cell_count() == 0 || !accumulate_.filters_in_open_tables())
-      return ComputeBackend::accumulate_and_filter(mesh, first, count, grid, cells, zero_area, out);
-    return accumulate_.add(mesh, first, count, grid, cells, out);
-  }
-  Status end_accumulate(CellTable* cells, uint64_t* zero_area) override {
-    return accumulate_.end(cells, zero_area);
   }
   Status solve_representatives(const MeshView& mesh, const GridSpec& grid, Representative mode,
                                CellTable* cells) override {
     return solve_.run(mesh, grid, mode, cells);
   }
-  Status remap_filter_triangles(const MeshView& mesh, size_t first, size_t count,
-                                const CellTable& cells, TriangleCells* out) override {
-    return remap_.run(mesh, first, count, cells, out);
+  Status remap_filter_triangles(TriangleChunks& triangles, const CellTable& cells,
+                                TriangleCells* out) override {
+    return triangles.for_each([&](const MeshView& mesh, size_t first, size_t count) {
+      return remap_.run(mesh, first, count, cells, out);
+    });
   }
   Status dedupe_compact(const TriangleCells& triangles, size_t cell_count, bool drop_opposite,
                         CompactMesh* out) override {

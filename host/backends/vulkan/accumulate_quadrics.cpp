@@ -46,7 +46,7 @@ Status AccumulateQuadrics::chunk(const MeshView& mesh, size_t first, size_t coun
   if (count == 0 || nc == 0) return Status::success();
   if (!open_ || cells_ != nc)
     return Status::error(StatusCode::kInvalidArgument, std::string("vulkan: ") + dev_.stage() +
-                                                           ": no begin_accumulate for these cells");
+                                                           ": no accumulation open for these cells");
   if (Status s = dev_.bind_mesh(mesh); !s.ok()) return s;
   if (Status s = shared_.resident_cells(&dev_, *cells); !s.ok()) return s;
   if (Status s = dev_.ensure(&shared_.counters, 16); !s.ok()) return s;
@@ -87,7 +87,7 @@ Status AccumulateQuadrics::end(CellTable* cells, uint64_t* zero_area) {
   const size_t nc = cells_;
   if (cells->cell_count() != nc || cells->quadrics.size() != nc)
     return Status::error(StatusCode::kInvalidArgument,
-                         "vulkan: end_accumulate: not the cells begin_accumulate had");
+                         "vulkan: accumulate_quadrics: the cells changed during the accumulation");
   *zero_area += zero_area_;
   if (!cleared_) return Status::success();  // no chunk had triangles
   const auto t0 = Clock::now();

@@ -74,32 +74,33 @@ class Backend final : public VulkanBackend {
                       CellTable* cells) override {
     return bin_.run(mesh, referenced, grid, cells);
   }
-  Status begin_accumulate(const CellTable& cells) override { return accumulate_.begin(cells); }
-  Status accumulate_quadrics(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
-                             CellTable* cells, uint64_t* zero_area) override {
-    (void)zero_area;  // added by end_accumulate
-    return accumulate_.accumulate(mesh, first, count, grid, cells);
-  }
-  Status end_accumulate(CellTable* cells, uint64_t* zero_area) override {
+  // One accumulation: the table goes up once, every chunk adds to it in
+  // the same submission as its filtering where survivors are asked for
+  // (stages.h), and the sums come back once.
+  Status accumulate_quadrics(TriangleChunks& triangles, const GridSpec& grid, CellTable* cells,
+                             uint64_t* zero_area, TriangleCells* survivors) override {
+    if (Status s = accumulate_.begin(*cells); !s.ok()) return s;
+    if (Status s = triangles.for_each([&](const MeshView& mesh, size_t first, size_t count) {
+          if (!survivors) return accumulate_.accumulate(mesh, first, count, grid, cells);
+          if (count > 0 && cells->cell_count() > 0)
+            return accumulate_.accumulate_and_filter(mesh, first, count, grid, cells, survivors);
+          if (Status st = accumulate_.accumulate(mesh, first, count, grid, cells); !st.ok()) return st;
+          return remap_.run(mesh, first, count, *cells, survivors);
+        });
+        !s.ok())
+      return s;
     return accumulate_.end(cells, zero_area);
   }
-  // Inside an accumulation: accumulate_quadrics' filtering pass does
-  // remap_filter_triangles' work in the same submission (stages.h).
   bool accumulates_while_filtering() const override { return true; }
-  Status accumulate_and_filter(const MeshView& mesh, size_t first, size_t count,
-                               const GridSpec& grid, CellTable* cells, uint64_t* zero_area,
-                               TriangleCells* out) override {
-    if (count == 0 || cells->cell_count() == 0)
-      return ComputeBackend::accumulate_and_filter(mesh, first, count, grid, cells, zero_area, out);
-    return accumulate_.accumulate_and_filter(mesh, first, count, grid, cells, out);
-  }
   Status solve_representatives(const MeshView& mesh, const GridSpec& grid, Representative mode,
                                CellTable* cells) override {
     return solve_.run(mesh, grid, mode, cells);
   }
-  Status remap_filter_triangles(const MeshView& mesh, size_t first, size_t count,
-                                const CellTable& cells, TriangleCells* out) override {
-    return remap_.run(mesh, first, count, cells, out);
+  Status remap_filter_triangles(TriangleChunks& triangles, const CellTable& cells,
+                                TriangleCells* out) override {
+    return triangles.for_each([&](const MeshView& mesh, size_t first, size_t count) {
+      return remap_.run(mesh, first, count, cells, out);
+    });
   }
   Status dedupe_compact(const TriangleCells& triangles, size_t cell_count, bool drop_opposite,
                         CompactMesh* out) override {

@@ -24,13 +24,13 @@ target_include_directories(qc_public INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/inclu
 target_link_libraries(qc_public INTERFACE Threads::Threads)
 
 qc_layer(qc_core ROOT core DIR core
-         SOURCES core/grid.cpp core/parallel.cpp core/quadric.cpp core/radix_sort.cpp
+         SOURCES core/grid.cpp core/output_file.cpp core/parallel.cpp core/quadric.cpp core/radix_sort.cpp
          PUBLIC qc_public)
 
 file(GLOB QC_IO_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/io/*.cpp)
 qc_layer(qc_io ROOT io DIR io SOURCES ${QC_IO_SOURCES}
          PUBLIC qc_public
-         PRIVATE ZLIB::ZLIB BZip2::BZip2 TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json)
+         PRIVATE qc_core ZLIB::ZLIB BZip2::BZip2 TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json)
 target_compile_definitions(qc_io PRIVATE QUADCELL_VERSION="${PROJECT_VERSION}")
 
 qc_layer(qc_pipeline ROOT pipeline DIR pipeline

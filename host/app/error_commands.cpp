@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <initializer_list>
 #include <sstream>
 #include <thread>
 #include <unistd.h>
@@ -55,23 +56,15 @@ std::string base_name(const std::string& path) {
   return slash == std::string::npos ? path : path.substr(slash + 1);
 }
 
-Status write_text_atomically(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".tmp-" + std::to_string(getpid());
-  {
-    std::ofstream f(tmp, std::ios::binary);
-    if (!f) return Status::error(StatusCode::kIoError, path + ": cannot create file");
-    f << text;
-    f.flush();
-    if (!f) {
-      std::remove(tmp.c_str());
-      return Status::error(StatusCode::kIoError, path + ": write failed");
-    }
+// Before the work: every output given can be written, and none is an input.
+int check_outputs(std::initializer_list<std::string> inputs, std::initializer_list<std::string> outputs) {
+  for (const std::string& out : outputs) {
+    if (out.empty()) continue;
+    for (const std::string& in : inputs)
+      if (same_file(in, out)) return fail(out + ": is an input file");
+    if (Status s = check_output_path(out); !s.ok()) return fail(s.message);
   }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    return Status::error(StatusCode::kIoError, path + ": cannot rename into place");
-  }
-  return Status::success();
+  return 0;
 }
 
 Status read_nonempty(const std::string& path, Mesh* mesh) {
@@ -161,6 +154,8 @@ void print_row(std::FILE* out, const char* indent, const char* name, const Dista
 }
 
 int cmd_measure(const ErrorCommands& c) {
+  if (int rc = check_outputs({c.m_a, c.m_b}, {c.m_colors, c.m_json}); rc != 0) return rc;
+  if (Status s; !c.m_colors.empty() && !(s = check_mesh_output(c.m_colors)).ok()) return fail(s.message);
   Mesh a, b;
   if (Status s = read_nonempty(c.m_a, &a); !s.ok()) return fail(s.message);
   if (Status s = read_nonempty(c.m_b, &b); !s.ok()) return fail(s.message);
@@ -190,10 +185,7 @@ int cmd_measure(const ErrorCommands& c) {
     json j = measure_json(r);
     j["a"]["file"] = c.m_a;
     j["b"]["file"] = c.m_b;
-    if (Status s = write_text_atomically(c.m_json, j.dump(2) + "\n"); !s.ok()) {
-      if (!c.m_colors.empty()) std::remove(c.m_colors.c_str());
-      return fail(s.message);
-    }
+    if (Status s = write_file(c.m_json, j.dump(2) + "\n"); !s.ok()) return fail(s.message);
   }
   if (!c.m_quiet) {
     std::printf("A: %s  %s triangles\nB: %s  %s triangles\n", c.m_a.c_str(), with_commas(a.triangle_count()).c_str(),
@@ -204,6 +196,7 @@ int cmd_measure(const ErrorCommands& c) {
 }
 
 int cmd_render(const ErrorCommands& c) {
+  if (int rc = check_outputs({c.r_in}, {c.out_png}); rc != 0) return rc;
   Mesh m;
   if (Status s = read_nonempty(c.r_in, &m); !s.ok()) return fail(s.message);
   RenderOptions o;
@@ -217,6 +210,7 @@ int cmd_render(const ErrorCommands& c) {
 }
 
 int cmd_compare(const ErrorCommands& c) {
+  if (int rc = check_outputs({c.c_a, c.c_b}, {c.out_png, c.c_json}); rc != 0) return rc;
   Mesh a, b;
   if (Status s = read_nonempty(c.c_a, &a); !s.ok()) return fail(s.message);
   if (Status s = read_nonempty(c.c_b, &b); !s.ok()) return fail(s.message);
@@ -235,10 +229,7 @@ int cmd_compare(const ErrorCommands& c) {
     json j = measure_json(r);
     j["a"]["file"] = c.c_a;
     j["b"]["file"] = c.c_b;
-    if (Status s = write_text_atomically(c.c_json, j.dump(2) + "\n"); !s.ok()) {
-      std::remove(c.out_png.c_str());
-      return fail(s.message);
-    }
+    if (Status s = write_file(c.c_json, j.dump(2) + "\n"); !s.ok()) return fail(s.message);
   }
   if (!c.c_quiet) {
     std::printf("A: %s  %s triangles\nB: %s  %s triangles\n", c.c_a.c_str(), with_commas(a.triangle_count()).c_str(),

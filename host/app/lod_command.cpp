@@ -1,11 +1,10 @@
 #include "app/lod_command.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
-#include <fstream>
 #include <nlohmann/json.hpp>
-#include <unistd.h>
 
 #include "app/error_commands.h"
 
@@ -70,6 +69,25 @@ std::string lod_path(const std::string& out, size_t level) {
   return out.substr(0, dot) + tag + out.substr(dot);
 }
 
+int check_lod_outputs(const std::string& in, const std::string& out, const std::string& spec) {
+  std::vector<std::string> paths;
+  if (is_gltf(out)) {
+    paths.push_back(out);
+  } else {
+    // At most as many levels as the spec names (a count, or a list); an
+    // unparseable spec is reported by parse_lod_spec after the read.
+    size_t levels = size_t(std::count(spec.begin(), spec.end(), ',')) + 1;
+    if (levels == 1 && !spec.empty() && spec.size() <= 2 && spec.find_first_not_of("0123456789") == std::string::npos)
+      levels = size_t(std::stoul(spec));
+    for (size_t i = 0; i < std::min<size_t>(levels, 32); ++i) paths.push_back(lod_path(out, i));
+  }
+  for (const std::string& p : paths) {
+    if (same_file(in, p)) return fail(p + ": is the input file");
+    if (Status s = is_gltf(p) ? check_output_path(p) : check_mesh_output(p); !s.ok()) return fail(s.message);
+  }
+  return 0;
+}
+
 int run_lods(const std::string& in, const std::string& out, const SimplifyOptions& options,
              const std::string& spec, const std::string& stats_path, bool ascii, bool quiet,
              bool measure) {
@@ -91,23 +109,16 @@ int run_lods(const std::string& in, const std::string& out, const SimplifyOption
         measure = false;
       }
 
-  // Write everything, or nothing: on a failure remove what was written.
-  std::vector<std::string> written;
-  auto undo = [&] {
-    for (const auto& f : written) std::remove(f.c_str());
-  };
+  // Each file is written whole or not at all (write_file); a failure stops
+  // the run and leaves the levels already written, complete.
   if (is_gltf(out)) {
     if (Status s = write_gltf_lods(out, lods); !s.ok()) return fail(s.message);
-    written.push_back(out);
   } else {
     for (size_t i = 0; i < lods.size(); ++i) {
       const std::string path = lod_path(out, i);
       if (Status s = write_mesh(path, lods[i], ascii ? WriteFormat::kPlyAscii : WriteFormat::kFromExtension);
-          !s.ok()) {
-        undo();
+          !s.ok())
         return fail(s.message);
-      }
-      written.push_back(path);
     }
   }
 
@@ -136,15 +147,7 @@ int run_lods(const std::string& in, const std::string& out, const SimplifyOption
                               {"octree_bytes", stats.empty() ? 0 : stats[0].octree.bytes},
                               {"levels", levels},
                               {"seconds", total}};
-    const std::string tmp = stats_path + ".tmp-" + std::to_string(getpid());
-    std::ofstream f(tmp);
-    f << j.dump(2) << "\n";
-    f.close();
-    if (!f || std::rename(tmp.c_str(), stats_path.c_str()) != 0) {
-      std::remove(tmp.c_str());
-      undo();
-      return fail(stats_path + ": cannot write stats");
-    }
+    if (Status s = write_file(stats_path, j.dump(2) + "\n"); !s.ok()) return fail(s.message);
   }
   if (!quiet) {
     std::fprintf(stderr, "%s: %zu triangles -> %zu levels from one octree (depth %u) in %.1f ms\n", in.c_str(),

@@ -16,6 +16,10 @@ Status parse_lod_spec(const std::string& spec, uint64_t input_triangles, std::ve
 // Where level i goes when OUT is not glTF: "out.ply" -> "out.lod0.ply".
 std::string lod_path(const std::string& out, size_t level);
 
+// Before the work: every file the chain may write can be written, and none
+// is the input.
+int check_lod_outputs(const std::string& in, const std::string& out, const std::string& spec);
+
 int run_lods(const std::string& in, const std::string& out, const SimplifyOptions& options,
              const std::string& spec, const std::string& stats_path, bool ascii, bool quiet,
              bool measure);

@@ -4,6 +4,7 @@
 
 #include <CLI/CLI.hpp>
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -39,24 +40,24 @@ std::string with_commas(uint64_t n) {
   return s;
 }
 
-// Writes text to `path` through a temporary file and a rename.
-qc::Status write_text_atomically(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".tmp-" + std::to_string(getpid());
-  {
-    std::ofstream f(tmp, std::ios::binary);
-    if (!f) return qc::Status::error(qc::StatusCode::kIoError, path + ": cannot create file");
-    f << text;
-    f.flush();
-    if (!f) {
-      std::remove(tmp.c_str());
-      return qc::Status::error(qc::StatusCode::kIoError, path + ": write failed");
-    }
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    return qc::Status::error(qc::StatusCode::kIoError, path + ": cannot rename into place");
-  }
-  return qc::Status::success();
+// OUT must be writable and, unless the user says so, not the input itself
+// (however spelled: the same device and inode).
+int check_output(const std::string& in, const std::string& out, bool overwrite_input, bool mesh,
+                 bool ascii = false) {
+  if (!overwrite_input && qc::same_file(in, out))
+    return fail(out + ": is the input file; pass --overwrite-input to replace it");
+  const auto format = ascii ? qc::WriteFormat::kPlyAscii : qc::WriteFormat::kFromExtension;
+  if (qc::Status s = mesh ? qc::check_mesh_output(out, format) : qc::check_output_path(out); !s.ok())
+    return fail(s.message);
+  return 0;
+}
+
+// SIGINT / SIGTERM: the temporaries of the files being written go, then the
+// signal's default action ends the process with the usual status.
+void on_stop_signal(int sig) {
+  qc::remove_output_temporaries();
+  std::signal(sig, SIG_DFL);
+  std::raise(sig);
 }
 
 const char* representative_name(qc::Representative r) {
@@ -188,10 +189,8 @@ int cmd_simplify(const std::string& in, const std::string& out, qc::SimplifyOpti
       j["seconds"]["backend_startup_after_read"] = setup_wait_s;
     }
     if (measure) j["error"] = qc::app::measure_json(error);
-    if (qc::Status s = write_text_atomically(stats_path, j.dump(2) + "\n"); !s.ok()) {
-      std::remove(out.c_str());  // all or nothing: a run that fails writes nothing
-      return fail(s.message);
-    }
+    // OUT stays written: it is complete, and the paths were checked up front.
+    if (qc::Status s = qc::write_file(stats_path, j.dump(2) + "\n"); !s.ok()) return fail(s.message);
   }
   if (!stats.target_met) std::fprintf(stderr, "quadcell: warning: %s\n", stats.target_note.c_str());
   if (result.triangle_count() == 0)
@@ -284,6 +283,8 @@ int cmd_generate(const std::string& out, uint64_t triangles, uint32_t seed, bool
 
 int main(int argc, char** argv) {
   qc::prepare_device_drivers();  // before any thread starts
+  std::signal(SIGINT, on_stop_signal);
+  std::signal(SIGTERM, on_stop_signal);
   CLI::App app{"quadcell: mesh simplification by vertex clustering with quadric error metrics"};
   app.set_version_flag("--version", std::string(qc::version()));
   app.require_subcommand(1);
@@ -364,6 +365,8 @@ int main(int argc, char** argv) {
                    "OUT .gltf/.glb holds all levels (MSFT_lod), other formats get OUT.lod0.ext, ...");
   bool measure = false;
   simp->add_flag("--measure", measure, "measure the result against the input (as `quadcell measure`)");
+  bool overwrite_input = false;
+  simp->add_flag("--overwrite-input", overwrite_input, "allow OUT to be the input file itself");
   qc::app::StreamCli stream_cli;
   qc::app::add_stream_options(simp, &stream_cli);
   auto error_commands = qc::app::add_error_commands(app);  // measure, render, compare
@@ -415,10 +418,15 @@ int main(int argc, char** argv) {
       for (int a = 0; a < 3; ++a) o.focus[a] = focus[a];
       if (!o.octree) return fail("--focus needs --octree");
     }
+    // The outputs are checked before the work, so an unwritable path costs
+    // a moment, not a whole simplification.
     if (!lods_spec.empty() && (stream_cli.stream || !stream_cli.bounds.empty()))
       return fail("--lods reads the input in-core: drop --stream / --bounds");
+    if (!stats_path.empty())
+      if (int rc = check_output(in, stats_path, false, false); rc != 0) return rc;
     if (!lods_spec.empty()) {
       o.octree = true;
+      if (int rc = qc::app::check_lod_outputs(in, out, lods_spec); rc != 0) return rc;
       return qc::app::run_lods(in, out, o, lods_spec, stats_path, ascii, quiet, measure);
     }
     if (o.octree && o.grid > 0) return fail("--grid is a uniform-grid size; with --octree use --max-depth");
@@ -427,6 +435,7 @@ int main(int argc, char** argv) {
     if (std::string why; !qc::app::decide_streaming(in, stream_cli, o, quiet, &streaming, &stream, &why))
       return fail(why);
     if (streaming && measure) return fail("--measure needs the input in memory: drop --stream (or use --in-core)");
+    if (int rc = check_output(in, out, overwrite_input, true, ascii); rc != 0) return rc;
     return cmd_simplify(in, out, o, stats_path, ascii, quiet, measure, streaming ? &stream : nullptr);
   }
   if (int rc = 0; qc::app::run_error_commands(*error_commands, &rc)) return rc;

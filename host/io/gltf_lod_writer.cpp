@@ -5,6 +5,7 @@
 
 #include <cstdio>
 #include <cstring>
+#include <sstream>
 #include <filesystem>
 
 namespace qc {
@@ -118,25 +119,18 @@ Status write_gltf_lods(const std::string& path, const std::vector<Mesh>& lods) {
   model.scenes.push_back(scene);
   model.defaultScene = 0;
 
-  // Same folder, temporary name, rename when complete.
-  const std::string tmp = path + ".tmp-" + std::to_string(getpid()) + (binary ? ".glb" : ".gltf");
+  // Serialised in memory, then written whole (write_file): tinygltf's own
+  // file writer does not report a failed write (a full disk).
+  std::ostringstream bytes;
   tinygltf::TinyGLTF writer;
   bool ok = false;
   try {
-    ok = writer.WriteGltfSceneToFile(&model, tmp, /*embedImages=*/true, /*embedBuffers=*/true,
-                                     /*prettyPrint=*/!binary, /*writeBinary=*/binary);
-  } catch (const std::exception& e) {
+    ok = writer.WriteGltfSceneToStream(&model, bytes, /*prettyPrint=*/!binary, /*writeBinary=*/binary);
+  } catch (const std::exception&) {
     ok = false;
   }
-  if (!ok) {
-    std::remove(tmp.c_str());
-    return Status::error(StatusCode::kIoError, path + ": cannot write glTF file");
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    return Status::error(StatusCode::kIoError, path + ": cannot rename into place: " + std::strerror(errno));
-  }
-  return Status::success();
+  if (!ok || !bytes) return Status::error(StatusCode::kIoError, path + ": cannot serialise the glTF file");
+  return write_file(path, bytes.view());
 }
 
 }  // namespace qc

@@ -346,6 +346,32 @@ Status read_mesh(const std::string& path, Mesh* mesh) {
   });
 }
 
+namespace {
+
+// kFromExtension made concrete, or the extension refused.
+Status resolve_write_format(const std::string& path, WriteFormat* format) {
+  using namespace qc::io;
+  if (*format != WriteFormat::kFromExtension) return Status::success();
+  FormatChoice choice;
+  const bool known = format_from_path(path, &choice);
+  if (!known || choice.compression != Compression::kNone ||
+      (choice.format != MeshFormat::kPly && choice.format != MeshFormat::kObj &&
+       choice.format != MeshFormat::kStl))
+    return Status::error(StatusCode::kUnsupported,
+                         one_line(path + ": cannot write this extension (expected .ply, .obj or .stl)"));
+  *format = choice.format == MeshFormat::kPly   ? WriteFormat::kPlyBinary
+            : choice.format == MeshFormat::kObj ? WriteFormat::kObj
+                                                : WriteFormat::kStl;
+  return Status::success();
+}
+
+}  // namespace
+
+Status check_mesh_output(const std::string& path, WriteFormat format) {
+  if (Status s = check_output_path(path); !s.ok()) return s;
+  return resolve_write_format(path, &format);
+}
+
 Status write_mesh(const std::string& path, const MeshView& mesh, WriteFormat format) {
   using namespace qc::io;
   try {
@@ -361,18 +387,7 @@ Status write_mesh(const std::string& path, const MeshView& mesh, WriteFormat for
                                       std::to_string(mesh.indices[i]) + " but the mesh has " + std::to_string(n) +
                                       " vertices"));
     }
-    if (format == WriteFormat::kFromExtension) {
-      FormatChoice choice;
-      const bool known = format_from_path(path, &choice);
-      if (!known || choice.compression != Compression::kNone ||
-          (choice.format != MeshFormat::kPly && choice.format != MeshFormat::kObj &&
-           choice.format != MeshFormat::kStl))
-        return Status::error(StatusCode::kUnsupported,
-                             one_line(path + ": cannot write this extension (expected .ply, .obj or .stl)"));
-      format = choice.format == MeshFormat::kPly   ? WriteFormat::kPlyBinary
-               : choice.format == MeshFormat::kObj ? WriteFormat::kObj
-                                                   : WriteFormat::kStl;
-    }
+    if (Status s = resolve_write_format(path, &format); !s.ok()) return s;
     Status s;
     switch (format) {
       case WriteFormat::kPlyBinary: s = write_ply(path, mesh, false); break;

@@ -1,7 +1,7 @@
 // Writers: binary and ascii PLY, OBJ, binary STL. Output is assembled in a
 // large buffer (std::to_chars for text, memcpy for binary) and written in
-// blocks to a temporary file beside the target, renamed over it only once
-// everything is written: a failure never leaves a partial or damaged file.
+// blocks through an OutputFile (core/output_file.h): a failure never leaves
+// a partial or damaged file.
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "core/output_file.h"
 #include "io/mesh_io.h"
 
 static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "the binary writers assume a little-endian host");
@@ -24,42 +25,14 @@ namespace qc::io {
 
 namespace {
 
-// The mode a new file gets: the target's if it exists, else 0666 less the
-// umask (read from /proc, since umask() cannot be read without changing it).
-mode_t new_file_mode(const std::string& path) {
-  struct stat st;
-  if (::stat(path.c_str(), &st) == 0) return st.st_mode & 07777;
-  mode_t mask = 022;
-  if (FILE* f = std::fopen("/proc/self/status", "r")) {
-    char line[256];
-    while (std::fgets(line, sizeof line, f)) {
-      unsigned m;
-      if (std::sscanf(line, "Umask: %o", &m) == 1) {
-        mask = mode_t(m);
-        break;
-      }
-    }
-    std::fclose(f);
-  }
-  return 0666 & ~mask;
-}
-
-class OutputFile {
+// A file written through a large buffer (core/output_file.h writes it
+// whole or not at all).
+class BufferedOutput {
  public:
-  explicit OutputFile(const std::string& path) : path_(path) {}
-  ~OutputFile() {
-    if (fd_ >= 0) ::close(fd_);
-    if (!tmp_.empty() && !committed_) ::unlink(tmp_.c_str());
-  }
-  OutputFile(const OutputFile&) = delete;
-  OutputFile& operator=(const OutputFile&) = delete;
+  explicit BufferedOutput(const std::string& path) : path_(path) {}
 
   Status open() {
-    std::string tmpl = path_ + ".tmp-XXXXXX";
-    fd_ = ::mkstemp(tmpl.data());
-    if (fd_ < 0) return io_error(path_, std::string("cannot create a temporary file beside it: ") + std::strerror(errno));
-    tmp_ = tmpl;
-    ::fchmod(fd_, new_file_mode(path_));
+    if (Status s = file_.open(path_); !s.ok()) return s;
     reserve(kBlock);
     return Status::success();
   }
@@ -83,37 +56,21 @@ class OutputFile {
   }
   void put(std::string_view s) { put(s.data(), s.size()); }
 
+  // A failure is kept by the file and returned by commit.
   void flush() {
-    size_t off = 0;
-    while (off < used_ && error_.empty()) {
-      const ssize_t w = ::write(fd_, buf_.get() + off, used_ - off);
-      if (w < 0) {
-        if (errno == EINTR) continue;
-        error_ = std::string("write failed: ") + std::strerror(errno);
-        break;
-      }
-      off += size_t(w);
-    }
+    (void)file_.write(buf_.get(), used_);
     used_ = 0;
   }
 
   Status commit() {
     flush();
-    if (error_.empty() && ::close(fd_) != 0) error_ = std::string("close failed: ") + std::strerror(errno);
-    fd_ = -1;
-    if (!error_.empty()) return io_error(path_, error_);
-    if (::rename(tmp_.c_str(), path_.c_str()) != 0)
-      return io_error(path_, std::string("cannot rename the temporary file into place: ") + std::strerror(errno));
-    committed_ = true;
-    return Status::success();
+    return file_.commit();
   }
 
  private:
   static constexpr size_t kBlock = size_t(8) << 20;
   std::string path_;
-  std::string tmp_;
-  int fd_ = -1;
-  bool committed_ = false;
+  OutputFile file_;
   // Not a vector: its zero fill would touch all 8 MiB up front, and page
   // faults are costly in a VM, far more than writing a small output
   // (docs/performance.md#first-touch-and-host-passes). Untouched pages of a
@@ -121,7 +78,6 @@ class OutputFile {
   std::unique_ptr<char[]> buf_;
   size_t capacity_ = 0;
   size_t used_ = 0;
-  std::string error_;
 };
 
 // Shortest text that reads back as the same float.
@@ -135,7 +91,7 @@ inline uint8_t to_byte(float c) {
 }  // namespace
 
 Status write_ply(const std::string& path, const MeshView& mesh, bool ascii) {
-  OutputFile out(path);
+  BufferedOutput out(path);
   Status s = out.open();
   if (!s.ok()) return s;
   const size_t nv = mesh.vertex_count, nt = mesh.triangle_count;
@@ -227,7 +183,7 @@ Status write_ply(const std::string& path, const MeshView& mesh, bool ascii) {
 }
 
 Status write_obj(const std::string& path, const MeshView& mesh) {
-  OutputFile out(path);
+  BufferedOutput out(path);
   Status s = out.open();
   if (!s.ok()) return s;
   out.put("# written by quadcell\n");
@@ -300,7 +256,7 @@ Status write_obj(const std::string& path, const MeshView& mesh) {
 Status write_stl(const std::string& path, const MeshView& mesh) {
   if (mesh.triangle_count > UINT32_MAX)
     return Status::error(StatusCode::kInvalidArgument, path + ": binary STL holds at most 4294967295 triangles");
-  OutputFile out(path);
+  BufferedOutput out(path);
   Status s = out.open();
   if (!s.ok()) return s;
   // The header must not start with "solid", or readers that look only at the

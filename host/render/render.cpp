@@ -273,16 +273,14 @@ void Image::resize(int w, int h, const uint8_t fill[3]) {
 Status write_png(const std::string& path, const Image& image) {
   if (image.width <= 0 || image.height <= 0)
     return Status::error(StatusCode::kInvalidArgument, path + ": empty image");
-  const std::string tmp = path + ".tmp-" + std::to_string(getpid());
-  if (!stbi_write_png(tmp.c_str(), image.width, image.height, 3, image.rgb.data(), 3 * image.width)) {
-    std::remove(tmp.c_str());
-    return Status::error(StatusCode::kIoError, path + ": cannot write PNG");
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    return Status::error(StatusCode::kIoError, path + ": cannot rename into place");
-  }
-  return Status::success();
+  // Encoded in memory, then written whole (write_file).
+  std::string bytes;
+  const auto append = [](void* context, void* data, int size) {
+    static_cast<std::string*>(context)->append(static_cast<const char*>(data), size_t(size));
+  };
+  if (!stbi_write_png_to_func(append, &bytes, image.width, image.height, 3, image.rgb.data(), 3 * image.width))
+    return Status::error(StatusCode::kIoError, path + ": cannot encode the PNG");
+  return write_file(path, bytes);
 }
 
 int draw_text(Image* image, int x, int y, const std::string& text, int scale, const uint8_t rgb[3]) {

@@ -451,13 +451,8 @@ Status Runtime::build(const std::string& file_name, const std::string& raw_sourc
       if (clGetProgramInfo(p.get(), CL_PROGRAM_BINARIES, sizeof ptr, &ptr, nullptr) == CL_SUCCESS) {
         std::error_code ec;
         std::filesystem::create_directories(dir, ec);
-        const std::string tmp = cache_path + ".tmp-" + std::to_string(getpid());
-        {
-          std::ofstream f(tmp, std::ios::binary);
-          f.write(bin.data(), std::streamsize(bin.size()));
-        }
-        std::filesystem::rename(tmp, cache_path, ec);
-        if (ec) std::filesystem::remove(tmp, ec);
+        // A cache that cannot be written is only a slower next start.
+        (void)write_file(cache_path, bin);
       }
     }
   }

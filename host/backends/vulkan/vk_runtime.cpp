@@ -570,11 +570,8 @@ Status Runtime::create_pipelines() {
           (out.size() != data.size() || out != data)) {
         std::error_code ec;
         std::filesystem::create_directories(dir, ec);
-        const std::filesystem::path tmp = file.string() + ".tmp";
-        std::ofstream o(tmp, std::ios::binary);
-        o.write(out.data(), std::streamsize(size));
-        o.close();
-        if (o) std::filesystem::rename(tmp, file, ec);
+        // A cache that cannot be written is only a slower next start.
+        (void)write_file(file.string(), std::string_view(out.data(), size));
       }
     }
   }

@@ -17,6 +17,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace qc {
@@ -312,11 +313,13 @@ Status read_mesh(const std::string& path, Mesh* mesh);
 enum class WriteFormat { kFromExtension, kPlyBinary, kPlyAscii, kObj, kStl };
 
 // Writes a mesh; the format follows the extension (.ply = binary PLY unless
-// format says kPlyAscii; .obj; .stl binary). The file is written under a
-// temporary name in the same folder and renamed when complete, so a failure
-// leaves no partial file.
+// format says kPlyAscii; .obj; .stl binary), as write_file writes a file:
+// a failure leaves no partial file.
 Status write_mesh(const std::string& path, const MeshView& mesh,
                   WriteFormat format = WriteFormat::kFromExtension);
+// What write_mesh would refuse before writing (the extension, the folder,
+// the kind of destination: check_output_path), for checking before the work.
+Status check_mesh_output(const std::string& path, WriteFormat format = WriteFormat::kFromExtension);
 
 // Writes a chain of LODs as one glTF 2.0 file (.gltf with the buffer
 // embedded, or .glb) using the MSFT_lod extension: one node per level, the
@@ -324,6 +327,24 @@ Status write_mesh(const std::string& path, const MeshView& mesh,
 // (positions, indices, and normals / uvs / colours when present). Written
 // under a temporary name and renamed when complete.
 Status write_gltf_lods(const std::string& path, const std::vector<Mesh>& lods);
+
+// Every file quadcell writes goes one way: to a temporary created with
+// O_EXCL beside the destination, renamed into place when every write has
+// succeeded; an existing character device or FIFO (/dev/null, a pipe) is
+// written into instead, and any other non-regular destination is refused.
+// A failure leaves only what was there before.
+Status write_file(const std::string& path, std::string_view bytes);
+// Whether `path` can be written as an output (its folder exists and is
+// writable; an existing destination is a regular file, a device or a FIFO):
+// for checking before the work, not after.
+Status check_output_path(const std::string& path);
+// Whether a and b name the same existing file (device and inode), however
+// spelled.
+bool same_file(const std::string& a, const std::string& b);
+// Removes every output temporary still open in this process.
+// Async-signal-safe: for a program's SIGINT/SIGTERM handler (the library
+// installs none).
+void remove_output_temporaries();
 
 // Topology and content facts, for `quadcell info`.
 struct MeshInfo {

@@ -1,6 +1,6 @@
-/* Stage 2 (mirrors host/backends/cpu/accumulate_quadrics.cpp and triangle_quadric in
- * host/core/quadric.h): each triangle's float plane quadric, in the same
- * operation order, truncated to 64-bit fixed point and added to its corners'
+/* Stage 2 (mirrors host/backends/cpu/accumulate_quadrics.cpp): each
+ * triangle's float plane quadric (host/core/quadric_math.h, shared with the
+ * reference), truncated to 64-bit fixed point and added to its corners'
  * cells. Integer sums are associative, so both strategies give the CPU's bits:
  *  - accumulate_private: each item takes one of a few private tables (a
  *    spin lock per table; items run with local size 1), plain adds, then
@@ -13,35 +13,23 @@
 #pragma OPENCL EXTENSION cl_khr_int64_base_atomics : enable
 #include "layout.h"
 #include "common.h"
+#include "quadric_math.h"
 
-/* triangle_quadric, operation for operation, kept in registers: the fixed
- * point terms come back as a long8 (A00 A01 A02 A11 A12 A22 B0 B1) and a
- * long3 (B2 C W). Written without private arrays on purpose: PoCL's LLVM
- * spills the array form to the stack and reloads it with wider loads than
- * the stores (a store-forwarding stall per term), which makes this stage
- * several times slower per core than the same C++
- * (docs/design.md#what-the-kernels-cost-on-cpu-drivers). Multiplying by the
- * power-of-two factor is exact and convert_long*_rtz truncates, as the C++
- * cast does. Returns 0 for no area. */
+/* qc_plane_quadric (host/core/quadric_math.h, the reference's own code) in
+ * fixed point, kept in registers: the terms come back as a long8 (A00 A01
+ * A02 A11 A12 A22 B0 B1) and a long3 (B2 C W). Written without private
+ * arrays on purpose: PoCL's LLVM spills the array form to the stack and
+ * reloads it with wider loads than the stores (a store-forwarding stall per
+ * term), which makes this stage several times slower per core than the
+ * same C++ (docs/design.md#what-the-kernels-cost-on-cpu-drivers). Multiplying
+ * by the power-of-two factor is exact and convert_long*_rtz truncates, as
+ * the C++ cast does. Returns 0 for no area. */
 inline int qc_triangle_fixed(const float3 u0, const float3 u1, const float3 u2, uint weight_mode, float factor,
                              long8* lo, long3* hi) {
-  const float e1x = u1.x - u0.x, e1y = u1.y - u0.y, e1z = u1.z - u0.z;
-  const float e2x = u2.x - u0.x, e2y = u2.y - u0.y, e2z = u2.z - u0.z;
-  float nx = e1y * e2z - e1z * e2y;
-  float ny = e1z * e2x - e1x * e2z;
-  float nz = e1x * e2y - e1y * e2x;
-  const float len2 = (nx * nx + ny * ny) + nz * nz;
-  if (!(len2 > 0.0f)) return 0;
-  const float len = sqrt(len2);
-  nx = nx / len;
-  ny = ny / len;
-  nz = nz / len;
-  const float area = 0.5f * len;
-  const float w = weight_mode == 0 ? area : sqrt(area);
-  const float d = -((nx * u0.x + ny * u0.y) + nz * u0.z);
-  const float wnx = w * nx, wny = w * ny, wnz = w * nz, wd = w * d;
-  const float8 q8 = (float8)(wnx * nx, wnx * ny, wnx * nz, wny * ny, wny * nz, wnz * nz, wd * nx, wd * ny);
-  const float3 q3 = (float3)(wd * nz, wd * d, w);
+  QcPlaneQuadric q;
+  if (!qc_plane_quadric(u0.x, u0.y, u0.z, u1.x, u1.y, u1.z, u2.x, u2.y, u2.z, weight_mode, &q)) return 0;
+  const float8 q8 = (float8)(q.a00, q.a01, q.a02, q.a11, q.a12, q.a22, q.b0, q.b1);
+  const float3 q3 = (float3)(q.b2, q.c, q.w);
   *lo = convert_long8_rtz(q8 * factor);
   *hi = convert_long3_rtz(q3 * factor);
   return 1;

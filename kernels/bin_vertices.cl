@@ -10,7 +10,7 @@
 #include "layout.h"
 #include "common.h"
 
-inline uint qc_key_slot(ulong key, uint shift) { return (uint)((key * 0x9E3779B97F4A7C15ul) >> shift); }
+inline uint qc_key_slot(ulong key, uint shift) { return (uint)((key * QC_HASH_GOLDEN) >> shift); }
 
 /* The slot holding `key` (which must be present). */
 inline uint qc_find_key(__global const ulong* table, uint mask, uint shift, ulong key) {

@@ -19,15 +19,6 @@
 #include "common.h"
 
 #define QC_SLOT_HI 0xffffffff00000000ul
-/* Triangles per count block (the host's kDedupeBlock). */
-#define QC_DEDUPE_BLOCK 2048u
-
-/* Header words of the output buffer. */
-#define QC_DD_KEPT 0
-#define QC_DD_USED 1
-#define QC_DD_DUPLICATE 2
-#define QC_DD_OPPOSITE 3
-
 /* Triples are uint3 values, not uint[3] arrays: PoCL keeps private arrays
  * on the stack. */
 inline uint3 qc_canonical(uint x, uint y, uint z) {
@@ -51,7 +42,7 @@ inline int qc_same(uint3 a, uint3 b) { return a.x == b.x && a.y == b.y && a.z ==
  * Neighbouring triangles of a coherent mesh share cells, so consecutive
  * inserts touch neighbouring slots; a hashed home would make every insert a
  * cache miss, the stage's main cost on large outputs (docs/design.md#dedupe). */
-inline ulong qc_mix(uint3 t) { return (ulong)t.y * 0x9E3779B97F4A7C15ul ^ (ulong)t.z * 0xBF58476D1CE4E5B9ul; }
+inline ulong qc_mix(uint3 t) { return (ulong)t.y * QC_HASH_GOLDEN ^ (ulong)t.z * QC_HASH_MIX1; }
 inline uint qc_home(uint3 t, uint region_first, ulong scale, uint cap_mask) {
   return ((uint)(((ulong)(t.x - region_first) * scale) >> 32) + (uint)(qc_mix(t) >> 62)) & cap_mask;
 }
@@ -65,7 +56,7 @@ inline uint qc_home(uint3 t, uint region_first, ulong scale, uint cap_mask) {
  * meets an empty slot has seen every slot its class could be in. */
 #define QC_NEAR_PROBES 16u
 inline uint qc_far_home(uint3 t, uint cap_mask) {
-  ulong h = (ulong)t.x * 0x94D049BB133111EBul ^ qc_mix(t);
+  ulong h = (ulong)t.x * QC_HASH_MIX2 ^ qc_mix(t);
   h ^= h >> 31;
   return (uint)(h >> 32) & cap_mask;
 }

@@ -1,7 +1,8 @@
 /* Stage 3 (mirrors host/backends/cpu/solve_representatives.cpp and host/core/quadric.cpp):
  * per-cell position sums in 64-bit fixed point, then one representative per
- * cell, solved in double with the reference's operation order (Jacobi eigen
- * decomposition, pseudo-inverse about the mean, clamp to the cell), or for
+ * cell, solved in double by the reference's own code (host/core/quadric_math.h:
+ * Jacobi eigen decomposition, pseudo-inverse about the mean, clamp to the
+ * cell), or for
  * the vertex mode the cell's input vertex of least quadric error (ties to
  * the lowest index: an atom_min on the error's order-preserving bits, then an
  * atomic_min on the index among vertices at that minimum). */
@@ -11,8 +12,7 @@
 #pragma OPENCL EXTENSION cl_khr_int64_extended_atomics : enable
 #include "layout.h"
 #include "common.h"
-
-#define QC_EIGEN_CUTOFF 1e-3
+#include "quadric_math.h"
 
 /* dst[0..3] += (s0, s1, s2, n): plain adds into a table this item owns, or
  * atom_add into the shared one. */
@@ -79,112 +79,6 @@ __kernel void position_sums_private(__global const float* positions, __global co
   qc_release_table(locks, k);
 }
 
-typedef struct {
-  double a00, a01, a02, a11, a12, a22, b0, b1, b2, c, w;
-} QcQuadricD;
-
-inline QcQuadricD qc_quadric_from_fixed(__global const long* q, double s) {
-  QcQuadricD d;
-  d.a00 = (double)q[QC_Q_A00] * s;
-  d.a01 = (double)q[QC_Q_A01] * s;
-  d.a02 = (double)q[QC_Q_A02] * s;
-  d.a11 = (double)q[QC_Q_A11] * s;
-  d.a12 = (double)q[QC_Q_A12] * s;
-  d.a22 = (double)q[QC_Q_A22] * s;
-  d.b0 = (double)q[QC_Q_B0] * s;
-  d.b1 = (double)q[QC_Q_B1] * s;
-  d.b2 = (double)q[QC_Q_B2] * s;
-  d.c = (double)q[QC_Q_C] * s;
-  d.w = (double)q[QC_Q_W] * s;
-  return d;
-}
-
-inline double qc_quadric_error(const QcQuadricD* q, const double x[3]) {
-  const double ax0 = q->a00 * x[0] + q->a01 * x[1] + q->a02 * x[2];
-  const double ax1 = q->a01 * x[0] + q->a11 * x[1] + q->a12 * x[2];
-  const double ax2 = q->a02 * x[0] + q->a12 * x[1] + q->a22 * x[2];
-  const double xax = x[0] * ax0 + x[1] * ax1 + x[2] * ax2;
-  const double bx = q->b0 * x[0] + q->b1 * x[1] + q->b2 * x[2];
-  return xax + 2.0 * bx + q->c;
-}
-
-inline void qc_symmetric_eigen3(const double a_in[3][3], double l[3], double v[3][3]) {
-  double a[3][3];
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) {
-      a[i][j] = a_in[i][j];
-      v[i][j] = i == j ? 1.0 : 0.0;
-    }
-  for (int sweep = 0; sweep < 12; ++sweep) {
-    const double off = a[0][1] * a[0][1] + a[0][2] * a[0][2] + a[1][2] * a[1][2];
-    const double diag = a[0][0] * a[0][0] + a[1][1] * a[1][1] + a[2][2] * a[2][2];
-    if (off <= 1e-300 || off <= diag * 1e-32) break;
-    for (int p = 0; p < 2; ++p) {
-      for (int r = p + 1; r < 3; ++r) {
-        const double apr = a[p][r];
-        if (apr == 0.0) continue;
-        const double theta = (a[r][r] - a[p][p]) / (2.0 * apr);
-        const double t = (theta >= 0 ? 1.0 : -1.0) / (fabs(theta) + sqrt(theta * theta + 1.0));
-        const double c = 1.0 / sqrt(t * t + 1.0);
-        const double s = t * c;
-        for (int k = 0; k < 3; ++k) {
-          const double akp = a[k][p], akr = a[k][r];
-          a[k][p] = c * akp - s * akr;
-          a[k][r] = s * akp + c * akr;
-        }
-        for (int k = 0; k < 3; ++k) {
-          const double apk = a[p][k], ark = a[r][k];
-          a[p][k] = c * apk - s * ark;
-          a[r][k] = s * apk + c * ark;
-        }
-        for (int k = 0; k < 3; ++k) {
-          const double vkp = v[k][p], vkr = v[k][r];
-          v[k][p] = c * vkp - s * vkr;
-          v[k][r] = s * vkp + c * vkr;
-        }
-      }
-    }
-  }
-  for (int i = 0; i < 3; ++i) l[i] = a[i][i];
-}
-
-/* std::min / std::max / std::clamp, with their exact comparisons. */
-inline double qc_min(double a, double b) { return b < a ? b : a; }
-inline double qc_max(double a, double b) { return a < b ? b : a; }
-inline double qc_clamp(double v, double lo, double hi) { return v < lo ? lo : hi < v ? hi : v; }
-inline float qc_clampf(float v, float lo, float hi) { return v < lo ? lo : hi < v ? hi : v; }
-
-inline void qc_solve_quadric(const QcQuadricD* q, const double mean[3], const double cell_lo[3],
-                             const double cell_hi[3], double out[3]) {
-  out[0] = mean[0];
-  out[1] = mean[1];
-  out[2] = mean[2];
-  const double a[3][3] = {{q->a00, q->a01, q->a02}, {q->a01, q->a11, q->a12}, {q->a02, q->a12, q->a22}};
-  double l[3], v[3][3];
-  qc_symmetric_eigen3(a, l, v);
-  const double lmax = qc_max(qc_max(l[0], l[1]), l[2]);
-  if (!(lmax > 0.0) || !(q->w > 0.0)) return;
-  const double r[3] = {-(q->b0 + a[0][0] * mean[0] + a[0][1] * mean[1] + a[0][2] * mean[2]),
-                       -(q->b1 + a[1][0] * mean[0] + a[1][1] * mean[1] + a[1][2] * mean[2]),
-                       -(q->b2 + a[2][0] * mean[0] + a[2][1] * mean[1] + a[2][2] * mean[2])};
-  double y[3] = {0, 0, 0};
-  for (int i = 0; i < 3; ++i) {
-    if (l[i] < QC_EIGEN_CUTOFF * lmax) continue;
-    const double proj = (v[0][i] * r[0] + v[1][i] * r[1] + v[2][i] * r[2]) / l[i];
-    y[0] += v[0][i] * proj;
-    y[1] += v[1][i] * proj;
-    y[2] += v[2][i] * proj;
-  }
-  double t = 1.0;
-  for (int k = 0; k < 3; ++k) {
-    const double target = mean[k] + y[k];
-    if (target > cell_hi[k] && y[k] > 0) t = qc_min(t, (cell_hi[k] - mean[k]) / y[k]);
-    if (target < cell_lo[k] && y[k] < 0) t = qc_min(t, (cell_lo[k] - mean[k]) / y[k]);
-  }
-  t = qc_max(t, 0.0);
-  for (int k = 0; k < 3; ++k) out[k] = qc_clamp(mean[k] + t * y[k], cell_lo[k], cell_hi[k]);
-}
-
 inline ulong qc_morton_compact(ulong v) {
   v &= 0x1249249249249249ul;
   v = (v ^ (v >> 2)) & 0x10c30c30c30c30c3ul;
@@ -198,7 +92,7 @@ inline ulong qc_morton_compact(ulong v) {
 /* sp: the scalars the host derives once, in the reference's own double
  * expressions: 2^-quadric_shift, 2^-position_shift, double(resolution),
  * 1 / double(scale), and the normalised box top per axis. box: the model
- * box, min xyz then max xyz. mode: 0 quadric, 1 mean. */
+ * box, min xyz then max xyz. mode: QC_SOLVE_QUADRIC or QC_SOLVE_MEAN. */
 __kernel void solve_cells(__global const long* quadrics, __global const long* sums, __global const ulong* keys,
                           uint cell_count, const QcGridParams g, __global const double* sp_buf,
                           __global const float* box, int mode, __global float* representatives,
@@ -212,7 +106,7 @@ __kernel void solve_cells(__global const long* quadrics, __global const long* su
   const double mean[3] = {(double)s[0] * pos_unit / n, (double)s[1] * pos_unit / n, (double)s[2] * pos_unit / n};
   const QcQuadricD q = qc_quadric_from_fixed(quadrics + (ulong)c * QC_QUADRIC_TERMS, quadric_unit);
   double x[3] = {mean[0], mean[1], mean[2]};
-  if (mode == 0) {
+  if (mode == QC_SOLVE_QUADRIC) {
     const ulong key = keys[c];
     const ulong cc[3] = {qc_morton_compact(key), qc_morton_compact(key >> 1), qc_morton_compact(key >> 2)};
     double lo[3], hi[3];

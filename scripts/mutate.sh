@@ -45,15 +45,15 @@ JOBS=${JOBS:-$(nproc 2>/dev/null || echo 2)}
 M_ID=() M_FILE=() M_DESC=() M_OLD=() M_NEW=()
 mutation() { M_ID+=("$1") M_FILE+=("$2") M_DESC+=("$3") M_OLD+=("$4") M_NEW+=("$5"); }
 
-# --- the solve (host/core/quadric.cpp, host/backends/cpu/solve_representatives.cpp)
-mutation quadric-lower-clamp host/core/quadric.cpp \
+# --- the solve (host/core/quadric_math.h, host/backends/cpu/solve_representatives.cpp)
+mutation quadric-lower-clamp host/core/quadric_math.h \
   "solve: lower-face clamp distance sign flipped (mean-lo)" \
   '(cell_lo[k] - mean[k]) / y[k]' \
   '(mean[k] - cell_lo[k]) / y[k]'
-mutation quadric-eigen-cutoff host/core/quadric.cpp \
+mutation quadric-eigen-cutoff host/core/quadric_math.h \
   "solve: singular-value cutoff absolute, not relative to lmax" \
-  'if (l[i] < kEigenCutoff * lmax) continue;' \
-  'if (l[i] < kEigenCutoff) continue;'
+  'if (l[i] < QC_EIGEN_CUTOFF * lmax) continue;' \
+  'if (l[i] < QC_EIGEN_CUTOFF) continue;'
 mutation mean-merge-count host/backends/cpu/solve_representatives.cpp \
   "cell mean: merged worker counts as 1 vertex (wrong divisor)" \
   'sums[c].count += add.count;' \
@@ -63,11 +63,11 @@ mutation vertex-max-error host/backends/cpu/solve_representatives.cpp \
   'if (e < best[c] || best_vertex[c] == QC_NO_CELL) {' \
   'if (e > best[c] || best_vertex[c] == QC_NO_CELL) {'
 
-# --- the quadrics (host/core/quadric.h, host/backends/cpu/accumulate_quadrics.cpp)
-mutation quadric-plane-offset host/core/quadric.h \
+# --- the quadrics (host/core/quadric_math.h, host/backends/cpu/accumulate_quadrics.cpp)
+mutation quadric-plane-offset host/core/quadric_math.h \
   "plane offset d uses u0.y for the z term (typo)" \
-  'const float d = -((nx * u0[0] + ny * u0[1]) + nz * u0[2]);' \
-  'const float d = -((nx * u0[0] + ny * u0[1]) + nz * u0[1]);'
+  'const float d = -((nx * u0x + ny * u0y) + nz * u0z);' \
+  'const float d = -((nx * u0x + ny * u0y) + nz * u0y);'
 mutation quadric-one-cell-weight host/backends/cpu/accumulate_quadrics.cpp \
   "accumulate: a one-cell triangle adds once, not 3x" \
   'for (int i = 0; i < QC_QUADRIC_TERMS; ++i) dst[i] += 3 * fx[i];' \

@@ -1,6 +1,6 @@
 // Stage 2 (mirrors host/backends/cpu/accumulate_quadrics.cpp and
-// host/core/quadric.h triangle_quadric / quadric_to_fixed): each triangle's
-// plane quadric in float, in the reference's operation order with every
+// host/core/quadric_math.h qc_plane_quadric, which GLSL cannot include, and
+// host/core/quadric.h quadric_to_fixed): each triangle's plane quadric in float, in the reference's operation order with every
 // result `precise` (no fusing), converted to 64-bit fixed point by
 // truncation (int64_t(), like the C++ cast) and added to its corners' cells
 // with atomicAdd on int64. Integer sums are associative, so the cells' bits
@@ -51,7 +51,7 @@ bool fixed_quadric(uint t, out int64_t fx[QC_QUADRIC_TERMS], out uvec3 cells) {
   ny = ny / len;
   nz = nz / len;
   precise float area = 0.5 * len;
-  precise float w = pc.grid.weight_mode == 0u ? area : sqrt(area);
+  precise float w = pc.grid.weight_mode == uint(QC_WEIGHT_AREA) ? area : sqrt(area);
   precise float d = -((nx * u0[0] + ny * u0[1]) + nz * u0[2]);
   precise float wnx = w * nx, wny = w * ny, wnz = w * nz, wd = w * d;
   precise float q[QC_QUADRIC_TERMS];

@@ -19,21 +19,19 @@
 //  PASS 2 assign_cells: vertex slot -> its key's rank, in place; keys are
 //    not computed again.
 //    buf: 5 slot rank, 6 vertex cell (u32); count = vertices.
-// Probing stops after 60000 slots (lavapipe's loop limit is 65535): the
-// table is about half full at most, so that never happens; if it did, PASS
-// 0 raises the overflow flag too.
+// Probing stops after QC_VK_MAX_PROBES slots (lavapipe's loop limit is
+// 65535): the table is about half full at most, so that never happens; if
+// it did, PASS 0 raises the overflow flag too.
 #version 460
 #extension GL_GOOGLE_include_directive : require
 #include "common.glsl"
 
 layout(constant_id = 0) const int PASS = 0;
 
-const uint kMaxProbes = 60000u;
-
 // The slot holding `key` (which is in the table), or QC_VK_EMPTY.
 uint find_slot(U64s table, uint64_t key, uint mask) {
   uint i = qc_key_slot(key, mask);
-  for (uint probe = 0u; probe <= mask && probe < kMaxProbes; ++probe) {
+  for (uint probe = 0u; probe <= mask && probe < QC_VK_MAX_PROBES; ++probe) {
     const uint64_t cur = table.v[i];
     if (cur == key) return i;
     if (cur == QC_NO_KEY) return QC_VK_EMPTY;
@@ -68,7 +66,7 @@ void main() {
         last_key = key;
         uint i = qc_key_slot(key, mask);
         uint found = QC_VK_EMPTY;
-        for (uint probe = 0u; probe <= mask && probe < kMaxProbes; ++probe) {
+        for (uint probe = 0u; probe <= mask && probe < QC_VK_MAX_PROBES; ++probe) {
           uint64_t cur = table.v[i];
           if (cur == QC_NO_KEY) {
             cur = atomicCompSwap(table.v[i], QC_NO_KEY, key);

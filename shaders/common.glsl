@@ -105,7 +105,7 @@ uint64_t qc_vertex_key(F32s pos, uint v) {
 // two) slots: the CPU reference's KeySet hash.
 uint qc_key_slot(uint64_t key, uint mask) {
   const uint bits = uint(bitCount(mask));
-  return bits == 0u ? 0u : uint((key * 0x9E3779B97F4A7C15ul) >> (64u - bits));
+  return bits == 0u ? 0u : uint((key * QC_HASH_GOLDEN) >> (64u - bits));
 }
 
 #endif

@@ -26,8 +26,6 @@
 
 layout(constant_id = 0) const int PASS = 0;
 
-const uint kMaxProbes = 60000u;  // lavapipe stops loops at 65535; the table is at most half full
-
 uvec3 canonical(uint x, uint y, uint z) {
   if (x < y && x < z) return uvec3(x, y, z);
   if (y < z) return uvec3(y, z, x);
@@ -39,16 +37,16 @@ uvec3 triangle(U32s tris, uint id) {
 }
 
 uint tri_slot(uvec3 t, uint mask) {
-  uint64_t h = uint64_t(t.x) * 0x9E3779B97F4A7C15ul;
-  h ^= (h >> 29) + uint64_t(t.y) * 0xBF58476D1CE4E5B9ul;
-  h ^= (h >> 31) + uint64_t(t.z) * 0x94D049BB133111EBul;
+  uint64_t h = uint64_t(t.x) * QC_HASH_GOLDEN;
+  h ^= (h >> 29) + uint64_t(t.y) * QC_HASH_MIX1;
+  h ^= (h >> 31) + uint64_t(t.z) * QC_HASH_MIX2;
   return uint(h ^ (h >> 32)) & mask;
 }
 
 // The first occurrence of class t, or QC_VK_EMPTY if it never occurs.
 uint first_of(U32s tris, U32s table, uint mask, uvec3 t) {
   uint i = tri_slot(t, mask);
-  for (uint probe = 0u; probe <= mask && probe < kMaxProbes; ++probe) {
+  for (uint probe = 0u; probe <= mask && probe < QC_VK_MAX_PROBES; ++probe) {
     const uint cur = table.v[i];
     if (cur == QC_VK_EMPTY) return QC_VK_EMPTY;
     if (triangle(tris, cur) == t) return cur;
@@ -67,7 +65,7 @@ void main() {
   if (PASS == 0) {
     const uvec3 t = triangle(tris, e);
     uint i = tri_slot(t, mask);
-    for (uint probe = 0u; probe <= mask && probe < kMaxProbes; ++probe) {
+    for (uint probe = 0u; probe <= mask && probe < QC_VK_MAX_PROBES; ++probe) {
       uint cur = table.v[i];
       if (cur == QC_VK_EMPTY) {
         cur = atomicCompSwap(table.v[i], QC_VK_EMPTY, e);

@@ -15,8 +15,6 @@
 
 layout(constant_id = 0) const int PASS = 0;
 
-#define QC_VK_SCAN_RUN 64u
-
 void main() {
   const uint run = qc_element();
   if (run >= pc.count) return;

@@ -1,5 +1,6 @@
-// Stage 3 (mirrors host/backends/cpu/solve_representatives.cpp and host/core/quadric.cpp
-// quadric_from_fixed / quadric_error / symmetric_eigen3 / solve_quadric):
+// Stage 3 (mirrors host/backends/cpu/solve_representatives.cpp and host/core/quadric_math.h
+// qc_quadric_from_fixed / qc_quadric_error / qc_symmetric_eigen3 / qc_solve_quadric,
+// which GLSL cannot include: a copy with the same constants from layout.h):
 // double precision (shaderFloat64) in the reference's operation order, every
 // result `precise`; min/max/clamp written as the std:: ternaries.
 //  PASS 0 position_sums: per vertex, its normalised position in fixed point
@@ -10,7 +11,7 @@
 //  PASS 1 solve_cells (quadric and mean modes): per cell, mean, quadric,
 //    robust clamped solve, representative and RMS error.
 //    buf: 1 representatives (f32 x 3), 3 cell sums, 4 cell quadrics, 5 keys,
-//    6 errors (f64); arg = 0 quadric, 1 mean; count = cells.
+//    6 errors (f64); arg = QC_SOLVE_QUADRIC or QC_SOLVE_MEAN; count = cells.
 //  PASS 2 vertex_min: per vertex, atomicMin of its error's order-preserving
 //    bit pattern into its cell. buf: 0 positions, 2 vertex cell, 4 quadrics,
 //    5 best key (u64 per cell, all ones); count = vertices.
@@ -66,7 +67,8 @@ double std_max(double a, double b) { return a < b ? b : a; }
 double std_clamp(double v, double lo, double hi) { return v < lo ? lo : (hi < v ? hi : v); }
 float std_clampf(float v, float lo, float hi) { return v < lo ? lo : (hi < v ? hi : v); }
 
-// Cyclic Jacobi, as symmetric_eigen3: 12 sweeps at most, same early exit.
+// Cyclic Jacobi, as qc_symmetric_eigen3: QC_JACOBI_SWEEPS at most, same
+// early exit.
 void symmetric_eigen3(double a_in[3][3], out double l[3], out double vout[3][3]) {
   precise double a[3][3];
   precise double v[3][3];
@@ -75,11 +77,11 @@ void symmetric_eigen3(double a_in[3][3], out double l[3], out double vout[3][3])
       a[i][j] = a_in[i][j];
       v[i][j] = i == j ? 1.0lf : 0.0lf;
     }
-  for (int sweep = 0; sweep < 12; ++sweep) {
+  for (int sweep = 0; sweep < QC_JACOBI_SWEEPS; ++sweep) {
     precise double off = a[0][1] * a[0][1] + a[0][2] * a[0][2] + a[1][2] * a[1][2];
     precise double diag = a[0][0] * a[0][0] + a[1][1] * a[1][1] + a[2][2] * a[2][2];
-    precise double diag_tol = diag * 1e-32lf;
-    if (off <= 1e-300lf || off <= diag_tol) break;
+    precise double diag_tol = diag * QC_JACOBI_OFF_REL;
+    if (off <= QC_JACOBI_OFF_ABS || off <= diag_tol) break;
     for (int p = 0; p < 2; ++p) {
       for (int r = p + 1; r < 3; ++r) {
         const double apr = a[p][r];
@@ -110,7 +112,7 @@ void symmetric_eigen3(double a_in[3][3], out double l[3], out double vout[3][3])
   vout = v;
 }
 
-// solve_quadric: the pseudo-inverse solve about the mean, clamped to the
+// qc_solve_quadric: the pseudo-inverse solve about the mean, clamped to the
 // cell along the segment from the mean.
 void solve_quadric(QuadricD q, double mean[3], double lo[3], double hi[3], out double x[3]) {
   x = mean;
@@ -129,7 +131,7 @@ void solve_quadric(QuadricD q, double mean[3], double lo[3], double hi[3], out d
   r[1] = -(q.b1 + a[1][0] * mean[0] + a[1][1] * mean[1] + a[1][2] * mean[2]);
   r[2] = -(q.b2 + a[2][0] * mean[0] + a[2][1] * mean[1] + a[2][2] * mean[2]);
   precise double y[3] = double[3](0.0lf, 0.0lf, 0.0lf);
-  precise double cutoff = 1e-3lf * lmax;  // kEigenCutoff
+  precise double cutoff = QC_EIGEN_CUTOFF * lmax;
   for (int i = 0; i < 3; ++i) {
     if (l[i] < cutoff) continue;  // a free direction: stay at the mean
     precise double proj = (v[0][i] * r[0] + v[1][i] * r[1] + v[2][i] * r[2]) / l[i];
@@ -230,7 +232,7 @@ void main() {
     for (int a = 0; a < 3; ++a) mean[a] = double(sums.v[4u * c + uint(a)]) * pos_unit / n;
     const QuadricD q = quadric_from_fixed(I64s(pc.buf[4]), c);
     double x[3] = mean;
-    if (pc.arg == 0u) {
+    if (pc.arg == uint(QC_SOLVE_QUADRIC)) {
       // cell_box: the cell cut to the mesh's box, normalised.
       const uint64_t key = U64s(pc.buf[5]).v[c];
       const uint cc[3] = uint[3](qc_morton_compact(key), qc_morton_compact(key >> 1), qc_morton_compact(key >> 2));

@@ -207,7 +207,7 @@ GridSpec make_grid(const MeshBounds& bounds, float resolution, uint64_t vertex_c
     const double cells = std::ceil(e / extent * double(g.resolution));
     p.dims[a] = uint32_t(std::clamp<double>(cells, 1.0, std::ceil(double(g.resolution))));
   }
-  p.weight_mode = weight == Weight::kArea ? 0u : 1u;
+  p.weight_mode = weight == Weight::kArea ? QC_WEIGHT_AREA : QC_WEIGHT_SQRT_AREA;
 
   // Fixed-point quadrics: each term of one triangle is at most 3w in the unit
   // cube (|n| = 1, d^2 <= 3), a cell gets a triangle at most 3 times, so a

@@ -36,7 +36,7 @@ class KeySet {
   std::vector<uint64_t>& keys() { return keys_; }
 
  private:
-  size_t slot(uint64_t key) const { return size_t((key * 0x9E3779B97F4A7C15ull) >> shift_); }
+  size_t slot(uint64_t key) const { return size_t((key * QC_HASH_GOLDEN) >> shift_); }
   void rehash(size_t cap) {
     slots_.assign(cap, QC_NO_KEY);
     ids_.assign(cap, 0);

@@ -19,9 +19,9 @@ inline Tri canonical(uint32_t x, uint32_t y, uint32_t z) {
   return {z, x, y};
 }
 inline uint64_t tri_hash(const Tri& t) {
-  uint64_t h = uint64_t(t.a) * 0x9E3779B97F4A7C15ull;
-  h ^= (h >> 29) + uint64_t(t.b) * 0xBF58476D1CE4E5B9ull;
-  h ^= (h >> 31) + uint64_t(t.c) * 0x94D049BB133111EBull;
+  uint64_t h = uint64_t(t.a) * QC_HASH_GOLDEN;
+  h ^= (h >> 29) + uint64_t(t.b) * QC_HASH_MIX1;
+  h ^= (h >> 31) + uint64_t(t.c) * QC_HASH_MIX2;
   return h ^ (h >> 32);
 }
 

@@ -9,11 +9,15 @@ endif()
 message(STATUS "quadcell: OpenCL backend on (${OpenCL_LIBRARIES})")
 
 include(${PROJECT_SOURCE_DIR}/cmake/embed_files.cmake)
+# The kernels and the host/core headers they include (by file name: the host
+# splices includes from these, cl_runtime.cpp), so a kernel compiles the
+# reference's own layout and quadric maths.
 file(GLOB QC_KERNEL_FILES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/kernels/*.cl ${PROJECT_SOURCE_DIR}/kernels/*.h)
 list(SORT QC_KERNEL_FILES)
 set(QC_EMBEDDED_CPP ${CMAKE_CURRENT_BINARY_DIR}/embedded_kernels.cpp)
 qc_embed_files(OUTPUT ${QC_EMBEDDED_CPP} NAMESPACE qc::ocl
-               FILES ${QC_KERNEL_FILES} ${PROJECT_SOURCE_DIR}/host/core/layout.h)
+               FILES ${QC_KERNEL_FILES} ${PROJECT_SOURCE_DIR}/host/core/layout.h
+                     ${PROJECT_SOURCE_DIR}/host/core/quadric_math.h)
 
 qc_layer(qc_backend_opencl ROOT opencl DIR backends/opencl
          SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/cl_runtime.cpp ${CMAKE_CURRENT_SOURCE_DIR}/device_queue.cpp

@@ -13,8 +13,8 @@
 
 namespace qc::ocl {
 
-constexpr cl_uint kDedupeBlock = 2048;  // triangles per dedupe count (QC_DEDUPE_BLOCK)
-constexpr size_t kDedupeHeader = 8;     // words before the output (kept, used, duplicate, opposite)
+constexpr cl_uint kDedupeBlock = QC_DEDUPE_BLOCK;     // triangles per dedupe count
+constexpr size_t kDedupeHeader = QC_DD_HEADER_WORDS;  // words before the output
 
 Status DedupeCompactStage::init() {
   return q_->make_kernels("dedupe_compact.cl", {{"insert_triangles", &insert_tris_},
@@ -167,11 +167,11 @@ Status DedupeCompactStage::run(const TriangleCells& triangles, size_t cell_count
                                     nullptr, nullptr, &err);
   if (err != CL_SUCCESS) return cl_error("clEnqueueMapBuffer in dedupe_compact", err);
   const uint32_t* res = static_cast<const uint32_t*>(mapped);
-  const uint32_t kept = res[0], used = res[1];
-  out->dropped_duplicate = res[2];
-  out->dropped_opposite = res[3];
+  const uint32_t kept = res[QC_DD_KEPT], used = res[QC_DD_USED];
+  out->dropped_duplicate = res[QC_DD_DUPLICATE];
+  out->dropped_opposite = res[QC_DD_OPPOSITE];
   Status result = Status::success();
-  if (kept > n || used > cell_count || uint64_t(kept) + res[2] + res[3] != n)
+  if (kept > n || used > cell_count || uint64_t(kept) + res[QC_DD_DUPLICATE] + res[QC_DD_OPPOSITE] != n)
     result =
         Status::error(StatusCode::kBackendError, "opencl: dedupe_compact counts are inconsistent");
   else {

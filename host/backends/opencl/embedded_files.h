@@ -1,4 +1,5 @@
-// The kernel files and host/core/layout.h, embedded by cmake/embed_files.cmake.
+// The kernel files and the host/core headers they include (layout.h,
+// quadric_math.h), embedded by cmake/embed_files.cmake.
 #pragma once
 
 #include <cstddef>

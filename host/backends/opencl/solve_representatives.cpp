@@ -159,7 +159,7 @@ Status SolveRepresentativesStage::run(const MeshView& mesh, const GridSpec& grid
     return s;
   if (Status s = q_->ensure(&reps_, nc * 12); !s.ok()) return s;
   if (Status s = q_->ensure(&errors_, nc * 8); !s.ok()) return s;
-  const cl_int m = mode == Representative::kQuadric ? 0 : 1;
+  const cl_int m = mode == Representative::kQuadric ? QC_SOLVE_QUADRIC : QC_SOLVE_MEAN;
   if (Status s = q_->set_args(solve_cells_.get(), quadrics->mem.get(), sums_.mem.get(),
                               sorted_keys->mem.get(), cl_uint(nc), g, solve_params_.mem.get(),
                               box_.mem.get(), m, reps_.mem.get(), errors_.mem.get());

@@ -137,7 +137,7 @@ class Device {
 
  private:
   // An exclusive scan's runs (scan.comp): values per invocation.
-  static constexpr uint32_t kScanRun = 64;
+  static constexpr uint32_t kScanRun = QC_VK_SCAN_RUN;
 
   bool import_host(Buffer* b, const void* p, size_t bytes);
   void release_windows();

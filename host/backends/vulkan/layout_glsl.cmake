@@ -7,7 +7,8 @@
 #  - `#ifdef __OPENCL_VERSION__ ... #endif` type blocks and `#include` lines:
 #    dropped (GLSL gets qc_* types as macros below);
 #  - `#define` lines: kept, with the C `ull` / `u` integer suffixes made GLSL
-#    (`ul` for 64-bit, `u` stays);
+#    (`ul` for 64-bit, `u` stays) and a bare C double literal (`1e-3`, the
+#    whole value) given GLSL's double suffix (`1e-3lf`);
 #  - `enum { A = 0, B, C };` (one or more lines): `const int A = 0; ...`;
 #  - `typedef struct Name {` ... `} Name;`: `struct Name {` ... `};`;
 #  - everything else (fields, comments, guards) verbatim.
@@ -88,6 +89,16 @@ foreach(line IN LISTS lines)
   if(s MATCHES "^#[ \t]*define")
     # 64-bit literals: C ull/ULL -> GLSL ul.
     string(REGEX REPLACE "([0-9a-fA-FxX]+)[uU][lL][lL]" "\\1ul" line "${line}")
+    # A C floating literal without suffix is a double; GLSL's is a float:
+    # a whole-value decimal literal with a point or an exponent gets `lf`.
+    if(line MATCHES "^([ \t]*#[ \t]*define[ \t]+[A-Za-z_][A-Za-z0-9_]*[ \t]+)([0-9]+\\.?[0-9]*([eE][-+]?[0-9]+)?)([ \t]*(/\\*.*)?)$")
+      set(head "${CMAKE_MATCH_1}")
+      set(value "${CMAKE_MATCH_2}")
+      set(tail "${CMAKE_MATCH_4}")
+      if(value MATCHES "[.eE]")
+        set(line "${head}${value}lf${tail}")
+      endif()
+    endif()
   endif()
   string(APPEND out "${line}\n")
 endforeach()

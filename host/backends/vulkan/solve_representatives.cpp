@@ -60,7 +60,7 @@ Status SolveRepresentatives::run(const MeshView& mesh, const GridSpec& grid, Rep
     pc.buf[1] = reps_.address;
     pc.buf[5] = shared_.sorted_keys.address;
     pc.buf[6] = errors_.address;
-    pc.arg = mode == Representative::kQuadric ? 0u : 1u;
+    pc.arg = mode == Representative::kQuadric ? QC_SOLVE_QUADRIC : QC_SOLVE_MEAN;
     dev_.dispatch(kSolveCells, pc, uint32_t(nc));
   }
   if (Status s = dev_.submit(); !s.ok()) return s;

@@ -29,6 +29,13 @@
 /* Triangles per invocation in remap_filter_triangles (the gather copies at
  * most 3x this many values). */
 #define QC_VK_REMAP_RUN 64
+/* Values per invocation of scan.comp (and the host's recursion over the
+ * runs' sums: host/backends/vulkan/device_buffers.cpp Device::scan). */
+#define QC_VK_SCAN_RUN 64u
+/* Probe limit of the shaders' open-addressing loops: lavapipe silently
+ * stops a loop after 65535 iterations, and a table at most half full never
+ * probes this far, so reaching it raises the overflow flag instead. */
+#define QC_VK_MAX_PROBES 60000u
 /* Buffer address slots per dispatch. */
 #define QC_VK_BUFFERS 7
 /* An empty slot of the key / triangle hash tables; "no vertex" in vertex mode. */

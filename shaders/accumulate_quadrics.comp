@@ -29,10 +29,10 @@ layout(constant_id = 0) const int PASS = 0;
 // The fixed-point quadric of triangle t and its corners' cells; false for
 // a triangle with no area.
 bool fixed_quadric(uint t, out int64_t fx[QC_QUADRIC_TERMS], out uvec3 cells) {
-  U32s idx = U32s(pc.buf[1]);
-  F32s pos = F32s(pc.buf[0]);
+  U32s idx = U32s(pc.buf[QC_BUF_ACC_INDICES]);
+  F32s pos = F32s(pc.buf[QC_BUF_POSITIONS]);
   const uint v0 = idx.v[3u * t], v1 = idx.v[3u * t + 1u], v2 = idx.v[3u * t + 2u];
-  U32s vcell = U32s(pc.buf[2]);
+  U32s vcell = U32s(pc.buf[QC_BUF_ACC_VERTEX_CELL]);
   if (PASS == 1) cells = uvec3(vcell.v[v0], vcell.v[v1], vcell.v[v2]);  // the filter needs every triangle's
   float u0[3], u1[3], u2[3];
   qc_normalize_position(pos, v0, u0);
@@ -84,7 +84,7 @@ void main() {
   const uint first = run * QC_RUN;
   if (first >= pc.count) return;
   const uint last = min(first + QC_RUN, pc.count);
-  I64s quadrics = I64s(pc.buf[3]);
+  I64s quadrics = I64s(pc.buf[QC_BUF_ACC_QUADRICS]);
   // Two accumulators, most recent first: triangles along a cell boundary
   // alternate between two cells, which one accumulator would flush on
   // every corner.
@@ -95,7 +95,7 @@ void main() {
     acc1[k] = 0l;
   }
   uint zero_area = 0u;
-  U32s scratch = U32s(pc.buf[6]);
+  U32s scratch = U32s(pc.buf[QC_BUF_ACC_SCRATCH]);
   uint o = 3u * first;  // this run's survivors, at its own start
   for (uint i = first; i < last; ++i) {
     int64_t fx[QC_QUADRIC_TERMS];
@@ -129,6 +129,6 @@ void main() {
   }
   flush(quadrics, cell0, acc0);
   flush(quadrics, cell1, acc1);
-  if (zero_area != 0u) atomicAdd(U32s(pc.buf[4]).v[0], zero_area);
-  if (PASS == 1) U32s(pc.buf[5]).v[run] = (o - 3u * first) / 3u;
+  if (zero_area != 0u) atomicAdd(U32s(pc.buf[QC_BUF_ACC_COUNTERS]).v[0], zero_area);
+  if (PASS == 1) U32s(pc.buf[QC_BUF_ACC_RUN_COUNTS]).v[run] = (o - 3u * first) / 3u;
 }

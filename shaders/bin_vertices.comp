@@ -43,16 +43,16 @@ uint find_slot(U64s table, uint64_t key, uint mask) {
 void main() {
   const uint e = qc_element();
   if (e >= pc.count) return;
-  U64s table = U64s(pc.buf[2]);
+  U64s table = U64s(pc.buf[QC_BUF_BIN_TABLE]);
   const uint mask = pc.arg;
 
   if (PASS == 0) {
     const uint first = e * uint(QC_VK_BIN_RUN);
     const uint last = min(first + uint(QC_VK_BIN_RUN), pc.count);
-    U64s referenced = U64s(pc.buf[1]);
-    F32s pos = F32s(pc.buf[0]);
-    U32s vcell = U32s(pc.buf[6]);
-    U32s counters = U32s(pc.buf[4]);
+    U64s referenced = U64s(pc.buf[QC_BUF_BIN_REFERENCED]);
+    F32s pos = F32s(pc.buf[QC_BUF_POSITIONS]);
+    U32s vcell = U32s(pc.buf[QC_BUF_BIN_VERTEX_CELL]);
+    U32s counters = U32s(pc.buf[QC_BUF_BIN_COUNTERS]);
     uint64_t last_key = QC_NO_KEY;
     uint last_slot = QC_NO_CELL;
     for (uint v = first; v < last; ++v) {
@@ -73,7 +73,7 @@ void main() {
             if (cur == QC_NO_KEY) {
               const uint id = atomicAdd(counters.v[0], 1u);
               if (id >= (mask >> 1) + 1u) break;  // one key too many: overflow below
-              U64s(pc.buf[3]).v[id] = key;
+              U64s(pc.buf[QC_BUF_BIN_KEY_LIST]).v[id] = key;
               found = i;
               break;
             }
@@ -93,11 +93,11 @@ void main() {
       vcell.v[v] = last_slot;
     }
   } else if (PASS == 1) {
-    const uint slot = find_slot(table, U64s(pc.buf[0]).v[e], mask);
-    if (slot != QC_VK_EMPTY) U32s(pc.buf[5]).v[slot] = e;
+    const uint slot = find_slot(table, U64s(pc.buf[QC_BUF_BIN_SORTED_KEYS]).v[e], mask);
+    if (slot != QC_VK_EMPTY) U32s(pc.buf[QC_BUF_BIN_SLOT_RANK]).v[slot] = e;
   } else {
-    U32s vcell = U32s(pc.buf[6]);
+    U32s vcell = U32s(pc.buf[QC_BUF_BIN_VERTEX_CELL]);
     const uint slot = vcell.v[e];
-    if (slot != QC_NO_CELL) vcell.v[e] = U32s(pc.buf[5]).v[slot];
+    if (slot != QC_NO_CELL) vcell.v[e] = U32s(pc.buf[QC_BUF_BIN_SLOT_RANK]).v[slot];
   }
 }

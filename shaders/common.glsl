@@ -34,11 +34,11 @@ uint qc_element() { return pc.base + gl_GlobalInvocationID.x; }
 
 bool qc_is_referenced(U64s bits, uint v) { return ((bits.v[v >> 6] >> (v & 63u)) & 1ul) != 0ul; }
 
-// Vertex v's position. pc.buf[0] is the positions buffer, or, for a mesh
+// Vertex v's position. pc.buf[QC_BUF_POSITIONS] is the positions buffer, or, for a mesh
 // whose positions exceed the device's largest allocation, a table of the
 // device addresses of windows of pc.grid.position_windows vertices each
 // (the host splits them: host/backends/vulkan/vulkan_backend.cpp bind_mesh).
-// `pos` is F32s(pc.buf[0]), made once by the caller (so the usual case
+// `pos` is F32s(pc.buf[QC_BUF_POSITIONS]), made once by the caller (so the usual case
 // reads the positions buffer directly).
 // The windowed form is its own pipeline (specialisation constant
 // QC_WINDOWED): compiled into every pipeline, even an untaken branch slows
@@ -51,7 +51,7 @@ vec3 qc_position(F32s pos, uint v) {
   if (QC_WINDOWED) {
     const uint per = pc.grid.position_windows;
     const uint w = v / per;
-    pos = F32s(U64s(pc.buf[0]).v[w]);
+    pos = F32s(U64s(pc.buf[QC_BUF_POSITIONS]).v[w]);
     v -= w * per;
   }
   return vec3(pos.v[3u * v + 0u], pos.v[3u * v + 1u], pos.v[3u * v + 2u]);

@@ -58,8 +58,8 @@ uint first_of(U32s tris, U32s table, uint mask, uvec3 t) {
 void main() {
   const uint e = qc_element();
   if (e >= pc.count) return;
-  U32s tris = U32s(pc.buf[0]);
-  U32s table = U32s(pc.buf[1]);
+  U32s tris = U32s(pc.buf[QC_BUF_DEDUPE_TRIS]);
+  U32s table = U32s(pc.buf[QC_BUF_DEDUPE_TABLE]);
   const uint mask = pc.arg;
 
   if (PASS == 0) {
@@ -78,39 +78,39 @@ void main() {
       }
       i = (i + 1u) & mask;
     }
-    atomicOr(U32s(pc.buf[5]).v[2], 1u);
+    atomicOr(U32s(pc.buf[QC_BUF_DEDUPE_COUNTERS]).v[2], 1u);
   } else if (PASS == 1) {
     const uvec3 t = triangle(tris, e);
     const uint first = first_of(tris, table, mask, t);
     uint keep = 0u;
-    if (pc.buf[6] != 0ul) {
+    if (pc.buf[QC_BUF_DEDUPE_DROP_OPPOSITE] != 0ul) {
       const uint first_reversed = first_of(tris, table, mask, uvec3(t.x, t.z, t.y));
       if (first_reversed != QC_VK_EMPTY && first_reversed < first) {
-        atomicAdd(U32s(pc.buf[5]).v[1], 1u);
-        U32s(pc.buf[2]).v[e] = 0u;
+        atomicAdd(U32s(pc.buf[QC_BUF_DEDUPE_COUNTERS]).v[1], 1u);
+        U32s(pc.buf[QC_BUF_DEDUPE_KEEP]).v[e] = 0u;
         return;
       }
     }
     if (first == e) {
       keep = 1u;
-      U32s used = U32s(pc.buf[3]);
+      U32s used = U32s(pc.buf[QC_BUF_DEDUPE_USED]);
       used.v[t.x] = 1u;
       used.v[t.y] = 1u;
       used.v[t.z] = 1u;
     } else {
-      atomicAdd(U32s(pc.buf[5]).v[0], 1u);
+      atomicAdd(U32s(pc.buf[QC_BUF_DEDUPE_COUNTERS]).v[0], 1u);
     }
-    U32s(pc.buf[2]).v[e] = keep;
+    U32s(pc.buf[QC_BUF_DEDUPE_KEEP]).v[e] = keep;
   } else if (PASS == 2) {
-    U32s ranks = U32s(pc.buf[2]);
+    U32s ranks = U32s(pc.buf[QC_BUF_DEDUPE_KEEP]);
     const uint k = ranks.v[e];
     if (ranks.v[e + 1u] == k) return;  // not kept
-    U32s cell_rank = U32s(pc.buf[3]);
-    U32s out_idx = U32s(pc.buf[4]);
+    U32s cell_rank = U32s(pc.buf[QC_BUF_DEDUPE_USED]);
+    U32s out_idx = U32s(pc.buf[QC_BUF_DEDUPE_OUT_INDICES]);
     for (uint j = 0u; j < 3u; ++j) out_idx.v[3u * k + j] = cell_rank.v[tris.v[3u * e + j]];
   } else {
-    U32s cell_rank = U32s(pc.buf[3]);
+    U32s cell_rank = U32s(pc.buf[QC_BUF_DEDUPE_USED]);
     const uint r = cell_rank.v[e];
-    if (cell_rank.v[e + 1u] != r) U32s(pc.buf[4]).v[r] = e;
+    if (cell_rank.v[e + 1u] != r) U32s(pc.buf[QC_BUF_DEDUPE_OUT_CELLS]).v[r] = e;
   }
 }

@@ -24,12 +24,12 @@ void main() {
   const uint run = qc_element();
   const uint first = run * QC_RUN;
   if (first >= pc.count) return;
-  U32s counts = U32s(pc.buf[3]);
-  U32s scratch = U32s(pc.buf[4]);
+  U32s counts = U32s(pc.buf[QC_BUF_REMAP_RUN_COUNTS]);
+  U32s scratch = U32s(pc.buf[QC_BUF_REMAP_SCRATCH]);
   if (PASS == 0) {
     const uint last = min(first + QC_RUN, pc.count);
-    U32s idx = U32s(pc.buf[1]);
-    U32s vcell = U32s(pc.buf[2]);
+    U32s idx = U32s(pc.buf[QC_BUF_REMAP_INDICES]);
+    U32s vcell = U32s(pc.buf[QC_BUF_REMAP_VERTEX_CELL]);
     uint o = 3u * first;
     for (uint e = first; e < last; ++e) {
       const uint t = pc.arg + e;
@@ -44,7 +44,7 @@ void main() {
   } else {
     const uint rank = counts.v[run];
     const uint n = 3u * (counts.v[run + 1u] - rank);
-    U32s out_cells = U32s(pc.buf[5]);
+    U32s out_cells = U32s(pc.buf[QC_BUF_REMAP_OUT_CELLS]);
     for (uint j = 0u; j < n; ++j) out_cells.v[3u * rank + j] = scratch.v[3u * first + j];
   }
 }

@@ -18,15 +18,15 @@ layout(constant_id = 0) const int PASS = 0;
 void main() {
   const uint run = qc_element();
   if (run >= pc.count) return;
-  U32s values = U32s(pc.buf[0]);
+  U32s values = U32s(pc.buf[QC_BUF_SCAN_VALUES]);
   const uint begin = run * QC_VK_SCAN_RUN;
   const uint end = min(begin + QC_VK_SCAN_RUN, pc.arg);
   if (PASS == 0) {
     uint sum = 0u;
     for (uint i = begin; i < end; ++i) sum += values.v[i];
-    U32s(pc.buf[1]).v[run] = sum;
+    U32s(pc.buf[QC_BUF_SCAN_RUN_SUMS]).v[run] = sum;
   } else {
-    uint running = pc.buf[1] != 0ul ? U32s(pc.buf[1]).v[run] : 0u;
+    uint running = pc.buf[QC_BUF_SCAN_RUN_SUMS] != 0ul ? U32s(pc.buf[QC_BUF_SCAN_RUN_SUMS]).v[run] : 0u;
     for (uint i = begin; i < end; ++i) {
       const uint v = values.v[i];
       values.v[i] = running;

@@ -191,7 +191,7 @@ void write_representative(F32s reps, uint c, double x[3]) {
 void main() {
   const uint e = qc_element();
   if (e >= pc.count) return;
-  F32s pos = F32s(pc.buf[0]);
+  F32s pos = F32s(pc.buf[QC_BUF_POSITIONS]);
 
   if (PASS == 0) {
     // A run of QC_RUN vertices per invocation, summed locally while
@@ -200,8 +200,8 @@ void main() {
     // share a cell.
     const uint first = e * QC_RUN;
     const uint last = min(first + QC_RUN, pc.count);
-    U32s vcell = U32s(pc.buf[2]);
-    I64s sums = I64s(pc.buf[3]);
+    U32s vcell = U32s(pc.buf[QC_BUF_SOLVE_VERTEX_CELL]);
+    I64s sums = I64s(pc.buf[QC_BUF_SOLVE_SUMS]);
     uint cur = QC_NO_CELL;
     int64_t acc[4] = int64_t[4](0l, 0l, 0l, 0l);
     for (uint v = first; v < last; ++v) {
@@ -225,16 +225,16 @@ void main() {
       for (int a = 0; a < 4; ++a) atomicAdd(sums.v[4u * cur + uint(a)], acc[a]);
   } else if (PASS == 1) {
     const uint c = e;
-    I64s sums = I64s(pc.buf[3]);
+    I64s sums = I64s(pc.buf[QC_BUF_SOLVE_SUMS]);
     precise double pos_unit = 1.0lf / double(pc.grid.position_factor);  // 2^-shift, exact
     precise double n = double(sums.v[4u * c + 3u]);
     precise double mean[3];
     for (int a = 0; a < 3; ++a) mean[a] = double(sums.v[4u * c + uint(a)]) * pos_unit / n;
-    const QuadricD q = quadric_from_fixed(I64s(pc.buf[4]), c);
+    const QuadricD q = quadric_from_fixed(I64s(pc.buf[QC_BUF_SOLVE_QUADRICS]), c);
     double x[3] = mean;
     if (pc.arg == uint(QC_SOLVE_QUADRIC)) {
       // cell_box: the cell cut to the mesh's box, normalised.
-      const uint64_t key = U64s(pc.buf[5]).v[c];
+      const uint64_t key = U64s(pc.buf[QC_BUF_SOLVE_KEYS]).v[c];
       const uint cc[3] = uint[3](qc_morton_compact(key), qc_morton_compact(key >> 1), qc_morton_compact(key >> 2));
       precise double res = double(pc.grid.resolution);
       double lo[3], hi[3];
@@ -247,35 +247,35 @@ void main() {
       }
       solve_quadric(q, mean, lo, hi, x);
     }
-    write_representative(F32s(pc.buf[1]), c, x);
+    write_representative(F32s(pc.buf[QC_BUF_SOLVE_REPRESENTATIVES]), c, x);
     double err = 0.0lf;
     if (q.w > 0.0lf) {
       const double qe = quadric_error(q, x[0], x[1], x[2]);
       precise double ratio = qe / q.w;
       err = qe > 0.0lf ? sqrt(ratio) : 0.0lf;
     }
-    F64s(pc.buf[6]).v[c] = err;
+    F64s(pc.buf[QC_BUF_SOLVE_ERRORS]).v[c] = err;
   } else if (PASS == 2 || PASS == 3) {
-    const uint c = U32s(pc.buf[2]).v[e];
+    const uint c = U32s(pc.buf[QC_BUF_SOLVE_VERTEX_CELL]).v[e];
     if (c == QC_NO_CELL) return;
     double x[3];
     vertex_position(pos, e, x);
-    const uint64_t k = order_bits(quadric_error(quadric_from_fixed(I64s(pc.buf[4]), c), x[0], x[1], x[2]));
+    const uint64_t k = order_bits(quadric_error(quadric_from_fixed(I64s(pc.buf[QC_BUF_SOLVE_QUADRICS]), c), x[0], x[1], x[2]));
     if (PASS == 2)
-      atomicMin(U64s(pc.buf[5]).v[c], k);
-    else if (U64s(pc.buf[5]).v[c] == k)
-      atomicMin(U32s(pc.buf[6]).v[c], e);
+      atomicMin(U64s(pc.buf[QC_BUF_SOLVE_BEST_KEY]).v[c], k);
+    else if (U64s(pc.buf[QC_BUF_SOLVE_BEST_KEY]).v[c] == k)
+      atomicMin(U32s(pc.buf[QC_BUF_SOLVE_BEST_VERTEX]).v[c], e);
   } else {
     const uint c = e;
-    const uint v = U32s(pc.buf[6]).v[c];
-    F32s reps = F32s(pc.buf[1]);
+    const uint v = U32s(pc.buf[QC_BUF_SOLVE_BEST_VERTEX]).v[c];
+    F32s reps = F32s(pc.buf[QC_BUF_SOLVE_REPRESENTATIVES]);
     const vec3 p = qc_position(pos, v);
     reps.v[3u * c] = p.x;
     reps.v[3u * c + 1u] = p.y;
     reps.v[3u * c + 2u] = p.z;
-    const QuadricD q = quadric_from_fixed(I64s(pc.buf[4]), c);
-    const double best = from_order_bits(U64s(pc.buf[5]).v[c]);
+    const QuadricD q = quadric_from_fixed(I64s(pc.buf[QC_BUF_SOLVE_QUADRICS]), c);
+    const double best = from_order_bits(U64s(pc.buf[QC_BUF_SOLVE_BEST_KEY]).v[c]);
     precise double ratio = best / q.w;
-    F64s(pc.buf[3]).v[c] = q.w > 0.0lf && best > 0.0lf ? sqrt(ratio) : 0.0lf;
+    F64s(pc.buf[QC_BUF_SOLVE_VERTEX_ERRORS]).v[c] = q.w > 0.0lf && best > 0.0lf ? sqrt(ratio) : 0.0lf;
   }
 }

@@ -57,12 +57,12 @@ Status AccumulateQuadrics::chunk(const MeshView& mesh, size_t first, size_t coun
     if (Status s = remap_.survivor_buffers(runs, count); !s.ok()) return s;
   QcVkPush pc = Device::push(grid);
   dev_.set_positions(&pc);
-  pc.buf[1] = dev_.indices().address;
-  pc.buf[2] = shared_.vcell.address;
-  pc.buf[3] = shared_.quadrics.address;
-  pc.buf[4] = shared_.counters.address;
-  pc.buf[5] = shared_.flags.address;  // filtering: survivors per run, then their offsets
-  pc.buf[6] = remap_.run_survivors().address;
+  pc.buf[QC_BUF_ACC_INDICES] = dev_.indices().address;
+  pc.buf[QC_BUF_ACC_VERTEX_CELL] = shared_.vcell.address;
+  pc.buf[QC_BUF_ACC_QUADRICS] = shared_.quadrics.address;
+  pc.buf[QC_BUF_ACC_COUNTERS] = shared_.counters.address;
+  pc.buf[QC_BUF_ACC_RUN_COUNTS] = shared_.flags.address;  // filtering: survivors per run, then their offsets
+  pc.buf[QC_BUF_ACC_SCRATCH] = remap_.run_survivors().address;
   pc.arg = uint32_t(first);
   if (Status s = dev_.begin(); !s.ok()) return s;
   if (!cleared_) dev_.fill(shared_.quadrics, 0, nc * sizeof(QcCellQuadric), 0);

@@ -39,11 +39,11 @@ Status BinVertices::run(const MeshView& mesh, const uint64_t* referenced, const 
     if (Status s = dev_.ensure(&table_, cap * 8); !s.ok()) return s;
     if (Status s = dev_.ensure(&key_list_, cap / 2 * 8); !s.ok()) return s;
     dev_.set_positions(&pc);
-    pc.buf[1] = referenced_.address;
-    pc.buf[2] = table_.address;
-    pc.buf[3] = key_list_.address;
-    pc.buf[4] = counters.address;
-    pc.buf[6] = vcell.address;  // each vertex's slot, then its cell
+    pc.buf[QC_BUF_BIN_REFERENCED] = referenced_.address;
+    pc.buf[QC_BUF_BIN_TABLE] = table_.address;
+    pc.buf[QC_BUF_BIN_KEY_LIST] = key_list_.address;
+    pc.buf[QC_BUF_BIN_COUNTERS] = counters.address;
+    pc.buf[QC_BUF_BIN_VERTEX_CELL] = vcell.address;  // each vertex's slot, then its cell
     pc.arg = mask;
     if (Status s = dev_.begin(); !s.ok()) return s;
     dev_.fill(table_, 0, cap * 8, 0xffffffffu);  // QC_NO_KEY
@@ -76,8 +76,8 @@ Status BinVertices::run(const MeshView& mesh, const uint64_t* referenced, const 
     return s;
 
   if (Status s = dev_.ensure(&slot_rank_, (size_t(mask) + 1) * 4); !s.ok()) return s;
-  pc.buf[0] = shared_.sorted_keys.address;
-  pc.buf[5] = slot_rank_.address;
+  pc.buf[QC_BUF_BIN_SORTED_KEYS] = shared_.sorted_keys.address;
+  pc.buf[QC_BUF_BIN_SLOT_RANK] = slot_rank_.address;
   if (Status s = dev_.begin(); !s.ok()) return s;
   dev_.dispatch(kRankKeys, pc, count);
   dev_.barrier();

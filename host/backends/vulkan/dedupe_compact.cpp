@@ -39,13 +39,13 @@ Status DedupeCompact::run(const TriangleCells& triangles, size_t cell_count, boo
       !s.ok())
     return s;
   QcVkPush pc = Device::push();
-  pc.buf[0] = tris_.address;
-  pc.buf[1] = tri_table_.address;
-  pc.buf[2] = flags.address;
-  pc.buf[3] = used_.address;
-  pc.buf[4] = out_idx_.address;
-  pc.buf[5] = counters.address;
-  pc.buf[6] = drop_opposite ? 1 : 0;
+  pc.buf[QC_BUF_DEDUPE_TRIS] = tris_.address;
+  pc.buf[QC_BUF_DEDUPE_TABLE] = tri_table_.address;
+  pc.buf[QC_BUF_DEDUPE_KEEP] = flags.address;
+  pc.buf[QC_BUF_DEDUPE_USED] = used_.address;
+  pc.buf[QC_BUF_DEDUPE_OUT_INDICES] = out_idx_.address;
+  pc.buf[QC_BUF_DEDUPE_COUNTERS] = counters.address;
+  pc.buf[QC_BUF_DEDUPE_DROP_OPPOSITE] = drop_opposite ? 1 : 0;
   pc.arg = uint32_t(cap - 1);
   if (Status s = dev_.begin(); !s.ok()) return s;
   dev_.fill(tri_table_, 0, cap * 4, QC_VK_EMPTY);
@@ -60,7 +60,7 @@ Status DedupeCompact::run(const TriangleCells& triangles, size_t cell_count, boo
   dev_.scan(flags.address, uint32_t(n + 1), scan_scratch.address);
   dev_.scan(used_.address, uint32_t(cell_count + 1), scan_scratch.address);
   dev_.dispatch(kWrite, pc, uint32_t(n));
-  pc.buf[4] = out_vcells_.address;
+  pc.buf[QC_BUF_DEDUPE_OUT_CELLS] = out_vcells_.address;
   dev_.dispatch(kCells, pc, uint32_t(cell_count));
   if (Status s = dev_.submit(); !s.ok()) return s;
   const uint32_t* drops = counters.as<uint32_t>();  // [0] duplicate, [1] opposite, [2] overflow

@@ -367,11 +367,11 @@ size_t Device::scan_scratch_bytes(size_t n) {
 
 void Device::scan(VkDeviceAddress data, uint32_t n, VkDeviceAddress scratch) {
   QcVkPush pc = push();
-  pc.buf[0] = data;
+  pc.buf[QC_BUF_SCAN_VALUES] = data;
   pc.arg = n;
   const uint32_t runs = (n + kScanRun - 1) / kScanRun;
   if (runs > 1) {
-    pc.buf[1] = scratch;
+    pc.buf[QC_BUF_SCAN_RUN_SUMS] = scratch;
     dispatch(Pipe::kScanReduce, pc, runs);
     barrier();
     scan(scratch, runs, scratch + uint64_t(runs) * 4);

@@ -99,7 +99,7 @@ class Device {
   // The mesh's positions as the shaders read them (shaders/common.glsl
   // qc_position): one buffer, or the window table.
   void set_positions(QcVkPush* pc) const {
-    pc->buf[0] = window_vertices_ ? window_table_.address : positions_.address;
+    pc->buf[QC_BUF_POSITIONS] = window_vertices_ ? window_table_.address : positions_.address;
     pc->grid.position_windows = window_vertices_;
   }
   const Buffer& indices() const { return indices_; }

@@ -19,11 +19,11 @@ Status RemapFilterTriangles::run(const MeshView& mesh, size_t first, size_t coun
   const size_t runs = (count + run - 1) / run;
   if (Status s = survivor_buffers(runs, count); !s.ok()) return s;
   QcVkPush pc = Device::push();
-  pc.buf[1] = dev_.indices().address;
-  pc.buf[2] = shared_.vcell.address;
-  pc.buf[3] = shared_.flags.address;  // survivors per run, then their offsets
-  pc.buf[4] = scratch_.address;
-  pc.buf[5] = out_cells_.address;
+  pc.buf[QC_BUF_REMAP_INDICES] = dev_.indices().address;
+  pc.buf[QC_BUF_REMAP_VERTEX_CELL] = shared_.vcell.address;
+  pc.buf[QC_BUF_REMAP_RUN_COUNTS] = shared_.flags.address;  // survivors per run, then their offsets
+  pc.buf[QC_BUF_REMAP_SCRATCH] = scratch_.address;
+  pc.buf[QC_BUF_REMAP_OUT_CELLS] = out_cells_.address;
   pc.arg = uint32_t(first);
   if (Status s = dev_.begin(); !s.ok()) return s;
   dev_.fill(shared_.flags, runs * 4, 4, 0);
@@ -47,9 +47,9 @@ void RemapFilterTriangles::record_gather(Pipe gather, QcVkPush pc, size_t runs, 
                                          uint32_t run) {
   dev_.scan(shared_.flags.address, uint32_t(runs + 1),
             shared_.scan_scratch.address);  // ends with a barrier
-  pc.buf[3] = shared_.flags.address;
-  pc.buf[4] = scratch_.address;
-  pc.buf[5] = out_cells_.address;
+  pc.buf[QC_BUF_REMAP_RUN_COUNTS] = shared_.flags.address;
+  pc.buf[QC_BUF_REMAP_SCRATCH] = scratch_.address;
+  pc.buf[QC_BUF_REMAP_OUT_CELLS] = out_cells_.address;
   dev_.dispatch(gather, pc, uint32_t(count), run);
 }
 

@@ -34,8 +34,8 @@ Status SolveRepresentatives::run(const MeshView& mesh, const GridSpec& grid, Rep
   }
   QcVkPush pc = Device::push(grid);
   dev_.set_positions(&pc);
-  pc.buf[2] = shared_.vcell.address;
-  pc.buf[3] = sums_.address;
+  pc.buf[QC_BUF_SOLVE_VERTEX_CELL] = shared_.vcell.address;
+  pc.buf[QC_BUF_SOLVE_SUMS] = sums_.address;
   if (Status s = dev_.begin(); !s.ok()) return s;
   dev_.fill(sums_, 0, nc * sizeof(QcCellSums), 0);
   if (vertex) {
@@ -45,21 +45,21 @@ Status SolveRepresentatives::run(const MeshView& mesh, const GridSpec& grid, Rep
   dev_.barrier();
   dev_.dispatch(kPositionSums, pc, uint32_t(nv), dev_.run_length(kPositionSums));
   dev_.barrier();
-  pc.buf[4] = shared_.quadrics.address;
+  pc.buf[QC_BUF_SOLVE_QUADRICS] = shared_.quadrics.address;
   if (vertex) {
-    pc.buf[5] = best_key_.address;
-    pc.buf[6] = best_vertex_.address;
+    pc.buf[QC_BUF_SOLVE_BEST_KEY] = best_key_.address;
+    pc.buf[QC_BUF_SOLVE_BEST_VERTEX] = best_vertex_.address;
     dev_.dispatch(kVertexMin, pc, uint32_t(nv));
     dev_.barrier();
     dev_.dispatch(kVertexPick, pc, uint32_t(nv));
     dev_.barrier();
-    pc.buf[1] = reps_.address;
-    pc.buf[3] = errors_.address;
+    pc.buf[QC_BUF_SOLVE_REPRESENTATIVES] = reps_.address;
+    pc.buf[QC_BUF_SOLVE_VERTEX_ERRORS] = errors_.address;
     dev_.dispatch(kVertexWrite, pc, uint32_t(nc));
   } else {
-    pc.buf[1] = reps_.address;
-    pc.buf[5] = shared_.sorted_keys.address;
-    pc.buf[6] = errors_.address;
+    pc.buf[QC_BUF_SOLVE_REPRESENTATIVES] = reps_.address;
+    pc.buf[QC_BUF_SOLVE_KEYS] = shared_.sorted_keys.address;
+    pc.buf[QC_BUF_SOLVE_ERRORS] = errors_.address;
     pc.arg = mode == Representative::kQuadric ? QC_SOLVE_QUADRIC : QC_SOLVE_MEAN;
     dev_.dispatch(kSolveCells, pc, uint32_t(nc));
   }

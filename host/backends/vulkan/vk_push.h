@@ -4,8 +4,8 @@
  * subset host/backends/vulkan/layout_glsl.cmake understands.
  *
  * The shaders take no descriptors: every buffer is a buffer device address
- * (so no binding is limited by maxStorageBufferRange), passed in buf[]; what
- * each slot means is written at the top of each shader's pass. 128 bytes, the
+ * (so no binding is limited by maxStorageBufferRange), passed in buf[] at
+ * the slots named below. 128 bytes, the
  * minimum maxPushConstantsSize every Vulkan device has. */
 #ifndef QUADCELL_VK_PUSH_H
 #define QUADCELL_VK_PUSH_H
@@ -40,6 +40,43 @@
 #define QC_VK_BUFFERS 7
 /* An empty slot of the key / triangle hash tables; "no vertex" in vertex mode. */
 #define QC_VK_EMPTY 0xffffffffu
+
+/* What each of buf[]'s slots holds, per shader: the host fills them and the
+ * shaders read them by these names (each shader's header says which pass
+ * reads which). Slot 0 is the mesh's positions wherever a pass reads them
+ * (Device::set_positions); a pass that does not may reuse a slot. */
+enum { QC_BUF_POSITIONS = 0 };
+/* bin_vertices.comp */
+enum {
+  QC_BUF_BIN_SORTED_KEYS = 0, QC_BUF_BIN_REFERENCED = 1, QC_BUF_BIN_TABLE = 2, QC_BUF_BIN_KEY_LIST = 3,
+  QC_BUF_BIN_COUNTERS = 4, QC_BUF_BIN_SLOT_RANK = 5, QC_BUF_BIN_VERTEX_CELL = 6
+};
+/* accumulate_quadrics.comp (run counts and scratch: the filtering pass) */
+enum {
+  QC_BUF_ACC_INDICES = 1, QC_BUF_ACC_VERTEX_CELL = 2, QC_BUF_ACC_QUADRICS = 3, QC_BUF_ACC_COUNTERS = 4,
+  QC_BUF_ACC_RUN_COUNTS = 5, QC_BUF_ACC_SCRATCH = 6
+};
+/* solve_representatives.comp (vertex_write writes the errors to slot 3,
+ * the sums' slot, which it does not read) */
+enum {
+  QC_BUF_SOLVE_REPRESENTATIVES = 1, QC_BUF_SOLVE_VERTEX_CELL = 2, QC_BUF_SOLVE_SUMS = 3,
+  QC_BUF_SOLVE_QUADRICS = 4, QC_BUF_SOLVE_KEYS = 5, QC_BUF_SOLVE_ERRORS = 6, QC_BUF_SOLVE_BEST_KEY = 5,
+  QC_BUF_SOLVE_BEST_VERTEX = 6, QC_BUF_SOLVE_VERTEX_ERRORS = 3
+};
+/* remap_filter_triangles.comp */
+enum {
+  QC_BUF_REMAP_INDICES = 1, QC_BUF_REMAP_VERTEX_CELL = 2, QC_BUF_REMAP_RUN_COUNTS = 3, QC_BUF_REMAP_SCRATCH = 4,
+  QC_BUF_REMAP_OUT_CELLS = 5
+};
+/* dedupe_compact.comp (slot 4: output indices in write, output vertex
+ * cells in cells; slot 6 holds a value, not an address) */
+enum {
+  QC_BUF_DEDUPE_TRIS = 0, QC_BUF_DEDUPE_TABLE = 1, QC_BUF_DEDUPE_KEEP = 2, QC_BUF_DEDUPE_USED = 3,
+  QC_BUF_DEDUPE_OUT_INDICES = 4, QC_BUF_DEDUPE_OUT_CELLS = 4, QC_BUF_DEDUPE_COUNTERS = 5,
+  QC_BUF_DEDUPE_DROP_OPPOSITE = 6
+};
+/* scan.comp */
+enum { QC_BUF_SCAN_VALUES = 0, QC_BUF_SCAN_RUN_SUMS = 1 };
 
 typedef struct QcVkPush {
   QcGridParams grid;          /* the stage's grid (bin, accumulate, solve) */

@@ -76,7 +76,7 @@ __kernel void rank_keys(__global const ulong* sorted, uint n, __global const ulo
 }
 
 /* cells[v] = the cell of slot cells[v], in place (QC_NO_CELL stays). */
-__kernel void cells_from_slots(__global uint* cells, ulong count, uint per_item, __global const uint* slot_rank) {
+__kernel void assign_cells(__global uint* cells, ulong count, uint per_item, __global const uint* slot_rank) {
   ulong begin, end;
   qc_range(count, per_item, &begin, &end);
   uint last = QC_NO_CELL, last_cell = QC_NO_CELL;

@@ -14,12 +14,12 @@
 //  buf: 0 positions, 1 indices, 2 vertex cell, 3 cell quadrics (i64, 11 per
 //  cell), 4 counters (u32: [0] zero-area triangles); arg = first triangle;
 //  count = triangles in this chunk; element = run of triangles.
-//  PASS 1 also does remap_filter_triangles.comp's runs pass on the indices
-//  and vertex cells it has loaded anyway (on lavapipe every load is a loop
-//  over the lanes, so a second pass would cost about as much again as its
-//  loads): buf 5 run counts (u32, runs + 1), 6 scratch (u32 x 3 per
-//  triangle); the gather pass of that shader, with this run length,
-//  finishes them.
+//  PASS 1 also does remap_filter_triangles.comp's write_block_survivors on
+//  the indices and vertex cells it has loaded anyway (on lavapipe every
+//  load is a loop over the lanes, so a second pass would cost about as
+//  much again as its loads): buf 5 run counts (u32, runs + 1), 6 scratch
+//  (u32 x 3 per triangle); that shader's gather_survivors, with this run
+//  length, finishes them.
 #version 460
 #extension GL_GOOGLE_include_directive : require
 #include "common.glsl"

@@ -9,11 +9,12 @@
 // accumulate_quadrics.comp's filtering pass writes the same runs (of its
 // own length) while it accumulates; this gather, made with that run
 // length, then finishes them.
-//  PASS 0 runs: buf: 1 indices, 2 vertex cell, 3 run counts (u32, runs +
-//    1), 4 scratch (u32 x 3 per triangle); arg = first triangle; count =
-//    triangles in this chunk; element = run.
-//  PASS 1 gather: buf: 3 scanned run counts, 4 scratch, 5 output cells (u32
-//    x 3 per survivor); count = triangles; element = run.
+//  PASS 0 write_block_survivors (a block is one invocation's run): buf: 1
+//    indices, 2 vertex cell, 3 run counts (u32, runs + 1), 4 scratch (u32
+//    x 3 per triangle); arg = first triangle; count = triangles in this
+//    chunk; element = run.
+//  PASS 1 gather_survivors: buf: 3 scanned run counts, 4 scratch, 5 output
+//    cells (u32 x 3 per survivor); count = triangles; element = run.
 #version 460
 #extension GL_GOOGLE_include_directive : require
 #include "common.glsl"

@@ -12,7 +12,7 @@
 //    robust clamped solve, representative and RMS error.
 //    buf: 1 representatives (f32 x 3), 3 cell sums, 4 cell quadrics, 5 keys,
 //    6 errors (f64); arg = QC_SOLVE_QUADRIC or QC_SOLVE_MEAN; count = cells.
-//  PASS 2 vertex_min: per vertex, atomicMin of its error's order-preserving
+//  PASS 2 vertex_min_error: per vertex, atomicMin of its error's order-preserving
 //    bit pattern into its cell. buf: 0 positions, 2 vertex cell, 4 quadrics,
 //    5 best key (u64 per cell, all ones); count = vertices.
 //  PASS 3 vertex_pick: per vertex whose error is its cell's least, atomicMin

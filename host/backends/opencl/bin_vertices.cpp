@@ -16,7 +16,7 @@ namespace qc::ocl {
 Status BinVerticesStage::init() {
   return q_->make_kernels("bin_vertices.cl", {{"insert_keys", &insert_keys_},
                                               {"rank_keys", &rank_keys_},
-                                              {"cells_from_slots", &cells_from_slots_}});
+                                              {"assign_cells", &assign_cells_}});
 }
 
 Status BinVerticesStage::run(const MeshView& mesh, const uint64_t* referenced, const GridSpec& grid,
@@ -124,11 +124,11 @@ Status BinVerticesStage::run(const MeshView& mesh, const uint64_t* referenced, c
           !s.ok())
         return s;
     }
-    if (Status s = q_->set_args(cells_from_slots_.get(), map->mem.get(), cl_ulong(w.count),
+    if (Status s = q_->set_args(assign_cells_.get(), map->mem.get(), cl_ulong(w.count),
                                 kVertexBlock, slot_rank_.mem.get());
         !s.ok())
       return s;
-    if (Status s = q_->enqueue(cells_from_slots_.get(), (w.count + kVertexBlock - 1) / kVertexBlock,
+    if (Status s = q_->enqueue(assign_cells_.get(), (w.count + kVertexBlock - 1) / kVertexBlock,
                                kRange);
         !s.ok())
       return s;

@@ -71,7 +71,7 @@ Status SurvivorGather::gather(cl_ulong count, cl_uint per_block, cl_uint blocks,
 // ------------------------------------------------------------ the stage
 Status RemapFilterTrianglesStage::init() {
   if (Status s = q_->make_kernels("remap_filter_triangles.cl",
-                                  {{"write_block_survivors", &block_survivors_}});
+                                  {{"write_block_survivors", &write_block_survivors_}});
       !s.ok())
     return s;
   return survivors_.init();
@@ -91,11 +91,11 @@ Status RemapFilterTrianglesStage::run(const MeshView& mesh, size_t first, size_t
     if (Status s = q_->ensure(survivors_.block_counts(), blocks * 4); !s.ok()) return s;
     if (Status s = q_->ensure(survivors_.scratch(), size_t(b.count) * 12); !s.ok()) return s;
     if (Status s = q_->set_args(
-            block_survivors_.get(), b.indices, b.tri_begin, b.count, kTriBlock, b.vbase, b.soup,
+            write_block_survivors_.get(), b.indices, b.tri_begin, b.count, kTriBlock, b.vbase, b.soup,
             b.vertex_cell, survivors_.block_counts()->mem.get(), survivors_.scratch()->mem.get());
         !s.ok())
       return s;
-    if (Status s = q_->enqueue(block_survivors_.get(), blocks, kRange); !s.ok()) return s;
+    if (Status s = q_->enqueue(write_block_survivors_.get(), blocks, kRange); !s.ok()) return s;
     if (Status s = survivors_.gather(b.count, kTriBlock, blocks, out); !s.ok()) return s;
   }
   return q_->finish_stage(/*waited=*/true);

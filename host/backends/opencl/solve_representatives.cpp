@@ -17,7 +17,7 @@ Status SolveRepresentativesStage::init() {
                           {{"position_sums", &position_sums_},
                            {"position_sums_private", &position_sums_private_},
                            {"solve_cells", &solve_cells_},
-                           {"vertex_min_error", &vertex_min_},
+                           {"vertex_min_error", &vertex_min_error_},
                            {"vertex_pick", &vertex_pick_}});
 }
 
@@ -91,13 +91,13 @@ Status SolveRepresentativesStage::run(const MeshView& mesh, const GridSpec& grid
     if (Status s = q_->fill(&best_bits_, &ones64, 8, nc * 8); !s.ok()) return s;
     if (Status s = q_->fill(&best_vertex_, &ones32, 4, nc * 4); !s.ok()) return s;
     for (const Window& w : windows) {
-      if (Status s = q_->set_args(vertex_min_.get(), w.positions, w.vertex_cell, cl_ulong(w.count),
+      if (Status s = q_->set_args(vertex_min_error_.get(), w.positions, w.vertex_cell, cl_ulong(w.count),
                                   kVertexBlock, g, quadrics->mem.get(), quadric_unit,
                                   best_bits_.mem.get());
           !s.ok())
         return s;
       if (Status s =
-              q_->enqueue(vertex_min_.get(), (w.count + kVertexBlock - 1) / kVertexBlock, kRange);
+              q_->enqueue(vertex_min_error_.get(), (w.count + kVertexBlock - 1) / kVertexBlock, kRange);
           !s.ok())
         return s;
     }

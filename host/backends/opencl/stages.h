@@ -50,7 +50,7 @@ class BinVerticesStage {
  private:
   DeviceQueue* q_;
   MeshBuffers* mesh_;
-  Kernel insert_keys_, rank_keys_, cells_from_slots_;
+  Kernel insert_keys_, rank_keys_, assign_cells_;
   Buffer ref_buf_;
   const void* ref_ptr_ = nullptr;
   Buffer table_, keys_list_, counters_, status_, sorted_keys_, slot_rank_;
@@ -178,7 +178,7 @@ class SolveRepresentativesStage {
   MeshBuffers* mesh_;
   BinVerticesStage* bin_;                // its sorted-key buffer
   AccumulateQuadricsStage* accumulate_;  // its quadric table and private tables
-  Kernel position_sums_, position_sums_private_, solve_cells_, vertex_min_, vertex_pick_;
+  Kernel position_sums_, position_sums_private_, solve_cells_, vertex_min_error_, vertex_pick_;
   Buffer sums_, best_bits_, best_vertex_, solve_params_, box_, reps_, errors_;
 };
 
@@ -232,7 +232,7 @@ class RemapFilterTrianglesStage {
  private:
   DeviceQueue* q_;
   MeshBuffers* mesh_;
-  Kernel block_survivors_;
+  Kernel write_block_survivors_;
   SurvivorGather survivors_;
 };
 

@@ -15,7 +15,7 @@ Status RemapFilterTriangles::run(const MeshView& mesh, size_t first, size_t coun
                          "vulkan: remap_filter_triangles: no vertex cells");
   if (Status s = dev_.bind_mesh(mesh); !s.ok()) return s;
   if (Status s = shared_.resident_cells(&dev_, cells); !s.ok()) return s;
-  const uint32_t run = dev_.run_length(kRuns);
+  const uint32_t run = dev_.run_length(kWriteBlockSurvivors);
   const size_t runs = (count + run - 1) / run;
   if (Status s = survivor_buffers(runs, count); !s.ok()) return s;
   QcVkPush pc = Device::push();
@@ -28,9 +28,9 @@ Status RemapFilterTriangles::run(const MeshView& mesh, size_t first, size_t coun
   if (Status s = dev_.begin(); !s.ok()) return s;
   dev_.fill(shared_.flags, runs * 4, 4, 0);
   dev_.barrier();
-  dev_.dispatch(kRuns, pc, uint32_t(count), run);
+  dev_.dispatch(kWriteBlockSurvivors, pc, uint32_t(count), run);
   dev_.barrier();
-  record_gather(kGather, pc, runs, count, run);
+  record_gather(kGatherSurvivors, pc, runs, count, run);
   if (Status s = dev_.submit(); !s.ok()) return s;
   return read_survivors(runs, count, out);
 }

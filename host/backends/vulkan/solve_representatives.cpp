@@ -49,7 +49,7 @@ Status SolveRepresentatives::run(const MeshView& mesh, const GridSpec& grid, Rep
   if (vertex) {
     pc.buf[QC_BUF_SOLVE_BEST_KEY] = best_key_.address;
     pc.buf[QC_BUF_SOLVE_BEST_VERTEX] = best_vertex_.address;
-    dev_.dispatch(kVertexMin, pc, uint32_t(nv));
+    dev_.dispatch(kVertexMinError, pc, uint32_t(nv));
     dev_.barrier();
     dev_.dispatch(kVertexPick, pc, uint32_t(nv));
     dev_.barrier();

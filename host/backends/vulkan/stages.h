@@ -19,9 +19,9 @@ namespace qc::vk {
 // bin_vertices.comp: each vertex's cell among the occupied cells in key order.
 class BinVertices {
  public:
-  static constexpr Pipe kInsertKeys = Pipe::kBinInsert;
-  static constexpr Pipe kRankKeys = Pipe::kBinRank;
-  static constexpr Pipe kAssignCells = Pipe::kBinAssign;
+  static constexpr Pipe kInsertKeys = Pipe::kInsertKeys;
+  static constexpr Pipe kRankKeys = Pipe::kRankKeys;
+  static constexpr Pipe kAssignCells = Pipe::kAssignCells;
 
   BinVertices(Device* dev, SharedBuffers* shared) : dev_(*dev), shared_(*shared) {}
   Status run(const MeshView& mesh, const uint64_t* referenced, const GridSpec& grid,
@@ -45,8 +45,8 @@ class BinVertices {
 // finish accumulate_quadrics' filtering pass.
 class RemapFilterTriangles {
  public:
-  static constexpr Pipe kRuns = Pipe::kRemapRuns;
-  static constexpr Pipe kGather = Pipe::kRemapGather;
+  static constexpr Pipe kWriteBlockSurvivors = Pipe::kWriteBlockSurvivors;
+  static constexpr Pipe kGatherSurvivors = Pipe::kGatherSurvivors;
   // The gather made with accumulate_quadrics' run length.
   static constexpr Pipe kFilteredGather = Pipe::kFilteredGather;
 
@@ -60,11 +60,11 @@ class RemapFilterTriangles {
   // same submission as the runs and the scan (one host wait a chunk, not
   // two): only survivors are written, so the rest is never touched.
   Status survivor_buffers(size_t runs, size_t count);
-  // Each run's survivors at its start: where the runs pass writes them.
+  // Each run's survivors at its start: where write_block_survivors writes them.
   const Buffer& run_survivors() const { return scratch_; }
   // Records the scan of the `runs` run counts and `gather` (runs of `run`
-  // triangles) copying the survivors to their offsets; `pc` carries the
-  // runs pass's other push constants.
+  // triangles) copying the survivors to their offsets; `pc` carries
+  // write_block_survivors' other push constants.
   void record_gather(Pipe gather, QcVkPush pc, size_t runs, size_t count, uint32_t run);
   // After the submission: the gathered survivors appended to `out`.
   Status read_survivors(size_t runs, size_t count, TriangleCells* out);
@@ -122,7 +122,7 @@ class SolveRepresentatives {
  public:
   static constexpr Pipe kPositionSums = Pipe::kPositionSums;
   static constexpr Pipe kSolveCells = Pipe::kSolveCells;
-  static constexpr Pipe kVertexMin = Pipe::kVertexMin;
+  static constexpr Pipe kVertexMinError = Pipe::kVertexMinError;
   static constexpr Pipe kVertexPick = Pipe::kVertexPick;
   static constexpr Pipe kVertexWrite = Pipe::kVertexWrite;
 

@@ -113,8 +113,9 @@ const char* pipe_name(Pipe p) {
   static const char* const names[] = {
       "bin_vertices/insert_keys", "bin_vertices/rank_keys", "bin_vertices/assign_cells",
       "accumulate_quadrics", "accumulate_quadrics/filtering", "solve_representatives/position_sums",
-      "solve_representatives/solve_cells", "solve_representatives/vertex_min", "solve_representatives/vertex_pick",
-      "solve_representatives/vertex_write", "remap_filter_triangles/runs", "remap_filter_triangles/gather",
+      "solve_representatives/solve_cells", "solve_representatives/vertex_min_error", "solve_representatives/vertex_pick",
+      "solve_representatives/vertex_write", "remap_filter_triangles/write_block_survivors",
+      "remap_filter_triangles/gather_survivors",
       "remap_filter_triangles/gather_filtered",
       "dedupe_compact/insert", "dedupe_compact/classify", "dedupe_compact/write", "dedupe_compact/cells",
       "scan/reduce", "scan/blocks"};
@@ -464,8 +465,8 @@ uint32_t Runtime::run_length(Pipe p) const {
     case Pipe::kFilteredGather:  // gathers the survivors of accumulate's runs
       return cpu ? QC_VK_ACCUMULATE_RUN_CPU : QC_VK_ACCUMULATE_RUN;
     case Pipe::kPositionSums: return cpu ? QC_VK_SUMS_RUN_CPU : QC_VK_SUMS_RUN;
-    case Pipe::kRemapRuns:
-    case Pipe::kRemapGather: return QC_VK_REMAP_RUN;
+    case Pipe::kWriteBlockSurvivors:
+    case Pipe::kGatherSurvivors: return QC_VK_REMAP_RUN;
     default: return 1;
   }
 }

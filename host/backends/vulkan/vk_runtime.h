@@ -57,10 +57,10 @@ const char* result_name(VkResult r);
 // One compute pipeline per shader pass (the shader's PASS specialisation
 // constant), in shaders/ file order.
 enum class Pipe {
-  kBinInsert, kBinRank, kBinAssign,
+  kInsertKeys, kRankKeys, kAssignCells,
   kAccumulate, kAccumulateFiltering,
-  kPositionSums, kSolveCells, kVertexMin, kVertexPick, kVertexWrite,
-  kRemapRuns, kRemapGather, kFilteredGather,
+  kPositionSums, kSolveCells, kVertexMinError, kVertexPick, kVertexWrite,
+  kWriteBlockSurvivors, kGatherSurvivors, kFilteredGather,
   kDedupeInsert, kDedupeClassify, kDedupeWrite, kDedupeCells,
   kScanReduce, kScanBlocks,
   kCount

@@ -10,7 +10,7 @@
 #include "layout.h"
 #include "common.h"
 
-inline uint qc_key_slot(ulong key, uint shift) { return (uint)((key * 0x9E3779B97F4A7C15ul) >> shift); }
+inline uint qc_key_slot(ulong key, uint shift) { return (uint)((key * QC_HASH_GOLDEN) >> shift); }
 
 /* The slot holding `key` (which must be present). */
 inline uint qc_find_key(__global const ulong* table, uint mask, uint shift, ulong key) {
@@ -76,7 +76,7 @@ __kernel void rank_keys(__global const ulong* sorted, uint n, __global const ulo
 }
 
 /* cells[v] = the cell of slot cells[v], in place (QC_NO_CELL stays). */
-__kernel void cells_from_slots(__global uint* cells, ulong count, uint per_item, __global const uint* slot_rank) {
+__kernel void assign_cells(__global uint* cells, ulong count, uint per_item, __global const uint* slot_rank) {
   ulong begin, end;
   qc_range(count, per_item, &begin, &end);
   uint last = QC_NO_CELL, last_cell = QC_NO_CELL;

@@ -19,21 +19,19 @@
 //  PASS 2 assign_cells: vertex slot -> its key's rank, in place; keys are
 //    not computed again.
 //    buf: 5 slot rank, 6 vertex cell (u32); count = vertices.
-// Probing stops after 60000 slots (lavapipe's loop limit is 65535): the
-// table is about half full at most, so that never happens; if it did, PASS
-// 0 raises the overflow flag too.
+// Probing stops after QC_VK_MAX_PROBES slots (lavapipe's loop limit is
+// 65535): the table is about half full at most, so that never happens; if
+// it did, PASS 0 raises the overflow flag too.
 #version 460
 #extension GL_GOOGLE_include_directive : require
 #include "common.glsl"
 
 layout(constant_id = 0) const int PASS = 0;
 
-const uint kMaxProbes = 60000u;
-
 // The slot holding `key` (which is in the table), or QC_VK_EMPTY.
 uint find_slot(U64s table, uint64_t key, uint mask) {
   uint i = qc_key_slot(key, mask);
-  for (uint probe = 0u; probe <= mask && probe < kMaxProbes; ++probe) {
+  for (uint probe = 0u; probe <= mask && probe < QC_VK_MAX_PROBES; ++probe) {
     const uint64_t cur = table.v[i];
     if (cur == key) return i;
     if (cur == QC_NO_KEY) return QC_VK_EMPTY;
@@ -45,16 +43,16 @@ uint find_slot(U64s table, uint64_t key, uint mask) {
 void main() {
   const uint e = qc_element();
   if (e >= pc.count) return;
-  U64s table = U64s(pc.buf[2]);
+  U64s table = U64s(pc.buf[QC_BUF_BIN_TABLE]);
   const uint mask = pc.arg;
 
   if (PASS == 0) {
     const uint first = e * uint(QC_VK_BIN_RUN);
     const uint last = min(first + uint(QC_VK_BIN_RUN), pc.count);
-    U64s referenced = U64s(pc.buf[1]);
-    F32s pos = F32s(pc.buf[0]);
-    U32s vcell = U32s(pc.buf[6]);
-    U32s counters = U32s(pc.buf[4]);
+    U64s referenced = U64s(pc.buf[QC_BUF_BIN_REFERENCED]);
+    F32s pos = F32s(pc.buf[QC_BUF_POSITIONS]);
+    U32s vcell = U32s(pc.buf[QC_BUF_BIN_VERTEX_CELL]);
+    U32s counters = U32s(pc.buf[QC_BUF_BIN_COUNTERS]);
     uint64_t last_key = QC_NO_KEY;
     uint last_slot = QC_NO_CELL;
     for (uint v = first; v < last; ++v) {
@@ -68,14 +66,14 @@ void main() {
         last_key = key;
         uint i = qc_key_slot(key, mask);
         uint found = QC_VK_EMPTY;
-        for (uint probe = 0u; probe <= mask && probe < kMaxProbes; ++probe) {
+        for (uint probe = 0u; probe <= mask && probe < QC_VK_MAX_PROBES; ++probe) {
           uint64_t cur = table.v[i];
           if (cur == QC_NO_KEY) {
             cur = atomicCompSwap(table.v[i], QC_NO_KEY, key);
             if (cur == QC_NO_KEY) {
               const uint id = atomicAdd(counters.v[0], 1u);
               if (id >= (mask >> 1) + 1u) break;  // one key too many: overflow below
-              U64s(pc.buf[3]).v[id] = key;
+              U64s(pc.buf[QC_BUF_BIN_KEY_LIST]).v[id] = key;
               found = i;
               break;
             }
@@ -95,11 +93,11 @@ void main() {
       vcell.v[v] = last_slot;
     }
   } else if (PASS == 1) {
-    const uint slot = find_slot(table, U64s(pc.buf[0]).v[e], mask);
-    if (slot != QC_VK_EMPTY) U32s(pc.buf[5]).v[slot] = e;
+    const uint slot = find_slot(table, U64s(pc.buf[QC_BUF_BIN_SORTED_KEYS]).v[e], mask);
+    if (slot != QC_VK_EMPTY) U32s(pc.buf[QC_BUF_BIN_SLOT_RANK]).v[slot] = e;
   } else {
-    U32s vcell = U32s(pc.buf[6]);
+    U32s vcell = U32s(pc.buf[QC_BUF_BIN_VERTEX_CELL]);
     const uint slot = vcell.v[e];
-    if (slot != QC_NO_CELL) vcell.v[e] = U32s(pc.buf[5]).v[slot];
+    if (slot != QC_NO_CELL) vcell.v[e] = U32s(pc.buf[QC_BUF_BIN_SLOT_RANK]).v[slot];
   }
 }

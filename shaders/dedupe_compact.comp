@@ -26,8 +26,6 @@
 
 layout(constant_id = 0) const int PASS = 0;
 
-const uint kMaxProbes = 60000u;  // lavapipe stops loops at 65535; the table is at most half full
-
 uvec3 canonical(uint x, uint y, uint z) {
   if (x < y && x < z) return uvec3(x, y, z);
   if (y < z) return uvec3(y, z, x);
@@ -39,16 +37,16 @@ uvec3 triangle(U32s tris, uint id) {
 }
 
 uint tri_slot(uvec3 t, uint mask) {
-  uint64_t h = uint64_t(t.x) * 0x9E3779B97F4A7C15ul;
-  h ^= (h >> 29) + uint64_t(t.y) * 0xBF58476D1CE4E5B9ul;
-  h ^= (h >> 31) + uint64_t(t.z) * 0x94D049BB133111EBul;
+  uint64_t h = uint64_t(t.x) * QC_HASH_GOLDEN;
+  h ^= (h >> 29) + uint64_t(t.y) * QC_HASH_MIX1;
+  h ^= (h >> 31) + uint64_t(t.z) * QC_HASH_MIX2;
   return uint(h ^ (h >> 32)) & mask;
 }
 
 // The first occurrence of class t, or QC_VK_EMPTY if it never occurs.
 uint first_of(U32s tris, U32s table, uint mask, uvec3 t) {
   uint i = tri_slot(t, mask);
-  for (uint probe = 0u; probe <= mask && probe < kMaxProbes; ++probe) {
+  for (uint probe = 0u; probe <= mask && probe < QC_VK_MAX_PROBES; ++probe) {
     const uint cur = table.v[i];
     if (cur == QC_VK_EMPTY) return QC_VK_EMPTY;
     if (triangle(tris, cur) == t) return cur;
@@ -60,14 +58,14 @@ uint first_of(U32s tris, U32s table, uint mask, uvec3 t) {
 void main() {
   const uint e = qc_element();
   if (e >= pc.count) return;
-  U32s tris = U32s(pc.buf[0]);
-  U32s table = U32s(pc.buf[1]);
+  U32s tris = U32s(pc.buf[QC_BUF_DEDUPE_TRIS]);
+  U32s table = U32s(pc.buf[QC_BUF_DEDUPE_TABLE]);
   const uint mask = pc.arg;
 
   if (PASS == 0) {
     const uvec3 t = triangle(tris, e);
     uint i = tri_slot(t, mask);
-    for (uint probe = 0u; probe <= mask && probe < kMaxProbes; ++probe) {
+    for (uint probe = 0u; probe <= mask && probe < QC_VK_MAX_PROBES; ++probe) {
       uint cur = table.v[i];
       if (cur == QC_VK_EMPTY) {
         cur = atomicCompSwap(table.v[i], QC_VK_EMPTY, e);
@@ -80,39 +78,39 @@ void main() {
       }
       i = (i + 1u) & mask;
     }
-    atomicOr(U32s(pc.buf[5]).v[2], 1u);
+    atomicOr(U32s(pc.buf[QC_BUF_DEDUPE_COUNTERS]).v[2], 1u);
   } else if (PASS == 1) {
     const uvec3 t = triangle(tris, e);
     const uint first = first_of(tris, table, mask, t);
     uint keep = 0u;
-    if (pc.buf[6] != 0ul) {
+    if (pc.buf[QC_BUF_DEDUPE_DROP_OPPOSITE] != 0ul) {
       const uint first_reversed = first_of(tris, table, mask, uvec3(t.x, t.z, t.y));
       if (first_reversed != QC_VK_EMPTY && first_reversed < first) {
-        atomicAdd(U32s(pc.buf[5]).v[1], 1u);
-        U32s(pc.buf[2]).v[e] = 0u;
+        atomicAdd(U32s(pc.buf[QC_BUF_DEDUPE_COUNTERS]).v[1], 1u);
+        U32s(pc.buf[QC_BUF_DEDUPE_KEEP]).v[e] = 0u;
         return;
       }
     }
     if (first == e) {
       keep = 1u;
-      U32s used = U32s(pc.buf[3]);
+      U32s used = U32s(pc.buf[QC_BUF_DEDUPE_USED]);
       used.v[t.x] = 1u;
       used.v[t.y] = 1u;
       used.v[t.z] = 1u;
     } else {
-      atomicAdd(U32s(pc.buf[5]).v[0], 1u);
+      atomicAdd(U32s(pc.buf[QC_BUF_DEDUPE_COUNTERS]).v[0], 1u);
     }
-    U32s(pc.buf[2]).v[e] = keep;
+    U32s(pc.buf[QC_BUF_DEDUPE_KEEP]).v[e] = keep;
   } else if (PASS == 2) {
-    U32s ranks = U32s(pc.buf[2]);
+    U32s ranks = U32s(pc.buf[QC_BUF_DEDUPE_KEEP]);
     const uint k = ranks.v[e];
     if (ranks.v[e + 1u] == k) return;  // not kept
-    U32s cell_rank = U32s(pc.buf[3]);
-    U32s out_idx = U32s(pc.buf[4]);
+    U32s cell_rank = U32s(pc.buf[QC_BUF_DEDUPE_USED]);
+    U32s out_idx = U32s(pc.buf[QC_BUF_DEDUPE_OUT_INDICES]);
     for (uint j = 0u; j < 3u; ++j) out_idx.v[3u * k + j] = cell_rank.v[tris.v[3u * e + j]];
   } else {
-    U32s cell_rank = U32s(pc.buf[3]);
+    U32s cell_rank = U32s(pc.buf[QC_BUF_DEDUPE_USED]);
     const uint r = cell_rank.v[e];
-    if (cell_rank.v[e + 1u] != r) U32s(pc.buf[4]).v[r] = e;
+    if (cell_rank.v[e + 1u] != r) U32s(pc.buf[QC_BUF_DEDUPE_OUT_CELLS]).v[r] = e;
   }
 }

@@ -9,11 +9,12 @@
 // accumulate_quadrics.comp's filtering pass writes the same runs (of its
 // own length) while it accumulates; this gather, made with that run
 // length, then finishes them.
-//  PASS 0 runs: buf: 1 indices, 2 vertex cell, 3 run counts (u32, runs +
-//    1), 4 scratch (u32 x 3 per triangle); arg = first triangle; count =
-//    triangles in this chunk; element = run.
-//  PASS 1 gather: buf: 3 scanned run counts, 4 scratch, 5 output cells (u32
-//    x 3 per survivor); count = triangles; element = run.
+//  PASS 0 write_block_survivors (a block is one invocation's run): buf: 1
+//    indices, 2 vertex cell, 3 run counts (u32, runs + 1), 4 scratch (u32
+//    x 3 per triangle); arg = first triangle; count = triangles in this
+//    chunk; element = run.
+//  PASS 1 gather_survivors: buf: 3 scanned run counts, 4 scratch, 5 output
+//    cells (u32 x 3 per survivor); count = triangles; element = run.
 #version 460
 #extension GL_GOOGLE_include_directive : require
 #include "common.glsl"
@@ -24,12 +25,12 @@ void main() {
   const uint run = qc_element();
   const uint first = run * QC_RUN;
   if (first >= pc.count) return;
-  U32s counts = U32s(pc.buf[3]);
-  U32s scratch = U32s(pc.buf[4]);
+  U32s counts = U32s(pc.buf[QC_BUF_REMAP_RUN_COUNTS]);
+  U32s scratch = U32s(pc.buf[QC_BUF_REMAP_SCRATCH]);
   if (PASS == 0) {
     const uint last = min(first + QC_RUN, pc.count);
-    U32s idx = U32s(pc.buf[1]);
-    U32s vcell = U32s(pc.buf[2]);
+    U32s idx = U32s(pc.buf[QC_BUF_REMAP_INDICES]);
+    U32s vcell = U32s(pc.buf[QC_BUF_REMAP_VERTEX_CELL]);
     uint o = 3u * first;
     for (uint e = first; e < last; ++e) {
       const uint t = pc.arg + e;
@@ -44,7 +45,7 @@ void main() {
   } else {
     const uint rank = counts.v[run];
     const uint n = 3u * (counts.v[run + 1u] - rank);
-    U32s out_cells = U32s(pc.buf[5]);
+    U32s out_cells = U32s(pc.buf[QC_BUF_REMAP_OUT_CELLS]);
     for (uint j = 0u; j < n; ++j) out_cells.v[3u * rank + j] = scratch.v[3u * first + j];
   }
 }

@@ -17,7 +17,7 @@ Status SolveRepresentativesStage::init() {
                           {{"position_sums", &position_sums_},
                            {"position_sums_private", &position_sums_private_},
                            {"solve_cells", &solve_cells_},
-                           {"vertex_min_error", &vertex_min_},
+                           {"vertex_min_error", &vertex_min_error_},
                            {"vertex_pick", &vertex_pick_}});
 }
 
@@ -91,13 +91,13 @@ Status SolveRepresentativesStage::run(const MeshView& mesh, const GridSpec& grid
     if (Status s = q_->fill(&best_bits_, &ones64, 8, nc * 8); !s.ok()) return s;
     if (Status s = q_->fill(&best_vertex_, &ones32, 4, nc * 4); !s.ok()) return s;
     for (const Window& w : windows) {
-      if (Status s = q_->set_args(vertex_min_.get(), w.positions, w.vertex_cell, cl_ulong(w.count),
+      if (Status s = q_->set_args(vertex_min_error_.get(), w.positions, w.vertex_cell, cl_ulong(w.count),
                                   kVertexBlock, g, quadrics->mem.get(), quadric_unit,
                                   best_bits_.mem.get());
           !s.ok())
         return s;
       if (Status s =
-              q_->enqueue(vertex_min_.get(), (w.count + kVertexBlock - 1) / kVertexBlock, kRange);
+              q_->enqueue(vertex_min_error_.get(), (w.count + kVertexBlock - 1) / kVertexBlock, kRange);
           !s.ok())
         return s;
     }
@@ -159,7 +159,7 @@ Status SolveRepresentativesStage::run(const MeshView& mesh, const GridSpec& grid
     return s;
   if (Status s = q_->ensure(&reps_, nc * 12); !s.ok()) return s;
   if (Status s = q_->ensure(&errors_, nc * 8); !s.ok()) return s;
-  const cl_int m = mode == Representative::kQuadric ? 0 : 1;
+  const cl_int m = mode == Representative::kQuadric ? QC_SOLVE_QUADRIC : QC_SOLVE_MEAN;
   if (Status s = q_->set_args(solve_cells_.get(), quadrics->mem.get(), sums_.mem.get(),
                               sorted_keys->mem.get(), cl_uint(nc), g, solve_params_.mem.get(),
                               box_.mem.get(), m, reps_.mem.get(), errors_.mem.get());

@@ -99,7 +99,7 @@ class Device {
   // The mesh's positions as the shaders read them (shaders/common.glsl
   // qc_position): one buffer, or the window table.
   void set_positions(QcVkPush* pc) const {
-    pc->buf[0] = window_vertices_ ? window_table_.address : positions_.address;
+    pc->buf[QC_BUF_POSITIONS] = window_vertices_ ? window_table_.address : positions_.address;
     pc->grid.position_windows = window_vertices_;
   }
   const Buffer& indices() const { return indices_; }
@@ -137,7 +137,7 @@ class Device {
 
  private:
   // An exclusive scan's runs (scan.comp): values per invocation.
-  static constexpr uint32_t kScanRun = 64;
+  static constexpr uint32_t kScanRun = QC_VK_SCAN_RUN;
 
   bool import_host(Buffer* b, const void* p, size_t bytes);
   void release_windows();

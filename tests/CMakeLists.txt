@@ -22,11 +22,15 @@ set(QC_TEST_CACHES
   "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/opencl-cache/pocl|QUADCELL_CL_CACHE_DIR=${CMAKE_BINARY_DIR}/opencl-cache/quadcell|MESA_SHADER_CACHE_DIR=${CMAKE_BINARY_DIR}/vulkan-cache/mesa|QUADCELL_VK_CACHE_DIR=${CMAKE_BINARY_DIR}/vulkan-cache/quadcell")
 
 # test_support.cpp once, for every test executable (including the OpenCL and
-# Vulkan ones in tests/*.cmake).
+# Vulkan ones in tests/*.cmake). In the sanitizer build its list of the
+# backends to run (test::built_backends) is the reference alone.
 add_library(qc_test_support STATIC test_support.cpp)
 target_include_directories(qc_test_support PUBLIC ${PROJECT_SOURCE_DIR}/tests)
 target_link_libraries(qc_test_support PUBLIC quadcell_internals GTest::gtest PRIVATE ZLIB::ZLIB)
 target_compile_definitions(qc_test_support PRIVATE ${QC_TEST_DEFS})
+if(QUADCELL_SANITIZE)
+  target_compile_definitions(qc_test_support PRIVATE QC_TEST_CPU_ONLY)
+endif()
 add_dependencies(qc_test_support quadcell)
 
 # qc_add_test(name LABELS l1 [l2...] SOURCES a.cpp [b.cpp...])
@@ -47,6 +51,75 @@ function(qc_add_test name)
     set(labels asan)
   endif()
   gtest_discover_tests(${name} PROPERTIES LABELS "${labels}" DISCOVERY_TIMEOUT 60)
+endfunction()
+
+# qc_add_backend_test(name BACKENDS b1 [b2...] SOURCES a.cpp [b.cpp...])
+# One executable whose tests take the backend as their parameter and name it
+# at the start of the parameter (<suite>.<test>/<backend>, or
+# /<backend>_<more>), built once and run on each listed backend this build
+# has: per backend, gtest_discover_tests with a filter on that name makes one
+# ctest entry per test, labelled by the backend, so `ctest -L opencl` runs
+# exactly the OpenCL cases. Tests that take no backend go with the first
+# listed (all but the other backends' cases). Per backend also
+# <name>.<backend>.one_process: all its cases in one process, since ctest
+# gives every case a process of its own and state a backend keeps between
+# calls would otherwise never meet the next case's mesh. Where Vulkan is
+# run, the binary has the validation layer on and fails a test it reports
+# on (vulkan_guard.cpp). The sanitizer build runs the reference only, its
+# entries labelled asan (GPU drivers' JITs in an ASan process are out of
+# scope). Names without the "# GetParam() = ..." gtest prints for a value
+# (NO_PRETTY_VALUES): the parameter's name says it.
+get_property(qc_have_opencl GLOBAL PROPERTY QUADCELL_HAVE_OPENCL)
+get_property(qc_have_vulkan GLOBAL PROPERTY QUADCELL_HAVE_VULKAN)
+function(qc_add_backend_test name)
+  cmake_parse_arguments(T "" "" "BACKENDS;SOURCES" ${ARGN})
+  set(run)
+  foreach(b ${T_BACKENDS})
+    if(b STREQUAL "cpu" OR (b STREQUAL "opencl" AND qc_have_opencl AND NOT QUADCELL_SANITIZE)
+       OR (b STREQUAL "vulkan" AND qc_have_vulkan AND NOT QUADCELL_SANITIZE))
+      list(APPEND run ${b})
+    endif()
+  endforeach()
+  if(NOT run)
+    return()
+  endif()
+  set(sources ${T_SOURCES} test_env.cpp)
+  set(env "${QC_TEST_CACHES}")
+  if("vulkan" IN_LIST run)
+    list(APPEND sources vulkan_guard.cpp)
+    set(env "QUADCELL_VK_VALIDATION=1|${QC_TEST_CACHES}")
+  endif()
+  add_executable(${name} ${sources})
+  target_link_libraries(${name} PRIVATE qc_test_support GTest::gtest_main Eigen3::Eigen nlohmann_json::nlohmann_json)
+  target_compile_definitions(${name} PRIVATE ${QC_TEST_DEFS} QC_TEST_ENV="${env}")
+  add_dependencies(${name} quadcell)
+  list(GET T_BACKENDS 0 first)
+  foreach(b ${run})
+    if(b STREQUAL first)
+      set(others ${T_BACKENDS})
+      list(REMOVE_ITEM others ${b})
+      set(filter "")
+      foreach(o ${others})
+        list(APPEND filter "*/${o}" "*/${o}_*")
+      endforeach()
+      list(JOIN filter ":" filter)
+      if(filter)
+        set(filter "-${filter}")
+      else()
+        set(filter "*")
+      endif()
+    else()
+      set(filter "*/${b}:*/${b}_*")
+    endif()
+    set(label ${b})
+    if(QUADCELL_SANITIZE)
+      set(label asan)
+    endif()
+    gtest_discover_tests(${name} TEST_FILTER "${filter}" NO_PRETTY_VALUES
+                         PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
+    add_test(NAME ${name}.${b}.one_process COMMAND ${name} --gtest_filter=${filter})
+    set_tests_properties(${name}.${b}.one_process PROPERTIES LABELS ${label})
+  endforeach()
 endfunction()
 
 file(GLOB QC_TEST_LISTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)

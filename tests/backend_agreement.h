@@ -1,8 +1,8 @@
-// What the OpenCL and Vulkan suites share: running the tool with an
-// environment, running simplify() on a backend, and the agreement check
-// against the CPU reference (the same triangles in the same order,
-// positions within 1e-6 of the bbox diagonal and in practice bit-identical,
-// the same counts).
+// What the backend conformance suite and the backend-specific files share:
+// running the tool with an environment, running simplify() on a backend,
+// and the agreement checks against the CPU reference (the same triangles in
+// the same order, positions within 1e-6 of the bbox diagonal and in
+// practice bit-identical, the same counts; a stage's buffers).
 #pragma once
 
 #include <gtest/gtest.h>
@@ -219,20 +219,29 @@ inline void expect_accumulate_and_filter_matches(ComputeBackend& dev, const Mesh
   cells.quadrics.assign(cells.cell_count(), QcCellQuadric{});
   uint64_t zero_area = 0;
   TriangleCells t;
-  Status st = dev.begin_accumulate(cells);
-  ASSERT_TRUE(st.ok()) << st.message;
-  for (size_t first = 0; first < mesh.triangle_count(); first += chunk) {
-    const size_t n = std::min(chunk, mesh.triangle_count() - first);
-    st = dev.accumulate_and_filter(mesh, first, n, g, &cells, &zero_area, &t);
-    ASSERT_TRUE(st.ok()) << st.message;
-  }
-  st = dev.end_accumulate(&cells, &zero_area);
+  const Status st = accumulate_and_filter_all(dev, mesh, g, &cells, &zero_area, &t, chunk);
   ASSERT_TRUE(st.ok()) << st.message;
   EXPECT_EQ(ref_zero_area, zero_area);
   for (size_t i = 0; i < ref.cell_count(); ++i)
     for (int k = 0; k < QC_QUADRIC_TERMS; ++k) ASSERT_EQ(ref.quadrics[i].q[k], cells.quadrics[i].q[k]) << "cell " << i;
   ASSERT_EQ(ref_triangles.cells, t.cells);
   EXPECT_EQ(ref_triangles.dropped_degenerate, t.dropped_degenerate);
+}
+
+// dedupe_compact on `dev` gives the reference's buffers and counts, with
+// and without drop_opposite.
+inline void expect_dedupe_matches(const TriangleCells& t, size_t cell_count, ComputeBackend& dev) {
+  auto cpu = make_cpu_backend();
+  for (bool opp : {false, true}) {
+    CompactMesh ca, cc;
+    ASSERT_TRUE(cpu->dedupe_compact(t, cell_count, opp, &ca).ok());
+    const Status st = dev.dedupe_compact(t, cell_count, opp, &cc);
+    ASSERT_TRUE(st.ok()) << st.message;
+    EXPECT_EQ(ca.indices, cc.indices);
+    EXPECT_EQ(ca.vertex_cells, cc.vertex_cells);
+    EXPECT_EQ(ca.dropped_duplicate, cc.dropped_duplicate);
+    EXPECT_EQ(ca.dropped_opposite, cc.dropped_opposite);
+  }
 }
 
 // One backend serving meshes of growing and shrinking size in one process,

@@ -2,8 +2,8 @@
 #  - test_opencl: OpenCL against the CPU reference, stage by stage and end
 #    to end on tiny, bundled, shared and generated meshes, chunked inputs,
 #    and the failure paths;
-#  - test_pipeline_opencl: every pipeline test (pipeline_test.cpp) again on
-#    the OpenCL backend.
+#  - every pipeline test on the OpenCL backend is in test_pipeline
+#    (tests/pipeline.cmake), labelled `opencl`.
 # PoCL's kernel cache and quadcell's program-binary cache live in the build
 # tree (QC_TEST_CACHES, tests/CMakeLists.txt).
 # Not run under the sanitizers: PoCL's JIT in an ASan process is out of scope.
@@ -18,11 +18,10 @@ if(qc_have_opencl AND NOT QUADCELL_SANITIZE)
     gtest_discover_tests(${name} TEST_PREFIX "${T_PREFIX}" PROPERTIES LABELS opencl DISCOVERY_TIMEOUT 60)
   endfunction()
   qc_add_opencl_test(test_opencl SOURCES opencl_test.cpp)
-  qc_add_opencl_test(test_pipeline_opencl PREFIX "opencl." SOURCES pipeline_test.cpp DEFINES QC_TEST_BACKEND_OPENCL)
   # Each binary's cases again in one process: ctest gives every case a
   # process of its own, so state the backend keeps between calls would
   # otherwise never meet the next case's mesh.
-  foreach(t test_opencl test_pipeline_opencl)
+  foreach(t test_opencl)
     add_test(NAME ${t}.one_process COMMAND ${t})
     set_tests_properties(${t}.one_process PROPERTIES LABELS opencl)
   endforeach()

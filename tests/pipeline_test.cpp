@@ -1,5 +1,8 @@
-// The reference pipeline on tiny hand-built meshes, with exact expected
-// output buffers, plus the invariants every run must keep.
+// The pipeline on tiny hand-built meshes, with exact expected output
+// buffers, plus the invariants every run must keep: every test on every
+// backend this build has (Backends/Pipeline.<test>/<backend>; ctest labels
+// each by its backend, tests/pipeline.cmake), since the expected buffers are
+// the reference's and each backend must give them.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -11,6 +14,7 @@
 #include "core/grid.h"
 #include "cpu/stages.h"
 #include "test_meshes.h"
+#include "test_support.h"
 
 namespace qc {
 namespace {
@@ -18,36 +22,38 @@ namespace {
 using test::make_mesh;
 using test::plane_grid;
 
-// The backend every test here runs on: this file is built twice, as
-// test_pipeline (cpu), test_pipeline_opencl (tests/opencl.cmake) and
-// test_pipeline_vulkan (tests/vulkan.cmake), so every pipeline test runs on every backend.
-#if defined(QC_TEST_BACKEND_VULKAN)
-constexpr Backend kTestBackend = Backend::kVulkan;
-#elif defined(QC_TEST_BACKEND_OPENCL)
-constexpr Backend kTestBackend = Backend::kOpenCL;
-#else
-constexpr Backend kTestBackend = Backend::kCpu;
-#endif
+// The backend under test is the parameter; a built backend with no device
+// here skips (test::unavailable says why).
+class Pipeline : public ::testing::TestWithParam<Backend> {
+ protected:
+  void SetUp() override {
+    if (const std::string why = test::unavailable(GetParam()); !why.empty()) GTEST_SKIP() << why;
+  }
 
-SimplifyOptions grid_options(uint32_t n) {
-  SimplifyOptions o;
-  o.grid = n;
-  o.backend = kTestBackend;
-  return o;
-}
+  SimplifyOptions grid_options(uint32_t n) const {
+    SimplifyOptions o;
+    o.grid = n;
+    o.backend = GetParam();
+    return o;
+  }
 
-Mesh run(const Mesh& in, const SimplifyOptions& options, SimplifyStats* stats = nullptr) {
-  SimplifyOptions o = options;
-  if (o.backend == Backend::kCpu) o.backend = kTestBackend;
-  Mesh out;
-  SimplifyStats s;
-  Status st = simplify(in, o, &out, &s);
-  EXPECT_TRUE(st.ok()) << st.message;
-  if (stats) *stats = s;
-  return out;
-}
+  // Options that name no backend (the default, the reference) run on the
+  // one under test.
+  Mesh run(const Mesh& in, const SimplifyOptions& options, SimplifyStats* stats = nullptr) const {
+    SimplifyOptions o = options;
+    if (o.backend == Backend::kCpu) o.backend = GetParam();
+    Mesh out;
+    SimplifyStats s;
+    Status st = simplify(in, o, &out, &s);
+    EXPECT_TRUE(st.ok()) << st.message;
+    if (stats) *stats = s;
+    return out;
+  }
+};
 
-TEST(Pipeline, TriangleSpanningThreeCellsIsKeptExactly) {
+INSTANTIATE_TEST_SUITE_P(Backends, Pipeline, ::testing::ValuesIn(test::built_backends()), test::backend_param_name);
+
+TEST_P(Pipeline, TriangleSpanningThreeCellsIsKeptExactly) {
   const Mesh in = make_mesh({0, 0, 0, 1, 0, 0, 0, 1, 0}, {0, 1, 2});
   SimplifyStats s;
   const Mesh out = run(in, grid_options(2), &s);
@@ -59,7 +65,7 @@ TEST(Pipeline, TriangleSpanningThreeCellsIsKeptExactly) {
   EXPECT_EQ(s.grid[2], 1u);
 }
 
-TEST(Pipeline, OutputVerticesFollowCellOrderAndTrianglesKeepInputCorners) {
+TEST_P(Pipeline, OutputVerticesFollowCellOrderAndTrianglesKeepInputCorners) {
   // Same triangle, corners listed starting from the vertex in the last cell:
   // the output keeps that corner order, vertices are renumbered by cell key.
   const Mesh in = make_mesh({0, 1, 0, 0, 0, 0, 1, 0, 0}, {0, 1, 2});
@@ -69,7 +75,7 @@ TEST(Pipeline, OutputVerticesFollowCellOrderAndTrianglesKeepInputCorners) {
   EXPECT_EQ(out.positions, (std::vector<float>{0, 0, 0, 1, 0, 0, 0, 1, 0}));
 }
 
-TEST(Pipeline, QuadSpanningTwoCellsCollapsesToNothing) {
+TEST_P(Pipeline, QuadSpanningTwoCellsCollapsesToNothing) {
   // Unit square, grid 2 along x only occupies cells (0,*) and (1,*)... make
   // it thin in y so both y-rows fall in one cell row: two cells in all.
   const Mesh in = make_mesh({0, 0, 0, 1, 0, 0, 1, 0.1f, 0, 0, 0.1f, 0}, {0, 1, 2, 0, 2, 3});
@@ -88,7 +94,7 @@ TEST(Pipeline, QuadSpanningTwoCellsCollapsesToNothing) {
   EXPECT_EQ(s.dropped_degenerate, 3u);
 }
 
-TEST(Pipeline, SingleCellDropsEverything) {
+TEST_P(Pipeline, SingleCellDropsEverything) {
   const Mesh in = plane_grid(4);
   SimplifyStats s;
   const Mesh out = run(in, grid_options(1), &s);
@@ -97,7 +103,7 @@ TEST(Pipeline, SingleCellDropsEverything) {
   EXPECT_EQ(s.dropped_degenerate, in.triangle_count());
 }
 
-TEST(Pipeline, AllDegenerateInput) {
+TEST_P(Pipeline, AllDegenerateInput) {
   // Repeated indices and collinear corners only.
   const Mesh in = make_mesh({0, 0, 0, 1, 0, 0, 2, 0, 0, 0, 1, 0}, {0, 0, 1, 0, 1, 2, 3, 3, 3});
   SimplifyStats s;
@@ -109,7 +115,7 @@ TEST(Pipeline, AllDegenerateInput) {
   EXPECT_EQ(s.dropped_degenerate, 2u);
 }
 
-TEST(Pipeline, EmptyInput) {
+TEST_P(Pipeline, EmptyInput) {
   Mesh in;
   SimplifyStats s;
   const Mesh out = run(in, grid_options(8), &s);
@@ -118,7 +124,7 @@ TEST(Pipeline, EmptyInput) {
   EXPECT_EQ(s.input_triangles, 0u);
 }
 
-TEST(Pipeline, DuplicateWithSameWindingIsDroppedOppositeIsKept) {
+TEST_P(Pipeline, DuplicateWithSameWindingIsDroppedOppositeIsKept) {
   // Two copies of one triangle, slightly offset (same cells), one rotated,
   // then a reversed copy: a thin two-sided sheet.
   const Mesh in = make_mesh(
@@ -138,7 +144,7 @@ TEST(Pipeline, DuplicateWithSameWindingIsDroppedOppositeIsKept) {
   EXPECT_EQ(s.dropped_opposite, 1u);
 }
 
-TEST(Pipeline, FineGridKeepsEveryTriangle) {
+TEST_P(Pipeline, FineGridKeepsEveryTriangle) {
   const Mesh in = plane_grid(6);
   SimplifyStats s;
   const Mesh out = run(in, grid_options(1024), &s);
@@ -154,7 +160,7 @@ TEST(Pipeline, FineGridKeepsEveryTriangle) {
   }
 }
 
-TEST(Pipeline, PlaneStaysInPlaneWithEveryRepresentative) {
+TEST_P(Pipeline, PlaneStaysInPlaneWithEveryRepresentative) {
   const Mesh in = plane_grid(16);
   for (auto rep : {Representative::kQuadric, Representative::kMean, Representative::kVertex}) {
     SimplifyOptions o = grid_options(4);
@@ -167,7 +173,7 @@ TEST(Pipeline, PlaneStaysInPlaneWithEveryRepresentative) {
   }
 }
 
-TEST(Pipeline, VertexRepresentativeIsAnInputVertex) {
+TEST_P(Pipeline, VertexRepresentativeIsAnInputVertex) {
   // A bent sheet: the vertex mode must pick input vertices only.
   Mesh in = plane_grid(8);
   for (size_t v = 0; v < in.vertex_count(); ++v) in.positions[3 * v + 2] = 0.1f * in.positions[3 * v] * in.positions[3 * v];
@@ -182,7 +188,7 @@ TEST(Pipeline, VertexRepresentativeIsAnInputVertex) {
   }
 }
 
-TEST(Pipeline, UnreferencedVerticesDoNotStretchTheGrid) {
+TEST_P(Pipeline, UnreferencedVerticesDoNotStretchTheGrid) {
   Mesh in = make_mesh({0, 0, 0, 1, 0, 0, 0, 1, 0, 100, 100, 100}, {0, 1, 2});
   SimplifyStats s;
   const Mesh out = run(in, grid_options(2), &s);
@@ -191,7 +197,7 @@ TEST(Pipeline, UnreferencedVerticesDoNotStretchTheGrid) {
   EXPECT_EQ(s.occupied_cells, 3u);
 }
 
-TEST(Pipeline, BadIndexIsAnError) {
+TEST_P(Pipeline, BadIndexIsAnError) {
   Mesh in = make_mesh({0, 0, 0, 1, 0, 0, 0, 1, 0}, {0, 1, 7});
   Mesh out;
   Status s = simplify(in, grid_options(2), &out, nullptr);
@@ -199,7 +205,7 @@ TEST(Pipeline, BadIndexIsAnError) {
   EXPECT_NE(s.message.find("vertex 7"), std::string::npos) << s.message;
 }
 
-TEST(Pipeline, NonFiniteCoordinateIsAnError) {
+TEST_P(Pipeline, NonFiniteCoordinateIsAnError) {
   Mesh in = make_mesh({0, 0, 0, 1, 0, 0, 0, NAN, 0}, {0, 1, 2});
   Mesh out;
   Status s = simplify(in, grid_options(2), &out, nullptr);
@@ -207,7 +213,7 @@ TEST(Pipeline, NonFiniteCoordinateIsAnError) {
   EXPECT_NE(s.message.find("vertex 2"), std::string::npos) << s.message;
 }
 
-TEST(Pipeline, BadOptionsAreErrors) {
+TEST_P(Pipeline, BadOptionsAreErrors) {
   const Mesh in = plane_grid(2);
   Mesh out;
   SimplifyOptions o;  // no size
@@ -220,9 +226,12 @@ TEST(Pipeline, BadOptionsAreErrors) {
 
 // Asking for Vulkan gives its result where the backend is built (the test
 // machines have lavapipe), and a kUnsupported that names it where it is not.
-TEST(Pipeline, VulkanIsServedOrUnsupported) {
+// Once, not per backend: it names its backends itself (label cpu; with the
+// validation layer on where Vulkan is built, as the Vulkan tests run).
+TEST(PipelineRequest, VulkanIsServedOrUnsupported) {
   const Mesh in = plane_grid(2);
-  SimplifyOptions o = grid_options(4);
+  SimplifyOptions o;
+  o.grid = 4;
   o.backend = Backend::kVulkan;
   Mesh out;
   const Status s = simplify(in, o, &out, nullptr);
@@ -242,7 +251,7 @@ TEST(Pipeline, VulkanIsServedOrUnsupported) {
 // A closed bumpy sphere: the workhorse for invariants.
 Mesh sphere(int n_lat, int n_lon) { return test::uv_sphere(n_lat, n_lon); }
 
-TEST(Pipeline, ChunkSizeDoesNotChangeTheResult) {
+TEST_P(Pipeline, ChunkSizeDoesNotChangeTheResult) {
   const Mesh in = sphere(40, 80);
   SimplifyOptions o = grid_options(12);
   const Mesh ref = run(in, o);
@@ -254,7 +263,7 @@ TEST(Pipeline, ChunkSizeDoesNotChangeTheResult) {
   }
 }
 
-TEST(Pipeline, QuadricSumsDoNotDependOnTriangleOrder) {
+TEST_P(Pipeline, QuadricSumsDoNotDependOnTriangleOrder) {
   // Fixed-point sums are associative: shuffled triangles give the same bits.
   const Mesh in = sphere(30, 60);
   Mesh shuffled = in;
@@ -267,7 +276,7 @@ TEST(Pipeline, QuadricSumsDoNotDependOnTriangleOrder) {
   Status st;
   std::unique_ptr<ComputeBackend> dev = make_backend(grid_options(10), &st);
   ASSERT_TRUE(dev) << st.message;
-  EXPECT_STREQ(dev->name(), backend_name(kTestBackend));
+  EXPECT_STREQ(dev->name(), backend_name(GetParam()));
   auto cells_of = [&dev](const Mesh& m) {
     MeshBounds b = compute_bounds(m, Weight::kArea);
     GridSpec g = make_grid(b, 10, m.vertex_count(), Weight::kArea);
@@ -275,9 +284,8 @@ TEST(Pipeline, QuadricSumsDoNotDependOnTriangleOrder) {
     EXPECT_TRUE(dev->bin_vertices(m, b.referenced.data(), g, &cells).ok());
     cells.quadrics.assign(cells.cell_count(), QcCellQuadric{});
     uint64_t zero_area = 0;
-    EXPECT_TRUE(dev->begin_accumulate(cells).ok());
-    EXPECT_TRUE(dev->accumulate_quadrics(m, 0, m.triangle_count(), g, &cells, &zero_area).ok());
-    EXPECT_TRUE(dev->end_accumulate(&cells, &zero_area).ok());
+    const Status acc = test::accumulate_all(*dev, m, g, &cells, &zero_area);
+    EXPECT_TRUE(acc.ok()) << acc.message;
     EXPECT_EQ(zero_area, 0u);
     return cells;
   };
@@ -316,7 +324,7 @@ void check_invariants(const Mesh& in, const Mesh& out, const SimplifyStats& s) {
   (void)in;
 }
 
-TEST(Pipeline, InvariantsOnASphereAtManyGrids) {
+TEST_P(Pipeline, InvariantsOnASphereAtManyGrids) {
   const Mesh in = sphere(60, 120);
   for (uint32_t n : {1u, 2u, 3u, 5u, 8u, 13u, 32u, 100u, 4096u, QC_MAX_GRID})
     for (auto rep : {Representative::kQuadric, Representative::kMean, Representative::kVertex}) {
@@ -331,7 +339,7 @@ TEST(Pipeline, InvariantsOnASphereAtManyGrids) {
     }
 }
 
-TEST(Pipeline, TargetTrianglesWithinFivePercent) {
+TEST_P(Pipeline, TargetTrianglesWithinFivePercent) {
   const Mesh in = sphere(200, 400);  // ~160k triangles
   for (uint64_t target : {200u, 1000u, 5000u, 40000u}) {
     SimplifyOptions o;
@@ -344,7 +352,7 @@ TEST(Pipeline, TargetTrianglesWithinFivePercent) {
   }
 }
 
-TEST(Pipeline, RatioIsATargetFraction) {
+TEST_P(Pipeline, RatioIsATargetFraction) {
   const Mesh in = sphere(100, 200);
   SimplifyOptions o;
   o.ratio = 0.05;
@@ -353,7 +361,7 @@ TEST(Pipeline, RatioIsATargetFraction) {
   EXPECT_NEAR(double(out.triangle_count()), target, 0.05 * target);
 }
 
-TEST(Pipeline, UnreachableTargetSaysSoAndReturnsTheClosest) {
+TEST_P(Pipeline, UnreachableTargetSaysSoAndReturnsTheClosest) {
   const Mesh in = sphere(20, 40);
   SimplifyOptions o;
   o.target_triangles = 2 * in.triangle_count();
@@ -367,7 +375,7 @@ TEST(Pipeline, UnreachableTargetSaysSoAndReturnsTheClosest) {
   EXPECT_FALSE(s.target_met);
 }
 
-TEST(Pipeline, TargetErrorIsMetByTheCoarsestGrid) {
+TEST_P(Pipeline, TargetErrorIsMetByTheCoarsestGrid) {
   const Mesh in = sphere(80, 160);
   for (double e : {0.02, 0.005}) {
     SimplifyOptions o;
@@ -392,7 +400,7 @@ TEST(Pipeline, TargetErrorIsMetByTheCoarsestGrid) {
 // triangles, (2,0) and (0,2) one, (1,1) six, (2,1) and (1,2) three, (2,2)
 // two. Each output attribute is its cell's weighted mean, worked out below
 // from n = (x, -y, 2), uv = (x/2, y^2/4), colour = (x/2, y/2, 1 - (x+y)/4, 1).
-TEST(Pipeline, AttributesAreAreaWeightedCellMeans) {
+TEST_P(Pipeline, AttributesAreAreaWeightedCellMeans) {
   Mesh in = plane_grid(2);
   for (size_t v = 0; v < in.vertex_count(); ++v) {
     const float x = in.positions[3 * v], y = in.positions[3 * v + 1];

@@ -1,5 +1,7 @@
 #include "test_support.h"
 
+#include "backends/registry.h"
+
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <zlib.h>
@@ -126,6 +128,88 @@ std::string gzip_bytes(const std::string& data) {
   out.resize(zs.total_out);
   deflateEnd(&zs);
   return out;
+}
+
+ScopedEnv::ScopedEnv(const char* name, const std::string& value) : name_(name) {
+  if (const char* old = std::getenv(name)) old_ = old, had_ = true;
+  ::setenv(name, value.c_str(), 1);
+}
+
+ScopedEnv::~ScopedEnv() {
+  if (had_)
+    ::setenv(name_, old_.c_str(), 1);
+  else
+    ::unsetenv(name_);
+}
+
+std::vector<Backend> built_backends() {
+  std::vector<Backend> out = {Backend::kCpu};
+#ifndef QC_TEST_CPU_ONLY
+#ifdef QUADCELL_HAVE_OPENCL
+  out.push_back(Backend::kOpenCL);
+#endif
+#ifdef QUADCELL_HAVE_VULKAN
+  out.push_back(Backend::kVulkan);
+#endif
+#endif
+  return out;
+}
+
+std::vector<Backend> device_backends() {
+  std::vector<Backend> out = built_backends();
+  out.erase(out.begin());
+  return out;
+}
+
+std::string unavailable(Backend b) {
+  SimplifyOptions o;
+  o.backend = b;
+  Status s;
+  if (make_backend(o, &s)) return "";
+  return std::string(backend_name(b)) + " backend unavailable here: " + s.message;
+}
+
+std::string backend_param_name(const ::testing::TestParamInfo<Backend>& info) { return backend_name(info.param); }
+
+namespace {
+// `what` of [first, first + count) when `s` failed, else `s`.
+Status at_chunk(Status s, const char* what, size_t first, size_t count) {
+  if (s.ok()) return s;
+  s.message = std::string(what) + " [" + std::to_string(first) + ", " + std::to_string(first + count) + "): " + s.message;
+  return s;
+}
+}  // namespace
+
+Status accumulate_all(ComputeBackend& dev, const MeshView& mesh, const GridSpec& grid, CellTable* cells,
+                      uint64_t* zero_area, size_t chunk) {
+  if (Status s = dev.begin_accumulate(*cells); !s.ok()) return at_chunk(s, "begin_accumulate", 0, 0);
+  for (size_t first = 0; first < mesh.triangle_count; first += chunk) {
+    const size_t n = std::min(chunk, mesh.triangle_count - first);
+    if (Status s = dev.accumulate_quadrics(mesh, first, n, grid, cells, zero_area); !s.ok())
+      return at_chunk(s, "accumulate_quadrics", first, n);
+  }
+  return at_chunk(dev.end_accumulate(cells, zero_area), "end_accumulate", 0, mesh.triangle_count);
+}
+
+Status remap_all(ComputeBackend& dev, const MeshView& mesh, const CellTable& cells, TriangleCells* out,
+                 size_t chunk) {
+  for (size_t first = 0; first < mesh.triangle_count; first += chunk) {
+    const size_t n = std::min(chunk, mesh.triangle_count - first);
+    if (Status s = dev.remap_filter_triangles(mesh, first, n, cells, out); !s.ok())
+      return at_chunk(s, "remap_filter_triangles", first, n);
+  }
+  return Status::success();
+}
+
+Status accumulate_and_filter_all(ComputeBackend& dev, const MeshView& mesh, const GridSpec& grid,
+                                 CellTable* cells, uint64_t* zero_area, TriangleCells* out, size_t chunk) {
+  if (Status s = dev.begin_accumulate(*cells); !s.ok()) return at_chunk(s, "begin_accumulate", 0, 0);
+  for (size_t first = 0; first < mesh.triangle_count; first += chunk) {
+    const size_t n = std::min(chunk, mesh.triangle_count - first);
+    if (Status s = dev.accumulate_and_filter(mesh, first, n, grid, cells, zero_area, out); !s.ok())
+      return at_chunk(s, "accumulate_and_filter", first, n);
+  }
+  return at_chunk(dev.end_accumulate(cells, zero_area), "end_accumulate", 0, mesh.triangle_count);
 }
 
 }  // namespace qc::test

@@ -1,11 +1,17 @@
 // Helpers shared by the test executables: where data lives, temporary
-// folders, running the tool, reading and writing files.
+// folders, running the tool, reading and writing files, the backends a test
+// binary runs on, and the accumulate / remap stage calls.
 #pragma once
 
+#include <gtest/gtest.h>
 #include <quadcell/quadcell.h>
 
+#include <cstddef>
+#include <cstdint>
 #include <string>
 #include <vector>
+
+#include "pipeline/backend.h"
 
 namespace qc::test {
 
@@ -34,5 +40,56 @@ std::string slurp(const std::string& path);
 void spit(const std::string& path, const std::string& bytes);
 // `data` as one gzip member (fails the test if zlib does).
 std::string gzip_bytes(const std::string& data);
+
+// Sets an environment variable for one scope (a backend reads its limits
+// from the environment when it makes a buffer).
+class ScopedEnv {
+ public:
+  ScopedEnv(const char* name, const std::string& value);
+  ~ScopedEnv();
+  ScopedEnv(const ScopedEnv&) = delete;
+  ScopedEnv& operator=(const ScopedEnv&) = delete;
+
+ private:
+  const char* name_;
+  std::string old_;
+  bool had_ = false;
+};
+
+// ---------------------------------------------------------------- backends
+// The backends this build has: the reference first, then OpenCL and Vulkan
+// where built. The sanitizer build lists the reference only (GPU drivers'
+// JITs in an ASan process are out of scope).
+std::vector<Backend> built_backends();
+// built_backends() less the reference: what is compared against it.
+std::vector<Backend> device_backends();
+// Why `b` cannot run here, or "" when it can (the reference always can; a
+// device backend when a device answers). A test on a backend that cannot
+// run skips with this reason, never passes with no checks.
+std::string unavailable(Backend b);
+// A gtest parameter name: the backend's name ("cpu", "opencl", "vulkan").
+// tests/CMakeLists.txt labels each discovered test by it.
+std::string backend_param_name(const ::testing::TestParamInfo<Backend>& info);
+
+// ---------------------------------------------------------------- stage calls
+// The only places the tests call a backend's accumulate and remap stages
+// (begin_accumulate, accumulate_quadrics, end_accumulate,
+// accumulate_and_filter, remap_filter_triangles), so a change to that
+// interface changes these and nothing else. Each runs the stage over the
+// whole mesh in `chunk`-triangle calls (as the pipeline's chunks) and
+// returns the first failure, its message naming the stage and the chunk.
+//
+// One accumulation: the triangles' quadrics added to cells->quadrics (which
+// holds cell_count() entries: zeros, or sums to add to), the zero-area count
+// to *zero_area.
+Status accumulate_all(ComputeBackend& dev, const MeshView& mesh, const GridSpec& grid, CellTable* cells,
+                      uint64_t* zero_area, size_t chunk = SIZE_MAX);
+// The triangles mapped to cell triples, appended to `out`.
+Status remap_all(ComputeBackend& dev, const MeshView& mesh, const CellTable& cells, TriangleCells* out,
+                 size_t chunk = SIZE_MAX);
+// Both in one accumulation, through accumulate_and_filter.
+Status accumulate_and_filter_all(ComputeBackend& dev, const MeshView& mesh, const GridSpec& grid,
+                                 CellTable* cells, uint64_t* zero_area, TriangleCells* out,
+                                 size_t chunk = SIZE_MAX);
 
 }  // namespace qc::test

@@ -5,8 +5,8 @@
 #    end on tiny, bundled, shared and generated meshes (1M at several grids
 #    and every representative; a mesh whose buffers pass lavapipe's 128 MiB
 #    maxStorageBufferRange), and the failure paths;
-#  - test_pipeline_vulkan: every pipeline test (pipeline_test.cpp) again on
-#    the Vulkan backend.
+#  - every pipeline test on the Vulkan backend is in test_pipeline
+#    (tests/pipeline.cmake), labelled `vulkan`, with the validation layer on.
 # Mesa's shader cache and quadcell's pipeline cache live in the build tree
 # (QC_TEST_CACHES, tests/CMakeLists.txt).
 get_property(qc_have_vulkan GLOBAL PROPERTY QUADCELL_HAVE_VULKAN)
@@ -21,13 +21,9 @@ if(qc_have_vulkan AND NOT QUADCELL_SANITIZE)
     gtest_discover_tests(${name} TEST_PREFIX "${T_PREFIX}" PROPERTIES LABELS vulkan DISCOVERY_TIMEOUT 60)
   endfunction()
   qc_add_vulkan_test(test_vulkan SOURCES vulkan_test.cpp)
-
-  # pipeline_test.cpp again, on this backend (QC_TEST_BACKEND_VULKAN).
-  set(qc_pipeline_src ${CMAKE_CURRENT_SOURCE_DIR}/pipeline_test.cpp)
-  qc_add_vulkan_test(test_pipeline_vulkan PREFIX "vulkan." SOURCES ${qc_pipeline_src} DEFINES QC_TEST_BACKEND_VULKAN)
   # Each binary's cases again in one process (as for OpenCL): state the
   # backend keeps between calls meets every later case's mesh.
-  foreach(t test_vulkan test_pipeline_vulkan)
+  foreach(t test_vulkan)
     add_test(NAME ${t}.one_process COMMAND ${t})
     set_tests_properties(${t}.one_process PROPERTIES LABELS vulkan)
   endforeach()

@@ -1,9 +1,11 @@
-// The OpenCL backend against the CPU reference: the same triangles in the
-// same order, positions within 1e-6 of the bbox diagonal (in practice equal),
-// the same counts; stage by stage, the same buffers (quadrics bit for bit,
-// with private tables and with atomics); chunked inputs (a forced small
-// largest allocation) equal to unchunked; and the failure paths: bad device,
-// kernel build errors, no platform.
+// What only the OpenCL backend has (what every device backend shares is in
+// backend_conformance_test.cpp): a backend prepared before the first
+// simplify, its kernel files' build failures and start-up report, the ICD
+// loader finding no platform; chunked inputs under a forced small largest
+// allocation (QUADCELL_CL_MAX_ALLOC) equal to unchunked; and its dedupe
+// table in its three forms (device_forms.h): PoCL's basic device taking the
+// small dedupes, the table's probing away from a shared smallest cell, and
+// the 8-bit epochs that spare clearing the table between calls.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -18,75 +20,26 @@
 #include "cpu/stages.h"
 #include "opencl/opencl_backend.h"
 #include "backend_agreement.h"
+#include "device_forms.h"
 #include "test_support.h"
 
 namespace qc {
 namespace {
 
-// Sets an environment variable for one scope.
-class ScopedEnv {
- public:
-  ScopedEnv(const char* name, const std::string& value) : name_(name) {
-    if (const char* old = std::getenv(name)) old_ = old, had_ = true;
-    setenv(name, value.c_str(), 1);
-  }
-  ~ScopedEnv() {
-    if (had_)
-      setenv(name_, old_.c_str(), 1);
-    else
-      unsetenv(name_);
-  }
-
- private:
-  const char* name_;
-  std::string old_;
-  bool had_ = false;
-};
-
-
+using test::expect_dedupe_matches;
 using test::generated;
 using test::grid;
 using test::kReps;
 using test::rep_name;
 using test::run_tool_env;
+using test::ScopedEnv;
 using test::shuffled;
-using test::expect_accumulate_and_filter_matches;
-using test::with_zero_area_triangles;
 
 SimplifyStats expect_same(const Mesh& in, const SimplifyOptions& o, const std::string& what) {
   return test::expect_same_as_cpu(Backend::kOpenCL, in, o, what);
 }
 
 // ------------------------------------------------------------------ devices
-
-TEST(OpenCL, DevicesAreListed) {
-  std::string text;
-  Status s = ocl::describe_devices(&text);
-  ASSERT_TRUE(s.ok()) << s.message;
-  EXPECT_NE(text.find("device 0:"), std::string::npos) << text;
-  EXPECT_NE(text.find("max allocation"), std::string::npos) << text;
-}
-
-TEST(OpenCL, BadDeviceIsOneClearError) {
-  Mesh in = generated(1000);
-  SimplifyOptions o = grid(8);
-  o.backend = Backend::kOpenCL;
-  o.device = "no-such-device-xyz";
-  Mesh out;
-  Status s = simplify(in, o, &out, nullptr);
-  EXPECT_EQ(s.code, StatusCode::kInvalidArgument);
-  EXPECT_NE(s.message.find("no device matches 'no-such-device-xyz'"), std::string::npos) << s.message;
-  o.device = "99";
-  s = simplify(in, o, &out, nullptr);
-  EXPECT_EQ(s.code, StatusCode::kInvalidArgument);
-  EXPECT_NE(s.message.find("no device 99"), std::string::npos) << s.message;
-  // By index and by name substring, the same device works.
-  o.device = "0";
-  EXPECT_TRUE(simplify(in, o, &out, nullptr).ok());
-  o.device = "pthread";
-  s = simplify(in, o, &out, nullptr);
-  EXPECT_TRUE(s.ok()) << s.message;
-}
 
 TEST(OpenCL, PreparedBackendServesTheNextSimplify) {
   SimplifyOptions o = grid(8);
@@ -167,66 +120,6 @@ TEST(OpenCL, StartupIsReported) {
   EXPECT_GT(r.context_seconds, 0.0);
 }
 
-// ------------------------------------------------------------------ tiny meshes
-
-TEST(OpenCLAgreement, TinyMeshes) { test::expect_tiny_meshes_agree(Backend::kOpenCL); }
-
-// A backend reused for meshes of growing and shrinking size, in one process.
-TEST(OpenCLAgreement, ReusedAcrossMeshesOfGrowingAndShrinkingSize) {
-  test::expect_reuse_across_meshes_agrees(Backend::kOpenCL);
-}
-
-// ------------------------------------------------------------------ real meshes
-
-std::vector<std::string> meshes() { return test::all_meshes(); }
-
-class OpenCLMeshes : public ::testing::TestWithParam<std::string> {};
-
-TEST_P(OpenCLMeshes, SameResultAsTheReference) {
-  const Mesh in = test::load(GetParam());
-  if (in.triangle_count() == 0) GTEST_SKIP() << "no triangles";
-  test::expect_real_mesh_agrees(Backend::kOpenCL, GetParam(), in);
-}
-
-using test::mesh_test_name;
-INSTANTIATE_TEST_SUITE_P(All, OpenCLMeshes, ::testing::ValuesIn(meshes()), mesh_test_name);
-
-// The backend is kept between simplify() calls (one idle backend per
-// runtime): a later call must give the reference's result for a mesh
-// rewritten in place (same addresses, same sizes, other geometry), so
-// nothing cached from the last call (mesh buffers, referenced bits, vertex
-// cells, the dedupe tables' epochs) may survive into the next as if valid.
-TEST(OpenCLAgreement, ReusedBackendForgetsTheLastCallsMesh) {
-  Mesh m = generated(20000);
-  const Mesh original = m;
-  for (int round = 0; round < 4; ++round) {
-    const float s = round % 2 ? -1.5f : 1.0f;
-    for (size_t i = 0; i < m.positions.size(); ++i) m.positions[i] = s * original.positions[i] + 0.25f * float(round);
-    if (round % 2) std::reverse(m.indices.begin(), m.indices.end());
-    expect_same(m, grid(40 + 7 * round, Representative::kQuadric), "round " + std::to_string(round));
-  }
-}
-
-// ------------------------------------------------------------------ generated, large
-
-TEST(OpenCLAgreement, Generated1M) {
-  const Mesh in = generated(1000000);
-  for (uint32_t n : {50u, 300u, 2000u})
-    for (auto r : kReps) expect_same(in, grid(n, r), "1M grid " + std::to_string(n) + " " + rep_name(r));
-  SimplifyOptions o;
-  o.target_triangles = in.triangle_count() / 100;
-  expect_same(in, o, "1M 1% target");
-}
-
-// 10M triangles: ~25 s for both backends on this 2-core machine.
-TEST(OpenCLAgreement, Generated10M) {
-  const Mesh in = generated(10000000);
-  for (auto r : kReps) expect_same(in, grid(400, r), std::string("10M grid 400 ") + rep_name(r));
-  SimplifyOptions o;
-  o.target_triangles = in.triangle_count() / 100;
-  expect_same(in, o, "10M 1% target");
-}
-
 // ------------------------------------------------------------------ chunked inputs
 
 TEST(OpenCLAgreement, ChunkedInputsEqualUnchunked) {
@@ -247,148 +140,6 @@ TEST(OpenCLAgreement, ChunkedInputsEqualUnchunked) {
   }
 }
 
-// ------------------------------------------------------------------ stage by stage
-
-// Every stage's buffers, on both backends, from the same inputs.
-void expect_same_stages(const Mesh& mesh, float resolution, ocl::Accumulation acc, size_t chunk) {
-  const MeshBounds b = compute_bounds(mesh, Weight::kArea);
-  const GridSpec g = make_grid(b, resolution, mesh.vertex_count(), Weight::kArea);
-  auto cpu = make_cpu_backend();
-  ocl::BackendConfig cfg;
-  cfg.accumulation = acc;
-  Status st;
-  auto cl = ocl::create_backend(cfg, &st);
-  ASSERT_TRUE(cl) << st.message;
-  CellTable a, c;
-  ASSERT_TRUE(cpu->bin_vertices(mesh, b.referenced.data(), g, &a).ok());
-  ASSERT_TRUE(cl->bin_vertices(mesh, b.referenced.data(), g, &c).ok());
-  ASSERT_EQ(a.keys, c.keys);
-  ASSERT_EQ(a.vertex_cell, c.vertex_cell);
-  a.quadrics.assign(a.cell_count(), QcCellQuadric{});
-  c.quadrics.assign(c.cell_count(), QcCellQuadric{});
-  uint64_t za = 0, zc = 0;
-  ASSERT_TRUE(cpu->begin_accumulate(a).ok());
-  st = cl->begin_accumulate(c);
-  ASSERT_TRUE(st.ok()) << st.message;
-  for (size_t first = 0; first < mesh.triangle_count(); first += chunk) {
-    const size_t n = std::min(chunk, mesh.triangle_count() - first);
-    ASSERT_TRUE(cpu->accumulate_quadrics(mesh, first, n, g, &a, &za).ok());
-    st = cl->accumulate_quadrics(mesh, first, n, g, &c, &zc);
-    ASSERT_TRUE(st.ok()) << st.message;
-  }
-  ASSERT_TRUE(cpu->end_accumulate(&a, &za).ok());
-  st = cl->end_accumulate(&c, &zc);
-  ASSERT_TRUE(st.ok()) << st.message;
-  if (acc != ocl::Accumulation::kAuto) {
-    EXPECT_EQ(cl->last_accumulation(), acc);
-  }
-  EXPECT_EQ(za, zc);
-  for (size_t i = 0; i < a.cell_count(); ++i)
-    for (int k = 0; k < QC_QUADRIC_TERMS; ++k) ASSERT_EQ(a.quadrics[i].q[k], c.quadrics[i].q[k]) << "cell " << i;
-  for (auto r : kReps) {
-    ASSERT_TRUE(cpu->solve_representatives(mesh, g, r, &a).ok());
-    ASSERT_TRUE(cl->solve_representatives(mesh, g, r, &c).ok());
-    for (size_t i = 0; i < a.cell_count(); ++i)
-      for (int k = 0; k < 4; ++k)
-        ASSERT_EQ(k < 3 ? a.position_sums[i].sum[k] : a.position_sums[i].count,
-                  k < 3 ? c.position_sums[i].sum[k] : c.position_sums[i].count);
-    ASSERT_EQ(a.representatives, c.representatives) << rep_name(r);
-    ASSERT_EQ(a.errors, c.errors) << rep_name(r);
-  }
-  TriangleCells ta, tc;
-  for (size_t first = 0; first < mesh.triangle_count(); first += chunk) {
-    const size_t n = std::min(chunk, mesh.triangle_count() - first);
-    ASSERT_TRUE(cpu->remap_filter_triangles(mesh, first, n, a, &ta).ok());
-    ASSERT_TRUE(cl->remap_filter_triangles(mesh, first, n, c, &tc).ok());
-  }
-  ASSERT_EQ(ta.cells, tc.cells);
-  EXPECT_EQ(ta.dropped_degenerate, tc.dropped_degenerate);
-  // Both in one pass: one kernel on the private tables of a CPU device,
-  // else the two calls.
-  EXPECT_EQ(cl->accumulates_while_filtering(), acc != ocl::Accumulation::kAtomic);
-  expect_accumulate_and_filter_matches(*cl, mesh, g, chunk, c, a, za, ta);
-  for (bool opp : {false, true}) {
-    CompactMesh ca, cc;
-    ASSERT_TRUE(cpu->dedupe_compact(ta, a.cell_count(), opp, &ca).ok());
-    ASSERT_TRUE(cl->dedupe_compact(ta, a.cell_count(), opp, &cc).ok());
-    EXPECT_EQ(ca.indices, cc.indices);
-    EXPECT_EQ(ca.vertex_cells, cc.vertex_cells);
-    EXPECT_EQ(ca.dropped_duplicate, cc.dropped_duplicate);
-    EXPECT_EQ(ca.dropped_opposite, cc.dropped_opposite);
-  }
-}
-
-TEST(OpenCLStages, BuffersEqualTheReference) {
-  const Mesh m = generated(200000, 2);
-  for (auto acc : {ocl::Accumulation::kPrivate, ocl::Accumulation::kAtomic})
-    for (float res : {3.0f, 37.5f, 600.0f}) expect_same_stages(m, res, acc, size_t(1) << 20);
-  // Chunked accumulation (the driver's chunks) adds to the sums.
-  expect_same_stages(m, 37.5f, ocl::Accumulation::kAuto, 7777);
-  // Shuffled triangles: contention spread everywhere, same bits.
-  expect_same_stages(shuffled(m, 9), 100.0f, ocl::Accumulation::kPrivate, size_t(1) << 20);
-  // Zero-area triangles among them, inside an item's range.
-  expect_same_stages(with_zero_area_triangles(m), 20.0f, ocl::Accumulation::kAuto, 7777);
-}
-
-// dedupe_compact against the reference with both inserts (the owned one
-// CPU devices use and the compare-and-swap one GPUs use).
-void expect_same_dedupe(const TriangleCells& t, size_t cell_count, ocl::OpenClBackend& cl) {
-  auto cpu = make_cpu_backend();
-  for (bool opp : {false, true}) {
-    CompactMesh ca, cc;
-    ASSERT_TRUE(cpu->dedupe_compact(t, cell_count, opp, &ca).ok());
-    const Status st = cl.dedupe_compact(t, cell_count, opp, &cc);
-    ASSERT_TRUE(st.ok()) << st.message;
-    EXPECT_EQ(ca.indices, cc.indices);
-    EXPECT_EQ(ca.vertex_cells, cc.vertex_cells);
-    EXPECT_EQ(ca.dropped_duplicate, cc.dropped_duplicate);
-    EXPECT_EQ(ca.dropped_opposite, cc.dropped_opposite);
-  }
-}
-
-// The dedupe's three forms: owning items per table region and compare-and-
-// swap on the default device, and the one-item kernel a one-compute-unit
-// device gets (PoCL's basic device, present here as the test binary asks
-// for it before main; on another platform that setup is skipped).
-struct DedupeSetup {
-  ocl::DedupeInsert insert;
-  const char* device;
-};
-constexpr DedupeSetup kDedupeSetups[] = {
-    {ocl::DedupeInsert::kOwned, ""}, {ocl::DedupeInsert::kAtomic, ""}, {ocl::DedupeInsert::kOwned, "basic"}};
-
-std::unique_ptr<ocl::OpenClBackend> dedupe_backend(const DedupeSetup& setup) {
-  ocl::BackendConfig cfg;
-  cfg.dedupe = setup.insert;
-  cfg.device = setup.device;
-  Status st;
-  auto cl = ocl::create_backend(cfg, &st);
-  if (!cl && *setup.device != 0) return nullptr;  // no such device on this platform
-  EXPECT_TRUE(cl) << st.message;
-  return cl;
-}
-
-TEST(OpenCLStages, DedupeWithManyDuplicatesAndOpposites) {
-  // Random triples over few cells: every class repeats in both windings.
-  std::mt19937 rng(4);
-  TriangleCells t;
-  const uint32_t cells = 12;
-  for (int i = 0; i < 20000; ++i) {
-    uint32_t a = rng() % cells, b = rng() % cells, c = rng() % cells;
-    if (a == b || b == c || a == c) continue;
-    t.cells.insert(t.cells.end(), {a, b, c});
-  }
-  for (const DedupeSetup& setup : kDedupeSetups) {
-    auto cl = dedupe_backend(setup);
-    if (!cl) continue;
-    // Unused cells past the used ones, and a single cell region.
-    expect_same_dedupe(t, cells + 5, *cl);
-    TriangleCells one;
-    one.cells = {0, 1, 2, 1, 2, 0, 2, 1, 0};
-    expect_same_dedupe(one, 3, *cl);
-  }
-}
-
 TEST(OpenCLStages, DedupeFanOfClassesSharingOneSmallestCell) {
   // 100k classes whose smallest cell is cell 0 (a fan of long triangles from
   // one cell), with rotated duplicates and opposite windings among them: the
@@ -401,15 +152,16 @@ TEST(OpenCLStages, DedupeFanOfClassesSharingOneSmallestCell) {
     if (i % 5 == 0) t.cells.insert(t.cells.end(), {c, a, b});
     if (i % 7 == 0) t.cells.insert(t.cells.end(), {a, c, b});
   }
-  for (const DedupeSetup& setup : kDedupeSetups) {
-    auto cl = dedupe_backend(setup);
+  for (const test::DedupeForm& form : test::dedupe_forms(Backend::kOpenCL)) {
+    SCOPED_TRACE(form.name);
+    auto cl = test::make_form(form);
     if (!cl) continue;
-    expect_same_dedupe(t, 200001, *cl);
+    expect_dedupe_matches(t, 200001, *cl);
   }
 }
 
 // Before main and any OpenCL call, as the tool's main does: this binary sees
-// PoCL's basic device beside pthread (test_pipeline_opencl sees PoCL's default).
+// PoCL's basic device beside pthread (test_pipeline sees PoCL's default).
 const bool kBasicRequested = (ocl::request_pocl_basic_device(), true);
 
 TEST(OpenCLStages, SmallDedupesRunOnPoclBasicDevice) {
@@ -431,7 +183,7 @@ TEST(OpenCLStages, SmallDedupesRunOnPoclBasicDevice) {
       if (i % 6 == 0) t.cells.insert(t.cells.end(), {c, a, b});
     }
     const uint64_t before = cl->small_work_calls();
-    expect_same_dedupe(t, cells, *cl);
+    expect_dedupe_matches(t, cells, *cl);
     EXPECT_EQ(cl->small_work_calls() - before, t.cells.size() / 3 < 32768 ? 2u : 0u) << n;
   }
 }
@@ -451,8 +203,9 @@ TEST(OpenCLStages, DedupeReusedAcrossManyCalls) {
     if (rng() % 4 == 0) all.cells.insert(all.cells.end(), {b, c, a});  // a rotated duplicate
     if (rng() % 8 == 0) all.cells.insert(all.cells.end(), {a, c, b});  // the opposite winding
   }
-  for (const DedupeSetup& setup : kDedupeSetups) {
-    auto cl = dedupe_backend(setup);
+  for (const test::DedupeForm& form : test::dedupe_forms(Backend::kOpenCL)) {
+    SCOPED_TRACE(form.name);
+    auto cl = test::make_form(form);
     if (!cl) continue;
     for (int call = 0; call < 300; ++call) {
       const size_t n = call % 7 == 0 ? all.cells.size() / 3 : 1 + rng() % 3000;

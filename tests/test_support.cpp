@@ -172,7 +172,8 @@ std::string unavailable(Backend b) {
 std::string backend_param_name(const ::testing::TestParamInfo<Backend>& info) { return backend_name(info.param); }
 
 namespace {
-// `what` of [first, first + count) when `s` failed, else `s`.
+// A failure names the stage and its triangles, so a chunked run's failure
+// points at its chunk.
 Status at_chunk(Status s, const char* what, size_t first, size_t count) {
   if (s.ok()) return s;
   s.message = std::string(what) + " [" + std::to_string(first) + ", " + std::to_string(first + count) + "): " + s.message;

@@ -1,5 +1,7 @@
 #include "test_support.h"
 
+#include "backends/registry.h"
+
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <zlib.h>
@@ -126,6 +128,74 @@ std::string gzip_bytes(const std::string& data) {
   out.resize(zs.total_out);
   deflateEnd(&zs);
   return out;
+}
+
+ScopedEnv::ScopedEnv(const char* name, const std::string& value) : name_(name) {
+  if (const char* old = std::getenv(name)) old_ = old, had_ = true;
+  ::setenv(name, value.c_str(), 1);
+}
+
+ScopedEnv::~ScopedEnv() {
+  if (had_)
+    ::setenv(name_, old_.c_str(), 1);
+  else
+    ::unsetenv(name_);
+}
+
+std::vector<Backend> built_backends() {
+  std::vector<Backend> out = {Backend::kCpu};
+#ifndef QC_TEST_CPU_ONLY
+#ifdef QUADCELL_HAVE_OPENCL
+  out.push_back(Backend::kOpenCL);
+#endif
+#ifdef QUADCELL_HAVE_VULKAN
+  out.push_back(Backend::kVulkan);
+#endif
+#endif
+  return out;
+}
+
+std::vector<Backend> device_backends() {
+  std::vector<Backend> out = built_backends();
+  out.erase(out.begin());
+  return out;
+}
+
+std::string unavailable(Backend b) {
+  SimplifyOptions o;
+  o.backend = b;
+  Status s;
+  if (make_backend(o, &s)) return "";
+  return std::string(backend_name(b)) + " backend unavailable here: " + s.message;
+}
+
+std::string backend_param_name(const ::testing::TestParamInfo<Backend>& info) { return backend_name(info.param); }
+
+namespace {
+// A failure names the stage.
+Status named(Status s, const char* stage) {
+  if (!s.ok()) s.message = std::string(stage) + ": " + s.message;
+  return s;
+}
+}  // namespace
+
+Status accumulate_all(ComputeBackend& dev, const MeshView& mesh, const GridSpec& grid, CellTable* cells,
+                      uint64_t* zero_area, size_t chunk) {
+  TriangleRanges triangles(mesh, 0, mesh.triangle_count, chunk);
+  return named(dev.accumulate_quadrics(triangles, grid, cells, zero_area, nullptr), "accumulate_quadrics");
+}
+
+Status remap_all(ComputeBackend& dev, const MeshView& mesh, const CellTable& cells, TriangleCells* out,
+                 size_t chunk) {
+  TriangleRanges triangles(mesh, 0, mesh.triangle_count, chunk);
+  return named(dev.remap_filter_triangles(triangles, cells, out), "remap_filter_triangles");
+}
+
+Status accumulate_and_filter_all(ComputeBackend& dev, const MeshView& mesh, const GridSpec& grid,
+                                 CellTable* cells, uint64_t* zero_area, TriangleCells* out, size_t chunk) {
+  TriangleRanges triangles(mesh, 0, mesh.triangle_count, chunk);
+  return named(dev.accumulate_quadrics(triangles, grid, cells, zero_area, out),
+               "accumulate_quadrics with survivors");
 }
 
 }  // namespace qc::test

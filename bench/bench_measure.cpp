@@ -7,6 +7,8 @@
 // that matters here is the `samples_per_s` counter: closest-point samples,
 // both directions, per second of wall time (scene builds excluded: they
 // are timed by BM_measure_scene).
+#include <quadcell/measure.h>
+
 #include <cmath>
 #include <map>
 #include <memory>
@@ -14,7 +16,6 @@
 #include "bench_common.h"
 #include "measure/embree_scene.h"
 #include "measure/sample_plan.h"
-#include <quadcell/measure.h>
 
 namespace qc::bench {
 namespace {
@@ -56,7 +57,8 @@ void BM_measure(benchmark::State& state) {
   // Check once: a 1% clustering of the blob is off by a small, nonzero
   // fraction of the diagonal, and the statistics are ordered.
   const double h = r.relative(r.combined.max);
-  if (!(h > 1e-5 && h < 0.05) || !(r.combined.mean < r.combined.p99 && r.combined.p99 <= r.combined.max))
+  if (!(h > 1e-5 && h < 0.05) ||
+      !(r.combined.mean < r.combined.p99 && r.combined.p99 <= r.combined.max))
     return state.SkipWithError("implausible distances for a 1% simplification");
   state.SetItemsProcessed(int64_t(a->triangle_count()) * state.iterations());
   state.counters["samples"] = samples / double(state.iterations());
@@ -81,7 +83,8 @@ void BM_measure_scene(benchmark::State& state) {
     if (!EmbreeScene::build(*a, &scene).ok()) return state.SkipWithError("scene build failed");
     benchmark::DoNotOptimize(scene.get());
   }
-  if (scene->scene_triangles() != a->triangle_count()) state.SkipWithError("the blob has no degenerate triangles");
+  if (scene->scene_triangles() != a->triangle_count())
+    state.SkipWithError("the blob has no degenerate triangles");
   state.SetItemsProcessed(int64_t(a->triangle_count()) * state.iterations());
 }
 BENCHMARK(BM_measure_scene)->Arg(kSmall)->Unit(benchmark::kMillisecond)->UseRealTime();

@@ -19,8 +19,8 @@ std::vector<uint64_t> chain(const Mesh& m) {
   return t;
 }
 
-void check_chain(benchmark::State& state, const std::vector<uint64_t>& targets, const std::vector<Mesh>& lods,
-                 double tolerance) {
+void check_chain(benchmark::State& state, const std::vector<uint64_t>& targets,
+                 const std::vector<Mesh>& lods, double tolerance) {
   for (size_t i = 0; i < lods.size(); ++i) {
     const double got = double(lods[i].triangle_count()), want = double(targets[i]);
     if (std::fabs(got / want - 1.0) > tolerance) {
@@ -32,8 +32,8 @@ void check_chain(benchmark::State& state, const std::vector<uint64_t>& targets, 
 
 // A level may miss 1% only where the octree cannot express the count: it
 // must then say so (target_met false, a note naming the closest count).
-void check_chain_stats(benchmark::State& state, const std::vector<uint64_t>& targets, const std::vector<Mesh>& lods,
-                       const std::vector<SimplifyStats>& stats) {
+void check_chain_stats(benchmark::State& state, const std::vector<uint64_t>& targets,
+                       const std::vector<Mesh>& lods, const std::vector<SimplifyStats>& stats) {
   int missed = 0;
   for (size_t i = 0; i < lods.size(); ++i) {
     const double got = double(lods[i].triangle_count()), want = double(targets[i]);
@@ -65,7 +65,11 @@ void BM_lod_chain_octree(benchmark::State& state) {
   state.SetItemsProcessed(int64_t(mesh->triangle_count()) * state.iterations());
   state.counters["levels"] = double(lods.size());
 }
-BENCHMARK(BM_lod_chain_octree)->Arg(kSmall)->Arg(kLarge)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_lod_chain_octree)
+    ->Arg(kSmall)
+    ->Arg(kLarge)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 // The same chain as eight separate simplify() calls (octree: threshold cuts,
 // octree_refine 0, as the chain's levels are).
@@ -92,7 +96,11 @@ void separate_runs(benchmark::State& state, bool octree) {
 }
 void BM_lod_chain_separate_uniform(benchmark::State& state) { separate_runs(state, false); }
 void BM_lod_chain_separate_octree(benchmark::State& state) { separate_runs(state, true); }
-BENCHMARK(BM_lod_chain_separate_uniform)->Arg(kSmall)->Arg(kLarge)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_lod_chain_separate_uniform)
+    ->Arg(kSmall)
+    ->Arg(kLarge)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK(BM_lod_chain_separate_octree)->Arg(kSmall)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // One adaptive octree simplification at 1%: Arg 2 = 1 the default

@@ -15,9 +15,9 @@
 #include <thread>
 
 #include "bench_common.h"
-#include "reference_stages.h"
 #include "core/grid.h"
 #include "cpu/stages.h"
+#include "reference_stages.h"
 
 #ifdef QUADCELL_HAVE_OPENCL
 #include "opencl/cl_runtime.h"
@@ -59,9 +59,14 @@ void BM_simplify_opencl(benchmark::State& state) {
   state.SetItemsProcessed(int64_t(mesh->triangle_count()) * state.iterations());
   state.counters["output_triangles"] = double(output.triangle_count());
   state.counters["grid_searches"] = double(stats.grid_searches);
-  for (const auto& [name, s] : stage_s) state.counters[name + "_ms"] = 1e3 * s / double(state.iterations());
+  for (const auto& [name, s] : stage_s)
+    state.counters[name + "_ms"] = 1e3 * s / double(state.iterations());
 }
-BENCHMARK(BM_simplify_opencl)->Arg(kSmall)->Arg(kLarge)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_simplify_opencl)
+    ->Arg(kSmall)
+    ->Arg(kLarge)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 // Stage inputs at the grid of the 1% target, made once per size on the CPU.
 struct StageInput : ReferenceStages {
@@ -89,14 +94,16 @@ StageInput* stage_input(benchmark::State& state) {
 
 // Times `body` per iteration; the kernel time comes from the backend's profile.
 template <typename Body>
-void time_stage(benchmark::State& state, StageInput& in, const char* stage, Body&& body, bool (*check)(const StageInput&, bool)) {
+void time_stage(benchmark::State& state, StageInput& in, const char* stage, Body&& body,
+                bool (*check)(const StageInput&, bool)) {
   bool ok = body();  // warm: first-launch specialisation and first-touch of buffers
   in.backend->reset_profile();
   for (auto _ : state) ok = ok && body();
   double kernel = 0;
   for (const auto& [name, s] : in.backend->kernel_seconds())
     if (name == stage) kernel = s;
-  if (!ok || !check(in, ok)) state.SkipWithError((std::string(stage) + ": failed or differs from the reference").c_str());
+  if (!ok || !check(in, ok))
+    state.SkipWithError((std::string(stage) + ": failed or differs from the reference").c_str());
   state.SetItemsProcessed(int64_t(in.view.triangle_count) * state.iterations());
   state.counters["kernel_ms"] = 1e3 * kernel / double(std::max<int64_t>(1, state.iterations()));
   state.counters["cells"] = double(in.cells.cell_count());
@@ -106,9 +113,15 @@ void BM_bin_vertices_opencl(benchmark::State& state) {
   StageInput* in = stage_input(state);
   if (!in) return;
   static CellTable cells;
-  time_stage(state, *in, "bin_vertices",
-             [&] { return in->backend->bin_vertices(in->view, in->bounds.referenced.data(), in->grid, &cells).ok(); },
-             [](const StageInput& i, bool) { return cells.keys == i.cells.keys && cells.vertex_cell == i.cells.vertex_cell; });
+  time_stage(
+      state, *in, "bin_vertices",
+      [&] {
+        return in->backend->bin_vertices(in->view, in->bounds.referenced.data(), in->grid, &cells)
+            .ok();
+      },
+      [](const StageInput& i, bool) {
+        return cells.keys == i.cells.keys && cells.vertex_cell == i.cells.vertex_cell;
+      });
 }
 
 void BM_accumulate_quadrics_opencl(benchmark::State& state) {
@@ -118,17 +131,20 @@ void BM_accumulate_quadrics_opencl(benchmark::State& state) {
   cells = in->cells;
   // The resident vertex -> cell map, as the driver leaves it.
   in->backend->bin_vertices(in->view, in->bounds.referenced.data(), in->grid, &cells);
-  time_stage(state, *in, "accumulate_quadrics",
-             [&] {
-               cells.quadrics.assign(cells.cell_count(), QcCellQuadric{});
-               uint64_t zero = 0;
-               TriangleRanges triangles(in->view);
-               return in->backend->accumulate_quadrics(triangles, in->grid, &cells, &zero, nullptr).ok();
-             },
-             [](const StageInput& i, bool) {
-               return std::equal(cells.quadrics.begin(), cells.quadrics.end(), i.cells.quadrics.begin(),
-                                 [](const auto& a, const auto& b) { return std::equal(a.q, a.q + QC_QUADRIC_TERMS, b.q); });
-             });
+  time_stage(
+      state, *in, "accumulate_quadrics",
+      [&] {
+        cells.quadrics.assign(cells.cell_count(), QcCellQuadric{});
+        uint64_t zero = 0;
+        TriangleRanges triangles(in->view);
+        return in->backend->accumulate_quadrics(triangles, in->grid, &cells, &zero, nullptr).ok();
+      },
+      [](const StageInput& i, bool) {
+        return std::equal(cells.quadrics.begin(), cells.quadrics.end(), i.cells.quadrics.begin(),
+                          [](const auto& a, const auto& b) {
+                            return std::equal(a.q, a.q + QC_QUADRIC_TERMS, b.q);
+                          });
+      });
 }
 
 void BM_solve_representatives_opencl(benchmark::State& state) {
@@ -138,9 +154,14 @@ void BM_solve_representatives_opencl(benchmark::State& state) {
   cells = in->cells;
   in->backend->bin_vertices(in->view, in->bounds.referenced.data(), in->grid, &cells);
   cells.quadrics = in->cells.quadrics;
-  time_stage(state, *in, "solve_representatives",
-             [&] { return in->backend->solve_representatives(in->view, in->grid, Representative::kQuadric, &cells).ok(); },
-             [](const StageInput& i, bool) { return cells.representatives == i.cells.representatives; });
+  time_stage(
+      state, *in, "solve_representatives",
+      [&] {
+        return in->backend
+            ->solve_representatives(in->view, in->grid, Representative::kQuadric, &cells)
+            .ok();
+      },
+      [](const StageInput& i, bool) { return cells.representatives == i.cells.representatives; });
 }
 
 void BM_remap_filter_triangles_opencl(benchmark::State& state) {
@@ -150,14 +171,15 @@ void BM_remap_filter_triangles_opencl(benchmark::State& state) {
   static TriangleCells tris;
   cells = in->cells;
   in->backend->bin_vertices(in->view, in->bounds.referenced.data(), in->grid, &cells);
-  time_stage(state, *in, "remap_filter_triangles",
-             [&] {
-               tris.cells.clear();
-               tris.dropped_degenerate = 0;
-               TriangleRanges triangles(in->view);
-               return in->backend->remap_filter_triangles(triangles, cells, &tris).ok();
-             },
-             [](const StageInput& i, bool) { return tris.cells == i.triangles.cells; });
+  time_stage(
+      state, *in, "remap_filter_triangles",
+      [&] {
+        tris.cells.clear();
+        tris.dropped_degenerate = 0;
+        TriangleRanges triangles(in->view);
+        return in->backend->remap_filter_triangles(triangles, cells, &tris).ok();
+      },
+      [](const StageInput& i, bool) { return tris.cells == i.triangles.cells; });
 }
 
 void BM_dedupe_compact_opencl(benchmark::State& state) {
@@ -165,9 +187,13 @@ void BM_dedupe_compact_opencl(benchmark::State& state) {
   if (!in) return;
   static CompactMesh compact;
   const uint64_t small_before = in->backend->small_work_calls();
-  time_stage(state, *in, "dedupe_compact",
-             [&] { return in->backend->dedupe_compact(in->triangles, in->cells.cell_count(), false, &compact).ok(); },
-             [](const StageInput& i, bool) { return compact.indices == i.compact.indices; });
+  time_stage(
+      state, *in, "dedupe_compact",
+      [&] {
+        return in->backend->dedupe_compact(in->triangles, in->cells.cell_count(), false, &compact)
+            .ok();
+      },
+      [](const StageInput& i, bool) { return compact.indices == i.compact.indices; });
   // 1 when the dedupes ran on the small-work device (PoCL's basic), else 0.
   state.counters["on_small_work_device"] = in->backend->small_work_calls() > small_before ? 1 : 0;
 }
@@ -196,7 +222,8 @@ void BM_opencl_round_trip(benchmark::State& state) {
   }
   cl_int err = CL_SUCCESS;
   ocl::Kernel kernel(clCreateKernel(program.get(), "touch", &err));
-  ocl::Mem buffer(clCreateBuffer(rt->context(), CL_MEM_READ_WRITE | CL_MEM_ALLOC_HOST_PTR, 64, nullptr, &err));
+  ocl::Mem buffer(
+      clCreateBuffer(rt->context(), CL_MEM_READ_WRITE | CL_MEM_ALLOC_HOST_PTR, 64, nullptr, &err));
   cl_mem arg = buffer.get();
   if (!kernel || !buffer || clSetKernelArg(kernel.get(), 0, sizeof arg, &arg) != CL_SUCCESS) {
     state.SkipWithError("round trip: kernel or buffer not made");
@@ -211,11 +238,14 @@ void BM_opencl_round_trip(benchmark::State& state) {
       state.ResumeTiming();
     }
     const size_t global = 2, local = 1;
-    err = clEnqueueNDRangeKernel(rt->queue(), kernel.get(), 1, nullptr, &global, &local, 0, nullptr, nullptr);
-    void* mapped = err == CL_SUCCESS ? clEnqueueMapBuffer(rt->queue(), buffer.get(), CL_TRUE, CL_MAP_READ, 0, 64, 0,
-                                                          nullptr, nullptr, &err)
-                                     : nullptr;
-    if (!mapped || clEnqueueUnmapMemObject(rt->queue(), buffer.get(), mapped, 0, nullptr, nullptr) != CL_SUCCESS) {
+    err = clEnqueueNDRangeKernel(rt->queue(), kernel.get(), 1, nullptr, &global, &local, 0, nullptr,
+                                 nullptr);
+    void* mapped = err == CL_SUCCESS
+                       ? clEnqueueMapBuffer(rt->queue(), buffer.get(), CL_TRUE, CL_MAP_READ, 0, 64,
+                                            0, nullptr, nullptr, &err)
+                       : nullptr;
+    if (!mapped || clEnqueueUnmapMemObject(rt->queue(), buffer.get(), mapped, 0, nullptr,
+                                           nullptr) != CL_SUCCESS) {
       state.SkipWithError("round trip: enqueue or map failed");
       break;
     }

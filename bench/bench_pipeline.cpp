@@ -64,7 +64,8 @@ void BM_simplify_cpu(benchmark::State& state) {
   SimplifyOptions options;
   options.target_triangles = target_triangles(*mesh);
   options.backend = Backend::kCpu;
-  options.threads = 1;  // the single-threaded reference the peers and other backends are compared with
+  options.threads =
+      1;  // the single-threaded reference the peers and other backends are compared with
   Mesh output;
   SimplifyStats stats;
   for (auto _ : state) {

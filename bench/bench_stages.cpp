@@ -13,9 +13,9 @@
 #include <string>
 
 #include "bench_common.h"
-#include "reference_stages.h"
 #include "core/grid.h"
 #include "cpu/stages.h"
+#include "reference_stages.h"
 
 namespace qc::bench {
 namespace {
@@ -134,7 +134,9 @@ void stage_sizes(benchmark::internal::Benchmark* b) {
 }
 
 BENCHMARK_CAPTURE(BM_compute_bounds, cpu, 1u)->Name("BM_compute_bounds/cpu")->Apply(stage_sizes);
-BENCHMARK_CAPTURE(BM_compute_bounds, all_cores, 0u)->Name("BM_compute_bounds/all_cores")->Apply(stage_sizes);
+BENCHMARK_CAPTURE(BM_compute_bounds, all_cores, 0u)
+    ->Name("BM_compute_bounds/all_cores")
+    ->Apply(stage_sizes);
 BENCHMARK(BM_bin_vertices)->Name("BM_bin_vertices/cpu")->Apply(stage_sizes);
 BENCHMARK(BM_accumulate_quadrics)->Name("BM_accumulate_quadrics/cpu")->Apply(stage_sizes);
 BENCHMARK(BM_solve_representatives)->Name("BM_solve_representatives/cpu")->Apply(stage_sizes);

@@ -14,9 +14,9 @@
 #include <string>
 
 #include "bench_common.h"
-#include "reference_stages.h"
 #include "core/grid.h"
 #include "cpu/stages.h"
+#include "reference_stages.h"
 
 #ifdef QUADCELL_HAVE_VULKAN
 #include "vulkan/vulkan_backend.h"
@@ -39,7 +39,8 @@ void BM_simplify_vulkan(benchmark::State& state) {
     state.SkipWithError(("simplify: " + s.message).c_str());
     return;
   }
-  const double first_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double first_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::map<std::string, double> stage_s;
   double total = 0;
   for (auto _ : state) {
@@ -76,7 +77,11 @@ void BM_simplify_vulkan(benchmark::State& state) {
   state.counters["grid_searches"] = double(stats.grid_searches);
   for (const auto& [name, s] : stage_s) state.counters[name + "_ms"] = 1e3 * s / n;
 }
-BENCHMARK(BM_simplify_vulkan)->Arg(kSmall)->Arg(kLarge)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_simplify_vulkan)
+    ->Arg(kSmall)
+    ->Arg(kLarge)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 // Stage inputs at the grid of the 1% target, made once per size on the CPU.
 struct StageInput : ReferenceStages {
@@ -110,11 +115,13 @@ double stage_seconds(const std::vector<std::pair<std::string, double>>& v, const
 
 // Times `body` per iteration; GPU and transfer times come from the backend.
 template <typename Body>
-void time_stage(benchmark::State& state, StageInput& in, const char* stage, Body&& body, bool (*check)(const StageInput&)) {
+void time_stage(benchmark::State& state, StageInput& in, const char* stage, Body&& body,
+                bool (*check)(const StageInput&)) {
   bool ok = body();  // warm: first-dispatch JIT and first touch of buffers
   in.backend->reset_profile();
   for (auto _ : state) ok = ok && body();
-  if (!ok || !check(in)) state.SkipWithError((std::string(stage) + ": failed or differs from the reference").c_str());
+  if (!ok || !check(in))
+    state.SkipWithError((std::string(stage) + ": failed or differs from the reference").c_str());
   const double n = double(std::max<int64_t>(1, state.iterations()));
   state.SetItemsProcessed(int64_t(in.view.triangle_count) * state.iterations());
   state.counters["gpu_ms"] = 1e3 * stage_seconds(in.backend->gpu_seconds(), stage) / n;
@@ -126,9 +133,15 @@ void BM_bin_vertices_vulkan(benchmark::State& state) {
   StageInput* in = stage_input(state);
   if (!in) return;
   static CellTable cells;
-  time_stage(state, *in, "bin_vertices",
-             [&] { return in->backend->bin_vertices(in->view, in->bounds.referenced.data(), in->grid, &cells).ok(); },
-             [](const StageInput& i) { return cells.keys == i.cells.keys && cells.vertex_cell == i.cells.vertex_cell; });
+  time_stage(
+      state, *in, "bin_vertices",
+      [&] {
+        return in->backend->bin_vertices(in->view, in->bounds.referenced.data(), in->grid, &cells)
+            .ok();
+      },
+      [](const StageInput& i) {
+        return cells.keys == i.cells.keys && cells.vertex_cell == i.cells.vertex_cell;
+      });
 }
 
 void BM_accumulate_quadrics_vulkan(benchmark::State& state) {
@@ -136,17 +149,20 @@ void BM_accumulate_quadrics_vulkan(benchmark::State& state) {
   if (!in) return;
   static CellTable cells;
   cells = in->cells;
-  time_stage(state, *in, "accumulate_quadrics",
-             [&] {
-               cells.quadrics.assign(cells.cell_count(), QcCellQuadric{});
-               uint64_t zero = 0;
-               TriangleRanges triangles(in->view);
-               return in->backend->accumulate_quadrics(triangles, in->grid, &cells, &zero, nullptr).ok();
-             },
-             [](const StageInput& i) {
-               return std::equal(cells.quadrics.begin(), cells.quadrics.end(), i.cells.quadrics.begin(),
-                                 [](const auto& a, const auto& b) { return std::equal(a.q, a.q + QC_QUADRIC_TERMS, b.q); });
-             });
+  time_stage(
+      state, *in, "accumulate_quadrics",
+      [&] {
+        cells.quadrics.assign(cells.cell_count(), QcCellQuadric{});
+        uint64_t zero = 0;
+        TriangleRanges triangles(in->view);
+        return in->backend->accumulate_quadrics(triangles, in->grid, &cells, &zero, nullptr).ok();
+      },
+      [](const StageInput& i) {
+        return std::equal(cells.quadrics.begin(), cells.quadrics.end(), i.cells.quadrics.begin(),
+                          [](const auto& a, const auto& b) {
+                            return std::equal(a.q, a.q + QC_QUADRIC_TERMS, b.q);
+                          });
+      });
 }
 
 void BM_solve_representatives_vulkan(benchmark::State& state) {
@@ -154,32 +170,42 @@ void BM_solve_representatives_vulkan(benchmark::State& state) {
   if (!in) return;
   static CellTable cells;
   cells = in->cells;
-  time_stage(state, *in, "solve_representatives",
-             [&] { return in->backend->solve_representatives(in->view, in->grid, Representative::kQuadric, &cells).ok(); },
-             [](const StageInput& i) { return cells.representatives == i.cells.representatives; });
+  time_stage(
+      state, *in, "solve_representatives",
+      [&] {
+        return in->backend
+            ->solve_representatives(in->view, in->grid, Representative::kQuadric, &cells)
+            .ok();
+      },
+      [](const StageInput& i) { return cells.representatives == i.cells.representatives; });
 }
 
 void BM_remap_filter_triangles_vulkan(benchmark::State& state) {
   StageInput* in = stage_input(state);
   if (!in) return;
   static TriangleCells tris;
-  time_stage(state, *in, "remap_filter_triangles",
-             [&] {
-               tris.cells.clear();
-               tris.dropped_degenerate = 0;
-               TriangleRanges triangles(in->view);
-               return in->backend->remap_filter_triangles(triangles, in->cells, &tris).ok();
-             },
-             [](const StageInput& i) { return tris.cells == i.triangles.cells; });
+  time_stage(
+      state, *in, "remap_filter_triangles",
+      [&] {
+        tris.cells.clear();
+        tris.dropped_degenerate = 0;
+        TriangleRanges triangles(in->view);
+        return in->backend->remap_filter_triangles(triangles, in->cells, &tris).ok();
+      },
+      [](const StageInput& i) { return tris.cells == i.triangles.cells; });
 }
 
 void BM_dedupe_compact_vulkan(benchmark::State& state) {
   StageInput* in = stage_input(state);
   if (!in) return;
   static CompactMesh compact;
-  time_stage(state, *in, "dedupe_compact",
-             [&] { return in->backend->dedupe_compact(in->triangles, in->cells.cell_count(), false, &compact).ok(); },
-             [](const StageInput& i) { return compact.indices == i.compact.indices; });
+  time_stage(
+      state, *in, "dedupe_compact",
+      [&] {
+        return in->backend->dedupe_compact(in->triangles, in->cells.cell_count(), false, &compact)
+            .ok();
+      },
+      [](const StageInput& i) { return compact.indices == i.compact.indices; });
 }
 
 #define QC_STAGE_BENCH(f, name) \

@@ -7,9 +7,9 @@
 #include <string>
 
 #include "bench_common.h"
-#include "pipeline/backend.h"
 #include "core/grid.h"
 #include "cpu/stages.h"
+#include "pipeline/backend.h"
 
 namespace qc::bench {
 

@@ -18,7 +18,8 @@
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   static const std::string kName = "fuzz-input";
   qc::Mesh mesh;
-  const qc::Status s = qc::io::read_mesh_from_memory(data, size, qc::io::MeshFormat::QC_FUZZ_FORMAT, kName, &mesh);
+  const qc::Status s =
+      qc::io::read_mesh_from_memory(data, size, qc::io::MeshFormat::QC_FUZZ_FORMAT, kName, &mesh);
   if (!s.ok()) {
     if (s.message.find('\n') != std::string::npos || s.message.rfind(kName, 0) != 0) std::abort();
     if (mesh.vertex_count() != 0 || mesh.triangle_count() != 0) std::abort();

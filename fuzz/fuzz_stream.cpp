@@ -32,7 +32,8 @@ namespace {
 const std::string& input_path() {
   static const std::string path = [] {
     const char* dir = ::access("/dev/shm", W_OK) == 0 ? "/dev/shm" : "/tmp";
-    return std::string(dir) + "/quadcell-fuzz-stream-" + std::to_string(::getpid()) + "." QC_FUZZ_EXT;
+    return std::string(dir) + "/quadcell-fuzz-stream-" + std::to_string(::getpid()) +
+           "." QC_FUZZ_EXT;
   }();
   return path;
 }

@@ -24,10 +24,11 @@
  * same C++ (docs/design.md#what-the-kernels-cost-on-cpu-drivers). Multiplying
  * by the power-of-two factor is exact and convert_long*_rtz truncates, as
  * the C++ cast does. Returns 0 for no area. */
-inline int qc_triangle_fixed(const float3 u0, const float3 u1, const float3 u2, uint weight_mode, float factor,
-                             long8* lo, long3* hi) {
+inline int qc_triangle_fixed(const float3 u0, const float3 u1, const float3 u2, uint weight_mode,
+                             float factor, long8* lo, long3* hi) {
   QcPlaneQuadric q;
-  if (!qc_plane_quadric(u0.x, u0.y, u0.z, u1.x, u1.y, u1.z, u2.x, u2.y, u2.z, weight_mode, &q)) return 0;
+  if (!qc_plane_quadric(u0.x, u0.y, u0.z, u1.x, u1.y, u1.z, u2.x, u2.y, u2.z, weight_mode, &q))
+    return 0;
   const float8 q8 = (float8)(q.a00, q.a01, q.a02, q.a11, q.a12, q.a22, q.b0, q.b1);
   const float3 q3 = (float3)(q.b2, q.c, q.w);
   *lo = convert_long8_rtz(q8 * factor);
@@ -58,7 +59,8 @@ inline int qc_fixed_quadric(__global const uint* indices, ulong t, uint vbase, i
 
 /* dst += (lo, hi): plain adds into a table this item owns, or atom_add
  * into the shared one. */
-inline void qc_add_quadric(__global volatile long* dst, const long8 lo, const long3 hi, int atomic) {
+inline void qc_add_quadric(__global volatile long* dst, const long8 lo, const long3 hi,
+                           int atomic) {
   if (!atomic) {
     __global long* d = (__global long*)dst;
     vstore8(vload8(0, d) + lo, 0, d);
@@ -86,9 +88,10 @@ inline void qc_add_quadric(__global volatile long* dst, const long8 lo, const lo
  * remap_filter_triangles.cl's write_block_survivors writes a block, and
  * *kept says how many. `atomic` and whether `survivors` is null are
  * constants at each call, so each kernel compiles to one form. */
-inline ulong qc_accumulate_range(__global const uint* indices, ulong tri_begin, ulong begin, ulong end, uint vbase,
-                                 int soup, __global const float* positions, __global const uint* vertex_cell,
-                                 const QcGridParams g, __global volatile long* cells, int atomic,
+inline ulong qc_accumulate_range(__global const uint* indices, ulong tri_begin, ulong begin,
+                                 ulong end, uint vbase, int soup, __global const float* positions,
+                                 __global const uint* vertex_cell, const QcGridParams g,
+                                 __global volatile long* cells, int atomic,
                                  __global uint* survivors, uint* kept) {
   ulong zero = 0;
   uint k = 0;
@@ -96,8 +99,8 @@ inline ulong qc_accumulate_range(__global const uint* indices, ulong tri_begin, 
     long8 lo;
     long3 hi;
     uint3 c;
-    const int has_area =
-        qc_fixed_quadric(indices, tri_begin + i, vbase, soup, positions, vertex_cell, g, survivors != 0, &lo, &hi, &c);
+    const int has_area = qc_fixed_quadric(indices, tri_begin + i, vbase, soup, positions,
+                                          vertex_cell, g, survivors != 0, &lo, &hi, &c);
     if (survivors && c.x != c.y && c.y != c.z && c.x != c.z) {
       survivors[3 * k] = c.x;
       survivors[3 * k + 1] = c.y;
@@ -121,18 +124,19 @@ inline ulong qc_accumulate_range(__global const uint* indices, ulong tri_begin, 
   return zero;
 }
 
-__kernel void accumulate_private(__global const uint* indices, ulong tri_begin, ulong count, uint per_item,
-                                 uint vbase, int soup, __global const float* positions,
-                                 __global const uint* vertex_cell, const QcGridParams g,
-                                 __global long* tables, uint table_count, ulong table_longs,
-                                 __global volatile uint* locks, __global volatile ulong* zero_area) {
+__kernel void accumulate_private(__global const uint* indices, ulong tri_begin, ulong count,
+                                 uint per_item, uint vbase, int soup,
+                                 __global const float* positions, __global const uint* vertex_cell,
+                                 const QcGridParams g, __global long* tables, uint table_count,
+                                 ulong table_longs, __global volatile uint* locks,
+                                 __global volatile ulong* zero_area) {
   ulong begin, end;
   qc_range(count, per_item, &begin, &end);
   if (begin >= end) return;
   const uint k = qc_claim_table(locks, table_count);
   __global long* table = tables + (ulong)k * table_longs;
-  const ulong zero =
-      qc_accumulate_range(indices, tri_begin, begin, end, vbase, soup, positions, vertex_cell, g, table, 0, 0, 0);
+  const ulong zero = qc_accumulate_range(indices, tri_begin, begin, end, vbase, soup, positions,
+                                         vertex_cell, g, table, 0, 0, 0);
   qc_release_table(locks, k);
   if (zero) atom_add(zero_area, zero);
 }
@@ -142,27 +146,27 @@ __kernel void accumulate_private(__global const uint* indices, ulong tri_begin, 
  * block_count[g]; remap_filter_triangles.cl's gather_survivors, with this
  * per_item, finishes them. The indices and vertex cells are read once for
  * both stages. */
-__kernel void accumulate_private_filtering(__global const uint* indices, ulong tri_begin, ulong count, uint per_item,
-                                           uint vbase, int soup, __global const float* positions,
-                                           __global const uint* vertex_cell, const QcGridParams g,
-                                           __global long* tables, uint table_count, ulong table_longs,
-                                           __global volatile uint* locks, __global volatile ulong* zero_area,
-                                           __global uint* block_count, __global uint* scratch) {
+__kernel void accumulate_private_filtering(
+    __global const uint* indices, ulong tri_begin, ulong count, uint per_item, uint vbase, int soup,
+    __global const float* positions, __global const uint* vertex_cell, const QcGridParams g,
+    __global long* tables, uint table_count, ulong table_longs, __global volatile uint* locks,
+    __global volatile ulong* zero_area, __global uint* block_count, __global uint* scratch) {
   ulong begin, end;
   qc_range(count, per_item, &begin, &end);
   if (begin >= end) return;
   const uint k = qc_claim_table(locks, table_count);
   __global long* table = tables + (ulong)k * table_longs;
   uint kept = 0;
-  const ulong zero = qc_accumulate_range(indices, tri_begin, begin, end, vbase, soup, positions, vertex_cell, g,
-                                         table, 0, scratch + 3 * begin, &kept);
+  const ulong zero = qc_accumulate_range(indices, tri_begin, begin, end, vbase, soup, positions,
+                                         vertex_cell, g, table, 0, scratch + 3 * begin, &kept);
   qc_release_table(locks, k);
   block_count[get_global_id(0)] = kept;
   if (zero) atom_add(zero_area, zero);
 }
 
 /* cells[i] += tables[0][i] + tables[1][i] + ..., and the tables go back to 0. */
-__kernel void merge_tables(__global long* cells, __global long* tables, uint table_count, ulong table_longs) {
+__kernel void merge_tables(__global long* cells, __global long* tables, uint table_count,
+                           ulong table_longs) {
   const ulong i = get_global_id(0);
   if (i >= table_longs) return;
   long s = cells[i];
@@ -173,13 +177,14 @@ __kernel void merge_tables(__global long* cells, __global long* tables, uint tab
   cells[i] = s;
 }
 
-__kernel void accumulate_atomic(__global const uint* indices, ulong tri_begin, ulong count, uint per_item,
-                                uint vbase, int soup, __global const float* positions,
-                                __global const uint* vertex_cell, const QcGridParams g,
-                                __global volatile long* cells, __global volatile ulong* zero_area) {
+__kernel void accumulate_atomic(__global const uint* indices, ulong tri_begin, ulong count,
+                                uint per_item, uint vbase, int soup,
+                                __global const float* positions, __global const uint* vertex_cell,
+                                const QcGridParams g, __global volatile long* cells,
+                                __global volatile ulong* zero_area) {
   ulong begin, end;
   qc_range(count, per_item, &begin, &end);
-  const ulong zero =
-      qc_accumulate_range(indices, tri_begin, begin, end, vbase, soup, positions, vertex_cell, g, cells, 1, 0, 0);
+  const ulong zero = qc_accumulate_range(indices, tri_begin, begin, end, vbase, soup, positions,
+                                         vertex_cell, g, cells, 1, 0, 0);
   if (zero) atom_add(zero_area, zero);
 }

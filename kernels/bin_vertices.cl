@@ -24,10 +24,11 @@ inline uint qc_find_key(__global const ulong* table, uint mask, uint shift, ulon
  * QC_NO_CELL if v is unreferenced. New keys are appended to `keys`
  * (unordered) and counted; past `keys_cap` the table is too small: `status`
  * is set and the host retries with a larger one. */
-__kernel void insert_keys(__global const float* positions, __global const ulong* referenced, ulong vbase,
-                          ulong count, uint per_item, const QcGridParams g, __global volatile ulong* table,
-                          uint mask, uint shift, __global ulong* keys, __global volatile uint* counter,
-                          uint keys_cap, __global volatile uint* status, __global uint* slots) {
+__kernel void insert_keys(__global const float* positions, __global const ulong* referenced,
+                          ulong vbase, ulong count, uint per_item, const QcGridParams g,
+                          __global volatile ulong* table, uint mask, uint shift,
+                          __global ulong* keys, __global volatile uint* counter, uint keys_cap,
+                          __global volatile uint* status, __global uint* slots) {
   ulong begin, end;
   qc_range(count, per_item, &begin, &end);
   ulong last = QC_NO_KEY;
@@ -49,8 +50,10 @@ __kernel void insert_keys(__global const float* positions, __global const ulong*
           const ulong prev = atom_cmpxchg(&table[i], QC_NO_KEY, key);
           if (prev == QC_NO_KEY) {
             const uint id = atomic_inc(counter);
-            if (id < keys_cap) keys[id] = key;
-            else atomic_or(status, 1u);
+            if (id < keys_cap)
+              keys[id] = key;
+            else
+              atomic_or(status, 1u);
             break;
           }
           if (prev == key) break;
@@ -68,15 +71,16 @@ __kernel void insert_keys(__global const float* positions, __global const ulong*
 }
 
 /* slot_rank[slot of sorted[i]] = i: a key's rank is its cell index. */
-__kernel void rank_keys(__global const ulong* sorted, uint n, __global const ulong* table, uint mask,
-                        uint shift, __global uint* slot_rank) {
+__kernel void rank_keys(__global const ulong* sorted, uint n, __global const ulong* table,
+                        uint mask, uint shift, __global uint* slot_rank) {
   const uint i = get_global_id(0);
   if (i >= n) return;
   slot_rank[qc_find_key(table, mask, shift, sorted[i])] = i;
 }
 
 /* cells[v] = the cell of slot cells[v], in place (QC_NO_CELL stays). */
-__kernel void assign_cells(__global uint* cells, ulong count, uint per_item, __global const uint* slot_rank) {
+__kernel void assign_cells(__global uint* cells, ulong count, uint per_item,
+                           __global const uint* slot_rank) {
   ulong begin, end;
   qc_range(count, per_item, &begin, &end);
   uint last = QC_NO_CELL, last_cell = QC_NO_CELL;

@@ -14,7 +14,8 @@ inline bool qc_is_referenced(__global const ulong* bits, ulong v) {
  * (docs/design.md#what-the-kernels-cost-on-cpu-drivers); float3 stays in
  * registers. */
 inline float3 qc_normalized(const QcGridParams g, __global const float* p) {
-  return (float3)((p[0] - g.origin[0]) * g.scale, (p[1] - g.origin[1]) * g.scale, (p[2] - g.origin[2]) * g.scale);
+  return (float3)((p[0] - g.origin[0]) * g.scale, (p[1] - g.origin[1]) * g.scale,
+                  (p[2] - g.origin[2]) * g.scale);
 }
 
 /* grid.h's cell_coordinate, min(floor(u * resolution), dim - 1) with
@@ -37,7 +38,8 @@ inline ulong qc_morton_spread(ulong v) {
   return v;
 }
 
-__attribute__((always_inline)) inline ulong qc_vertex_key(const QcGridParams g, __global const float* p) {
+__attribute__((always_inline)) inline ulong qc_vertex_key(const QcGridParams g,
+                                                          __global const float* p) {
   const float3 u = qc_normalized(g, p);
   return qc_morton_spread(qc_cell_coordinate(u.x, g.resolution, g.dims[0])) |
          qc_morton_spread(qc_cell_coordinate(u.y, g.resolution, g.dims[1])) << 1 |

@@ -66,11 +66,13 @@ inline uint qc_next_probe(uint3 t, uint i, uint probe, uint cap_mask) {
 /* A slot: epoch in bits 56..63, a 24-bit tag of the other two cells in
  * 32..55 (most probes of another class are rejected without reading its
  * triangle), the class's first triangle in 0..31. */
-inline ulong qc_slot_key(uint3 t, uchar epoch) { return (ulong)epoch << 56 | (qc_mix(t) >> 40) << 32; }
+inline ulong qc_slot_key(uint3 t, uchar epoch) {
+  return (ulong)epoch << 56 | (qc_mix(t) >> 40) << 32;
+}
 
 /* The first triangle of class t, or QC_NO_CELL if none. */
-inline uint qc_first_of(__global const uint* tris, __global const ulong* table, uint cells_per_region, ulong scale,
-                        uint cap_mask, uchar epoch, uint3 t) {
+inline uint qc_first_of(__global const uint* tris, __global const ulong* table,
+                        uint cells_per_region, ulong scale, uint cap_mask, uchar epoch, uint3 t) {
   const uint region = t.x / cells_per_region;
   __global const ulong* slots = table + (ulong)region * (cap_mask + 1u);
   const ulong key = qc_slot_key(t, epoch);
@@ -90,8 +92,8 @@ inline void qc_mark_used(__global const uint* tris, uint id, __global uchar* use
 }
 
 /* Probing past the home slot, off qc_insert_owned's common path. */
-inline int qc_insert_past_home(__global const uint* restrict tris, __global ulong* restrict slots, uint cap_mask,
-                               uchar epoch, uint id, uint3 t, ulong key, uint home) {
+inline int qc_insert_past_home(__global const uint* restrict tris, __global ulong* restrict slots,
+                               uint cap_mask, uchar epoch, uint id, uint3 t, ulong key, uint home) {
   for (uint probe = 0, i = home;;) {
     i = qc_next_probe(t, i, probe++, cap_mask);
     const ulong s = slots[i];
@@ -107,8 +109,10 @@ inline int qc_insert_past_home(__global const uint* restrict tris, __global ulon
  * stores: the caller owns the region. The home slot is tried inline, probing
  * past it is kept out of the common path. */
 __attribute__((always_inline)) inline int qc_insert_owned(__global const uint* restrict tris,
-                                                          __global ulong* restrict slots, uint region_first,
-                                                          ulong scale, uint cap_mask, uchar epoch, uint id, uint3 t) {
+                                                          __global ulong* restrict slots,
+                                                          uint region_first, ulong scale,
+                                                          uint cap_mask, uchar epoch, uint id,
+                                                          uint3 t) {
   const ulong key = qc_slot_key(t, epoch);
   const uint home = qc_home(t, region_first, scale, cap_mask);
   const ulong s = slots[home];
@@ -129,10 +133,12 @@ __attribute__((always_inline)) inline int qc_insert_owned(__global const uint* r
  * triangle's fate is known right there: the item also writes it, counts it
  * in its own row of `counts` (kept, duplicate, opposite per block of
  * QC_DEDUPE_BLOCK triangles) and marks a kept triangle's cells. */
-__kernel void insert_triangles_owned(__global const uint* restrict tris, uint n, __global ulong* restrict table,
-                                     uint regions, uint cells_per_region, ulong scale, uint cap_mask, uchar epoch,
+__kernel void insert_triangles_owned(__global const uint* restrict tris, uint n,
+                                     __global ulong* restrict table, uint regions,
+                                     uint cells_per_region, ulong scale, uint cap_mask, uchar epoch,
                                      int decide, uint blocks, __global uchar* restrict fates,
-                                     __global uchar* restrict used, __global uint* restrict counts) {
+                                     __global uchar* restrict used,
+                                     __global uint* restrict counts) {
   const uint region = get_global_id(0);
   if (region >= regions) return;
   const uint lo = region * cells_per_region, hi = lo + cells_per_region;
@@ -144,7 +150,8 @@ __kernel void insert_triangles_owned(__global const uint* restrict tris, uint n,
     const uint x = tris[3 * (ulong)id], y = tris[3 * (ulong)id + 1], z = tris[3 * (ulong)id + 2];
     const uint m = min(x, min(y, z));
     if (m < lo || m >= hi) continue;
-    const int first = qc_insert_owned(tris, slots, lo, scale, cap_mask, epoch, id, qc_canonical(x, y, z));
+    const int first =
+        qc_insert_owned(tris, slots, lo, scale, cap_mask, epoch, id, qc_canonical(x, y, z));
     if (!decide) continue;
     fates[id] = first ? 0 : 1;
     row[3 * (id / QC_DEDUPE_BLOCK) + (first ? 0 : 1)] += 1;
@@ -159,8 +166,9 @@ __kernel void insert_triangles_owned(__global const uint* restrict tris, uint n,
  * the class of a slot is read from tris, which no item writes. */
 #pragma OPENCL EXTENSION cl_khr_int64_base_atomics : enable
 #pragma OPENCL EXTENSION cl_khr_int64_extended_atomics : enable
-__kernel void insert_triangles(__global const uint* restrict tris, uint n, __global volatile ulong* table, ulong scale,
-                               uint cap_mask, uchar epoch) {
+__kernel void insert_triangles(__global const uint* restrict tris, uint n,
+                               __global volatile ulong* table, ulong scale, uint cap_mask,
+                               uchar epoch) {
   const uint id = get_global_id(0);
   if (id >= n) return;
   const uint3 t = qc_canonical_of(tris, id);
@@ -183,16 +191,17 @@ __kernel void insert_triangles(__global const uint* restrict tris, uint n, __glo
 /* Fates, used marks and (kept, duplicate, opposite) counts of triangles
  * [begin, end) once the table holds every class. */
 inline uint3 qc_classify_range(__global const uint* restrict tris, uint begin, uint end,
-                               __global const ulong* restrict table, uint cells_per_region, ulong scale,
-                               uint cap_mask, uchar epoch, int drop_opposite, __global uchar* restrict fates,
-                               __global uchar* restrict used) {
+                               __global const ulong* restrict table, uint cells_per_region,
+                               ulong scale, uint cap_mask, uchar epoch, int drop_opposite,
+                               __global uchar* restrict fates, __global uchar* restrict used) {
   uint kept = 0, duplicate = 0, opposite = 0;
   for (uint id = begin; id < end; ++id) {
     const uint3 t = qc_canonical_of(tris, id);
     const uint first = qc_first_of(tris, table, cells_per_region, scale, cap_mask, epoch, t);
     int f = id == first ? 0 : 1;
     if (drop_opposite) {
-      const uint first_reversed = qc_first_of(tris, table, cells_per_region, scale, cap_mask, epoch, t.xzy);
+      const uint first_reversed =
+          qc_first_of(tris, table, cells_per_region, scale, cap_mask, epoch, t.xzy);
       if (first_reversed != QC_NO_CELL && first_reversed < first) f = 2;
     }
     fates[id] = (uchar)f;
@@ -206,15 +215,16 @@ inline uint3 qc_classify_range(__global const uint* restrict tris, uint begin, u
 
 /* After an insert that did not decide: per block of QC_DEDUPE_BLOCK
  * triangles (one item each), fates, counts in row 0 and used marks. */
-__kernel void classify_triangles(__global const uint* restrict tris, uint n, __global const ulong* restrict table,
-                                 uint cells_per_region, ulong scale, uint cap_mask, uchar epoch, int drop_opposite,
+__kernel void classify_triangles(__global const uint* restrict tris, uint n,
+                                 __global const ulong* restrict table, uint cells_per_region,
+                                 ulong scale, uint cap_mask, uchar epoch, int drop_opposite,
                                  __global uchar* restrict fates, __global uchar* restrict used,
                                  __global uint* restrict counts) {
   ulong begin, end;
   qc_range(n, QC_DEDUPE_BLOCK, &begin, &end);
   if (begin >= n) return;
-  const uint3 c = qc_classify_range(tris, (uint)begin, (uint)end, table, cells_per_region, scale, cap_mask, epoch,
-                                    drop_opposite, fates, used);
+  const uint3 c = qc_classify_range(tris, (uint)begin, (uint)end, table, cells_per_region, scale,
+                                    cap_mask, epoch, drop_opposite, fates, used);
   const size_t g = get_global_id(0);
   counts[3 * g] = c.x;
   counts[3 * g + 1] = c.y;
@@ -222,8 +232,9 @@ __kernel void classify_triangles(__global const uint* restrict tris, uint n, __g
 }
 
 /* Used cells of [begin, end) numbered from o on; returns the next number. */
-inline uint qc_number_used_range(__global const uchar* restrict used, uint begin, uint end, uchar epoch, uint o,
-                                 __global uint* restrict remap, __global uint* restrict vertex_cells) {
+inline uint qc_number_used_range(__global const uchar* restrict used, uint begin, uint end,
+                                 uchar epoch, uint o, __global uint* restrict remap,
+                                 __global uint* restrict vertex_cells) {
   for (uint c = begin; c < end; ++c) {
     if (used[c] != epoch) continue;
     remap[c] = o;
@@ -238,8 +249,9 @@ inline uint qc_number_used_range(__global const uchar* restrict used, uint begin
  * is the count of used cells before its range, which it counts itself (a
  * byte compare per cell; cheaper on a CPU device than another command).
  * The last item writes the total. */
-__kernel void number_used(__global const uchar* restrict used, uint cell_count, uint per_item, uchar epoch,
-                          __global uint* restrict remap, __global uint* restrict out, ulong vc_offset) {
+__kernel void number_used(__global const uchar* restrict used, uint cell_count, uint per_item,
+                          uchar epoch, __global uint* restrict remap, __global uint* restrict out,
+                          ulong vc_offset) {
   ulong begin, end;
   qc_range(cell_count, per_item, &begin, &end);
   if (begin >= cell_count) return;
@@ -251,7 +263,8 @@ __kernel void number_used(__global const uchar* restrict used, uint cell_count, 
 
 /* Kept triangles of [begin, end) written from output triangle o on. */
 inline void qc_write_kept_range(__global const uint* restrict tris, uint begin, uint end,
-                                __global const uchar* restrict fates, __global const uint* restrict remap,
+                                __global const uchar* restrict fates,
+                                __global const uint* restrict remap,
                                 __global uint* restrict indices, ulong o) {
   for (uint id = begin; id < end; ++id) {
     if (fates[id] != 0) continue;
@@ -266,9 +279,10 @@ inline void qc_write_kept_range(__global const uint* restrict tris, uint begin, 
  * at out[idx_offset...]. Item g covers blocks [g * blocks_per_item, ...); its
  * first output is the kept count of the blocks before, over every row of
  * counts. The last item writes the totals. */
-__kernel void write_kept(__global const uint* restrict tris, uint n, uint blocks_per_item, uint blocks,
-                         uint rows, __global const uint* restrict counts, __global const uchar* restrict fates,
-                         __global const uint* restrict remap, __global uint* restrict out, ulong idx_offset) {
+__kernel void write_kept(__global const uint* restrict tris, uint n, uint blocks_per_item,
+                         uint blocks, uint rows, __global const uint* restrict counts,
+                         __global const uchar* restrict fates, __global const uint* restrict remap,
+                         __global uint* restrict out, ulong idx_offset) {
   const uint b0 = get_global_id(0) * blocks_per_item;
   if (b0 >= blocks) return;
   const uint b1 = min(blocks, b0 + blocks_per_item);
@@ -299,17 +313,19 @@ __kernel void write_kept(__global const uint* restrict tris, uint n, uint blocks
  * first triangle is the first one seen), with used marks from the rotated
  * triple. The host gives the table two slots per triangle, so most homes
  * are free. Same outcome as the multi-item kernels above. */
-__kernel void dedupe_one(__global const uint* restrict tris, uint n, uint cell_count, __global ulong* restrict slots,
-                         ulong scale, uint cap_mask, uchar epoch, int drop_opposite, __global uchar* restrict fates,
-                         __global uchar* restrict used, __global uint* restrict remap, __global uint* restrict out,
-                         ulong idx_offset, ulong vc_offset) {
+__kernel void dedupe_one(__global const uint* restrict tris, uint n, uint cell_count,
+                         __global ulong* restrict slots, ulong scale, uint cap_mask, uchar epoch,
+                         int drop_opposite, __global uchar* restrict fates,
+                         __global uchar* restrict used, __global uint* restrict remap,
+                         __global uint* restrict out, ulong idx_offset, ulong vc_offset) {
   if (get_global_id(0) != 0) return;
   uint3 counts;
   if (drop_opposite) {
     /* Whether a class's reversed class came earlier needs every class in. */
     for (uint id = 0; id < n; ++id)
       qc_insert_owned(tris, slots, 0, scale, cap_mask, epoch, id, qc_canonical_of(tris, id));
-    counts = qc_classify_range(tris, 0, n, slots, cell_count, scale, cap_mask, epoch, 1, fates, used);
+    counts =
+        qc_classify_range(tris, 0, n, slots, cell_count, scale, cap_mask, epoch, 1, fates, used);
   } else {
     uint kept = 0;
     for (uint id = 0; id < n; ++id) {

@@ -17,9 +17,11 @@
  * pointers: PoCL then keeps the loop as tight as the C++ one (a shared loop
  * with a corner helper runs markedly slower per core:
  * docs/design.md#what-the-kernels-cost-on-cpu-drivers). */
-__kernel void write_block_survivors(__global const uint* restrict indices, ulong tri_begin, ulong count,
-                                    uint per_item, uint vbase, int soup, __global const uint* restrict vertex_cell,
-                                    __global uint* restrict block_count, __global uint* restrict scratch) {
+__kernel void write_block_survivors(__global const uint* restrict indices, ulong tri_begin,
+                                    ulong count, uint per_item, uint vbase, int soup,
+                                    __global const uint* restrict vertex_cell,
+                                    __global uint* restrict block_count,
+                                    __global uint* restrict scratch) {
   ulong begin, end;
   qc_range(count, per_item, &begin, &end);
   if (begin >= count) return;
@@ -53,8 +55,9 @@ __kernel void write_block_survivors(__global const uint* restrict indices, ulong
 
 /* Blocks [g * blocks_per_item, ...) of item g, from their scratch starts to
  * out[1 + 3 * (survivors before)]; the last item writes the total to out[0]. */
-__kernel void gather_survivors(__global const uint* restrict scratch, ulong count, uint per_item, uint blocks,
-                               uint blocks_per_item, __global const uint* restrict block_count,
+__kernel void gather_survivors(__global const uint* restrict scratch, ulong count, uint per_item,
+                               uint blocks, uint blocks_per_item,
+                               __global const uint* restrict block_count,
                                __global uint* restrict out) {
   const uint b0 = get_global_id(0) * blocks_per_item;
   if (b0 >= blocks) return;

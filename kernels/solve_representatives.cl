@@ -16,7 +16,8 @@
 
 /* dst[0..3] += (s0, s1, s2, n): plain adds into a table this item owns, or
  * atom_add into the shared one. */
-inline void qc_add_sums(__global volatile long* dst, long s0, long s1, long s2, long n, int atomic) {
+inline void qc_add_sums(__global volatile long* dst, long s0, long s1, long s2, long n,
+                        int atomic) {
   if (!atomic) {
     __global long* d = (__global long*)dst;
     d[0] += s0;
@@ -34,8 +35,9 @@ inline void qc_add_sums(__global volatile long* dst, long s0, long s1, long s2, 
 /* Sums of vertices [begin, end) of this window into `sums` (see
  * qc_add_sums); runs of vertices in one cell are added locally and flushed
  * once. `atomic` is a constant at each call. */
-inline void qc_position_sums_range(__global const float* positions, __global const uint* vertex_cell, ulong begin,
-                                   ulong end, const QcGridParams g, __global volatile long* sums, int atomic) {
+inline void qc_position_sums_range(__global const float* positions,
+                                   __global const uint* vertex_cell, ulong begin, ulong end,
+                                   const QcGridParams g, __global volatile long* sums, int atomic) {
   uint cur = QC_NO_CELL;
   long s0 = 0, s1 = 0, s2 = 0, n = 0;
   const float pf = g.position_factor;
@@ -56,8 +58,9 @@ inline void qc_position_sums_range(__global const float* positions, __global con
   if (cur != QC_NO_CELL) qc_add_sums(sums + 4 * (ulong)cur, s0, s1, s2, n, atomic);
 }
 
-__kernel void position_sums(__global const float* positions, __global const uint* vertex_cell, ulong count,
-                            uint per_item, const QcGridParams g, __global volatile long* sums) {
+__kernel void position_sums(__global const float* positions, __global const uint* vertex_cell,
+                            ulong count, uint per_item, const QcGridParams g,
+                            __global volatile long* sums) {
   ulong begin, end;
   qc_range(count, per_item, &begin, &end);
   qc_position_sums_range(positions, vertex_cell, begin, end, g, sums, 1);
@@ -68,8 +71,9 @@ __kernel void position_sums(__global const float* positions, __global const uint
  * merge_tables then adds the tables into the sums. A run of one cell is a
  * few vertices here (input order is not cell order), and on PoCL the
  * atom_add per run cost more than the rest of the stage. */
-__kernel void position_sums_private(__global const float* positions, __global const uint* vertex_cell, ulong count,
-                                    uint per_item, const QcGridParams g, __global long* tables, uint table_count,
+__kernel void position_sums_private(__global const float* positions,
+                                    __global const uint* vertex_cell, ulong count, uint per_item,
+                                    const QcGridParams g, __global long* tables, uint table_count,
                                     ulong table_longs, __global volatile uint* locks) {
   ulong begin, end;
   qc_range(count, per_item, &begin, &end);
@@ -93,22 +97,25 @@ inline ulong qc_morton_compact(ulong v) {
  * expressions: 2^-quadric_shift, 2^-position_shift, double(resolution),
  * 1 / double(scale), and the normalised box top per axis. box: the model
  * box, min xyz then max xyz. mode: QC_SOLVE_QUADRIC or QC_SOLVE_MEAN. */
-__kernel void solve_cells(__global const long* quadrics, __global const long* sums, __global const ulong* keys,
-                          uint cell_count, const QcGridParams g, __global const double* sp_buf,
-                          __global const float* box, int mode, __global float* representatives,
-                          __global double* errors) {
+__kernel void solve_cells(__global const long* quadrics, __global const long* sums,
+                          __global const ulong* keys, uint cell_count, const QcGridParams g,
+                          __global const double* sp_buf, __global const float* box, int mode,
+                          __global float* representatives, __global double* errors) {
   const uint c = get_global_id(0);
   if (c >= cell_count) return;
-  const double quadric_unit = sp_buf[0], pos_unit = sp_buf[1], res = sp_buf[2], inv_scale = sp_buf[3];
+  const double quadric_unit = sp_buf[0], pos_unit = sp_buf[1], res = sp_buf[2],
+               inv_scale = sp_buf[3];
   const double box_hi[3] = {sp_buf[4], sp_buf[5], sp_buf[6]};
   __global const long* s = sums + 4 * (ulong)c;
   const double n = (double)s[3];
-  const double mean[3] = {(double)s[0] * pos_unit / n, (double)s[1] * pos_unit / n, (double)s[2] * pos_unit / n};
+  const double mean[3] = {(double)s[0] * pos_unit / n, (double)s[1] * pos_unit / n,
+                          (double)s[2] * pos_unit / n};
   const QcQuadricD q = qc_quadric_from_fixed(quadrics + (ulong)c * QC_QUADRIC_TERMS, quadric_unit);
   double x[3] = {mean[0], mean[1], mean[2]};
   if (mode == QC_SOLVE_QUADRIC) {
     const ulong key = keys[c];
-    const ulong cc[3] = {qc_morton_compact(key), qc_morton_compact(key >> 1), qc_morton_compact(key >> 2)};
+    const ulong cc[3] = {qc_morton_compact(key), qc_morton_compact(key >> 1),
+                         qc_morton_compact(key >> 2)};
     double lo[3], hi[3];
     for (int a = 0; a < 3; ++a) {
       lo[a] = qc_min((double)(uint)cc[a] / res, box_hi[a]);
@@ -136,8 +143,8 @@ inline ulong qc_order_bits(double e) {
   return (b >> 63) ? ~b : b | 0x8000000000000000ul;
 }
 
-inline double qc_vertex_error(__global const float* p, const QcGridParams g, __global const long* quadrics,
-                              uint c, double quadric_unit) {
+inline double qc_vertex_error(__global const float* p, const QcGridParams g,
+                              __global const long* quadrics, uint c, double quadric_unit) {
   const float3 u = qc_normalized(g, p);
   const double x[3] = {u.x, u.y, u.z};
   const QcQuadricD q = qc_quadric_from_fixed(quadrics + (ulong)c * QC_QUADRIC_TERMS, quadric_unit);
@@ -145,9 +152,10 @@ inline double qc_vertex_error(__global const float* p, const QcGridParams g, __g
 }
 
 /* Pass 1: best[c] = min over the cell's vertices of the error's order bits. */
-__kernel void vertex_min_error(__global const float* positions, __global const uint* vertex_cell, ulong count,
-                               uint per_item, const QcGridParams g, __global const long* quadrics,
-                               double quadric_unit, __global volatile ulong* best) {
+__kernel void vertex_min_error(__global const float* positions, __global const uint* vertex_cell,
+                               ulong count, uint per_item, const QcGridParams g,
+                               __global const long* quadrics, double quadric_unit,
+                               __global volatile ulong* best) {
   ulong begin, end;
   qc_range(count, per_item, &begin, &end);
   uint cur = QC_NO_CELL;
@@ -169,9 +177,10 @@ __kernel void vertex_min_error(__global const float* positions, __global const u
 }
 
 /* Pass 2: best_vertex[c] = lowest index of a vertex at the cell's minimum. */
-__kernel void vertex_pick(__global const float* positions, __global const uint* vertex_cell, ulong count,
-                          uint per_item, ulong vbase, const QcGridParams g, __global const long* quadrics,
-                          double quadric_unit, __global const ulong* best, __global volatile uint* best_vertex) {
+__kernel void vertex_pick(__global const float* positions, __global const uint* vertex_cell,
+                          ulong count, uint per_item, ulong vbase, const QcGridParams g,
+                          __global const long* quadrics, double quadric_unit,
+                          __global const ulong* best, __global volatile uint* best_vertex) {
   ulong begin, end;
   qc_range(count, per_item, &begin, &end);
   for (ulong v = begin; v < end; ++v) {

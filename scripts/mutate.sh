@@ -104,8 +104,8 @@ mutation dedupe-opposite-winding host/backends/cpu/dedupe_compact.cpp \
 # --- readers (host/io/*_reader.cpp)
 mutation ply-face-min-bytes host/io/ply_reader.cpp \
   "PLY binary face minimum size leaves out the index bytes" \
-  'min_bytes += prop.is_list ? type_size(prop.count_type) + (index_list ? 3 * type_size(prop.type) : 0)' \
-  'min_bytes += prop.is_list ? type_size(prop.count_type)'
+  '? type_size(prop.count_type) + (index_list ? 3 * type_size(prop.type) : 0)' \
+  '? type_size(prop.count_type)'
 mutation ply-index-bound host/io/ply_reader.cpp \
   "PLY binary face index check > instead of >= vertex count" \
   'if (v[c] >= vertex_count) {' \

@@ -95,7 +95,8 @@ inline SimplifyOptions grid(uint32_t n, Representative r = Representative::kQuad
   return o;
 }
 
-constexpr Representative kReps[] = {Representative::kQuadric, Representative::kMean, Representative::kVertex};
+constexpr Representative kReps[] = {Representative::kQuadric, Representative::kMean,
+                                    Representative::kVertex};
 inline const char* rep_name(Representative r) {
   return r == Representative::kQuadric ? "quadric" : r == Representative::kMean ? "mean" : "vertex";
 }
@@ -108,7 +109,8 @@ inline Mesh with_uvs_and_colors(Mesh m) {
   for (size_t v = 0; v < m.vertex_count(); ++v) {
     const float* p = &m.positions[3 * v];
     m.uvs.insert(m.uvs.end(), {p[0] * 0.5f + 0.5f, p[1] * p[2]});
-    m.colors.insert(m.colors.end(), {std::fabs(p[0]) / (1 + std::fabs(p[0])), 0.25f, std::fabs(p[2]) / (1 + std::fabs(p[2])), 1.0f});
+    m.colors.insert(m.colors.end(), {std::fabs(p[0]) / (1 + std::fabs(p[0])), 0.25f,
+                                     std::fabs(p[2]) / (1 + std::fabs(p[2])), 1.0f});
   }
   return m;
 }
@@ -120,14 +122,16 @@ inline void expect_tiny_meshes_agree(Backend backend) {
   Mesh tri;
   tri.positions = {0, 0, 0, 1, 0, 0, 0, 1, 0};
   tri.indices = {0, 1, 2};
-  for (uint32_t n : {1u, 2u, 3u, 64u}) expect_same_as_cpu(backend, tri, grid(n), "triangle grid " + std::to_string(n));
+  for (uint32_t n : {1u, 2u, 3u, 64u})
+    expect_same_as_cpu(backend, tri, grid(n), "triangle grid " + std::to_string(n));
   Mesh dup;
   dup.positions = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0.01f, 0.01f, 0, 0.99f, 0.01f, 0, 0.01f, 0.99f, 0};
   dup.indices = {0, 1, 2, 4, 5, 3, 3, 5, 4, 5, 4, 3, 0, 2, 1};
   for (bool opp : {false, true}) {
     SimplifyOptions o = grid(2);
     o.drop_opposite = opp;
-    expect_same_as_cpu(backend, dup, o, std::string("duplicates, drop_opposite ") + (opp ? "on" : "off"));
+    expect_same_as_cpu(backend, dup, o,
+                       std::string("duplicates, drop_opposite ") + (opp ? "on" : "off"));
   }
   Mesh odd;
   odd.positions = {0, 0, 0, 1, 0, 0, 2, 0, 0, 0, 1, 0, 100, 100, 100, 0.5f, 0.5f, 0.5f};
@@ -143,7 +147,8 @@ inline void expect_real_mesh_agrees(Backend backend, const std::string& path, co
   const std::string name = path.substr(path.find_last_of('/') + 1);
   for (uint32_t n : {4u, 40u, 400u})
     for (auto r : kReps)
-      expect_same_as_cpu(backend, in, grid(n, r), name + " grid " + std::to_string(n) + " " + rep_name(r));
+      expect_same_as_cpu(backend, in, grid(n, r),
+                         name + " grid " + std::to_string(n) + " " + rep_name(r));
   SimplifyOptions o;
   o.ratio = 0.05;
   expect_same_as_cpu(backend, in, o, name + " ratio 0.05");
@@ -198,7 +203,8 @@ inline Mesh with_zero_area_triangles(const Mesh& m) {
     }
   const uint32_t base = uint32_t(z.vertex_count());
   for (int i = 0; i < 3; ++i) {
-    for (int a = 0; a < 3; ++a) z.positions.push_back(lo[a] + (hi[a] - lo[a]) * (0.1f + 0.4f * float(i)));
+    for (int a = 0; a < 3; ++a)
+      z.positions.push_back(lo[a] + (hi[a] - lo[a]) * (0.1f + 0.4f * float(i)));
     if (z.has_normals()) z.normals.insert(z.normals.end(), {0.0f, 0.0f, 1.0f});
     if (z.has_uvs()) z.uvs.insert(z.uvs.end(), {0.0f, 0.0f});
     if (z.has_colors()) z.colors.insert(z.colors.end(), {1.0f, 1.0f, 1.0f, 1.0f});
@@ -213,9 +219,10 @@ inline Mesh with_zero_area_triangles(const Mesh& m) {
 // chunks, into `cells` (as `dev` binned them; their quadrics are zeroed
 // here), gives what the reference's separate stages gave: `ref`'s sums,
 // `ref_zero_area` and `ref_triangles`.
-inline void expect_accumulate_and_filter_matches(ComputeBackend& dev, const Mesh& mesh, const GridSpec& g,
-                                                 size_t chunk, CellTable cells, const CellTable& ref,
-                                                 uint64_t ref_zero_area, const TriangleCells& ref_triangles) {
+inline void expect_accumulate_and_filter_matches(ComputeBackend& dev, const Mesh& mesh,
+                                                 const GridSpec& g, size_t chunk, CellTable cells,
+                                                 const CellTable& ref, uint64_t ref_zero_area,
+                                                 const TriangleCells& ref_triangles) {
   cells.quadrics.assign(cells.cell_count(), QcCellQuadric{});
   uint64_t zero_area = 0;
   TriangleCells t;
@@ -223,7 +230,8 @@ inline void expect_accumulate_and_filter_matches(ComputeBackend& dev, const Mesh
   ASSERT_TRUE(st.ok()) << st.message;
   EXPECT_EQ(ref_zero_area, zero_area);
   for (size_t i = 0; i < ref.cell_count(); ++i)
-    for (int k = 0; k < QC_QUADRIC_TERMS; ++k) ASSERT_EQ(ref.quadrics[i].q[k], cells.quadrics[i].q[k]) << "cell " << i;
+    for (int k = 0; k < QC_QUADRIC_TERMS; ++k)
+      ASSERT_EQ(ref.quadrics[i].q[k], cells.quadrics[i].q[k]) << "cell " << i;
   ASSERT_EQ(ref_triangles.cells, t.cells);
   EXPECT_EQ(ref_triangles.dropped_degenerate, t.dropped_degenerate);
 }
@@ -264,8 +272,10 @@ inline void expect_reuse_across_meshes_agrees(Backend backend) {
   for (size_t step = 0; step < ladder.size(); ++step) {
     const Mesh m = generated(ladder[step], uint32_t(100 + step));
     const uint32_t n = uint32_t(std::sqrt(double(m.triangle_count())));
-    const std::string at = "ladder step " + std::to_string(step) + " (" + std::to_string(m.triangle_count()) + " triangles)";
-    expect_same_as_cpu(backend, m, grid(n, kReps[step % std::size(kReps)]), at + " grid " + std::to_string(n));
+    const std::string at = "ladder step " + std::to_string(step) + " (" +
+                           std::to_string(m.triangle_count()) + " triangles)";
+    expect_same_as_cpu(backend, m, grid(n, kReps[step % std::size(kReps)]),
+                       at + " grid " + std::to_string(n));
   }
   const Mesh small = generated(2000, 11), large = generated(300000, 13);
   const Mesh coloured = with_uvs_and_colors(generated(50000, 12));

@@ -51,13 +51,14 @@ class OnDevice : public ::testing::TestWithParam<Backend> {
   void SetUp() override {
     if (const std::string why = test::unavailable(GetParam()); !why.empty()) GTEST_SKIP() << why;
   }
-  SimplifyStats expect_same(const Mesh& in, const SimplifyOptions& o, const std::string& what) const {
+  SimplifyStats expect_same(const Mesh& in, const SimplifyOptions& o,
+                            const std::string& what) const {
     return test::expect_same_as_cpu(GetParam(), in, o, what);
   }
 };
 
-#define QC_ON_DEVICES(Suite)                                                                 \
-  class Suite : public OnDevice {};                                                          \
+#define QC_ON_DEVICES(Suite)                                                              \
+  class Suite : public OnDevice {};                                                       \
   INSTANTIATE_TEST_SUITE_P(Backends, Suite, ::testing::ValuesIn(test::device_backends()), \
                            test::backend_param_name)
 
@@ -93,7 +94,8 @@ TEST_P(Devices, AreListed) {
   std::string text;
   Status s = describe_devices(GetParam(), &text);
   ASSERT_TRUE(s.ok()) << s.message;
-  for (const std::string& m : listing_markers(GetParam())) EXPECT_NE(text.find(m), std::string::npos) << text;
+  for (const std::string& m : listing_markers(GetParam()))
+    EXPECT_NE(text.find(m), std::string::npos) << text;
 }
 
 TEST_P(Devices, BadDeviceIsOneClearError) {
@@ -104,7 +106,8 @@ TEST_P(Devices, BadDeviceIsOneClearError) {
   Mesh out;
   Status s = simplify(in, o, &out, nullptr);
   EXPECT_EQ(s.code, StatusCode::kInvalidArgument);
-  EXPECT_NE(s.message.find("no device matches 'no-such-device-xyz'"), std::string::npos) << s.message;
+  EXPECT_NE(s.message.find("no device matches 'no-such-device-xyz'"), std::string::npos)
+      << s.message;
   o.device = "99";
   s = simplify(in, o, &out, nullptr);
   EXPECT_EQ(s.code, StatusCode::kInvalidArgument);
@@ -121,7 +124,8 @@ TEST_P(Devices, BadDeviceIsOneClearError) {
   const std::string src = test::repo_data("cgal_cow.off"), dst = test::temp_dir() + "/o.ply";
   std::string msg;
   const int rc = run_tool_env("QUADCELL_VK_VALIDATION=0",
-                              "simplify " + src + " " + dst + " --backend " + backend_name(GetParam()) + " --device nope-xyz",
+                              "simplify " + src + " " + dst + " --backend " +
+                                  backend_name(GetParam()) + " --device nope-xyz",
                               &msg);
   EXPECT_EQ(rc, 1) << msg;
   EXPECT_NE(msg.find("no device matches 'nope-xyz'"), std::string::npos) << msg;
@@ -147,9 +151,11 @@ TEST_P(Agreement, ReusedBackendForgetsTheLastCallsMesh) {
   const Mesh original = m;
   for (int round = 0; round < 4; ++round) {
     const float s = round % 2 ? -1.5f : 1.0f;
-    for (size_t i = 0; i < m.positions.size(); ++i) m.positions[i] = s * original.positions[i] + 0.25f * float(round);
+    for (size_t i = 0; i < m.positions.size(); ++i)
+      m.positions[i] = s * original.positions[i] + 0.25f * float(round);
     if (round % 2) std::reverse(m.indices.begin(), m.indices.end());
-    expect_same(m, grid(40 + 7 * round, Representative::kQuadric), "round " + std::to_string(round));
+    expect_same(m, grid(40 + 7 * round, Representative::kQuadric),
+                "round " + std::to_string(round));
   }
 }
 
@@ -185,7 +191,8 @@ GTEST_ALLOW_UNINSTANTIATED_PARAMETERIZED_TEST(Meshes);
 TEST_P(Agreement, Generated1M) {
   const Mesh in = generated(1000000);
   for (uint32_t n : {50u, 300u, 2000u})
-    for (auto r : kReps) expect_same(in, grid(n, r), "1M grid " + std::to_string(n) + " " + rep_name(r));
+    for (auto r : kReps)
+      expect_same(in, grid(n, r), "1M grid " + std::to_string(n) + " " + rep_name(r));
   SimplifyOptions o;
   o.target_triangles = in.triangle_count() / 100;
   expect_same(in, o, "1M 1% target");
@@ -200,7 +207,8 @@ TEST_P(Agreement, Generated1M) {
 // Backends/Agreement.Generated10M/vulkan.slow (label slow, QUADCELL_SLOW=1).
 TEST_P(Agreement, Generated10M) {
   if (GetParam() == Backend::kVulkan && !slow_enabled())
-    GTEST_SKIP() << "slow on vulkan: runs as Backends/Agreement.Generated10M/vulkan.slow (QUADCELL_SLOW=1)";
+    GTEST_SKIP()
+        << "slow on vulkan: runs as Backends/Agreement.Generated10M/vulkan.slow (QUADCELL_SLOW=1)";
   const Mesh in = generated(10000000);
   for (auto r : kReps) expect_same(in, grid(400, r), std::string("10M grid 400 ") + rep_name(r));
   SimplifyOptions o;
@@ -211,8 +219,10 @@ TEST_P(Agreement, Generated10M) {
 // ------------------------------------------------------------------ stage by stage
 
 // Every stage's buffers, on the reference and on `form`, from the same inputs.
-void expect_same_stages(const test::StageForm& form, const Mesh& mesh, float resolution, size_t chunk) {
-  SCOPED_TRACE(form.name + ", resolution " + std::to_string(resolution) + ", chunks of " + std::to_string(chunk));
+void expect_same_stages(const test::StageForm& form, const Mesh& mesh, float resolution,
+                        size_t chunk) {
+  SCOPED_TRACE(form.name + ", resolution " + std::to_string(resolution) + ", chunks of " +
+               std::to_string(chunk));
   const MeshBounds b = compute_bounds(mesh, Weight::kArea);
   const GridSpec g = make_grid(b, resolution, mesh.vertex_count(), Weight::kArea);
   auto cpu = make_cpu_backend();
@@ -235,7 +245,8 @@ void expect_same_stages(const test::StageForm& form, const Mesh& mesh, float res
   if (form.after_accumulate) form.after_accumulate(*dev);
   EXPECT_EQ(za, zc);
   for (size_t i = 0; i < a.cell_count(); ++i)
-    for (int k = 0; k < QC_QUADRIC_TERMS; ++k) ASSERT_EQ(a.quadrics[i].q[k], c.quadrics[i].q[k]) << "cell " << i;
+    for (int k = 0; k < QC_QUADRIC_TERMS; ++k)
+      ASSERT_EQ(a.quadrics[i].q[k], c.quadrics[i].q[k]) << "cell " << i;
   for (auto r : kReps) {
     ASSERT_TRUE(cpu->solve_representatives(mesh, g, r, &a).ok());
     st = dev->solve_representatives(mesh, g, r, &c);

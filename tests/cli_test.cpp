@@ -53,8 +53,11 @@ TEST(Cli, InputProblemsAreOneLineAndLeaveNoOutput) {
     std::string args, expect;
   } cases[] = {
       {"simplify \"" + dir + "/missing.off\" \"" + out + "\" --grid 8", "missing.off"},
-      {"simplify \"" + test::repo_data("cgal_cow.off") + "\" \"" + dir + "/no/such/dir/x.ply\" --grid 8", "x.ply"},
-      {"simplify \"" + test::repo_data("cgal_cow.off") + "\" \"" + dir + "/x.unknown\" --grid 8", "x.unknown"},
+      {"simplify \"" + test::repo_data("cgal_cow.off") + "\" \"" + dir +
+           "/no/such/dir/x.ply\" --grid 8",
+       "x.ply"},
+      {"simplify \"" + test::repo_data("cgal_cow.off") + "\" \"" + dir + "/x.unknown\" --grid 8",
+       "x.unknown"},
   };
   for (const auto& c : cases) {
     std::string log;
@@ -78,8 +81,8 @@ TEST(Cli, EmptyMeshIsRejected) {
 TEST(Cli, UnreachableTargetWarns) {
   const std::string dir = test::temp_dir();
   std::string log;
-  ASSERT_EQ(test::run_tool("simplify \"" + test::repo_data("assimp_cube_binary.ply") + "\" \"" + dir +
-                               "/c.ply\" --target-triangles 5000",
+  ASSERT_EQ(test::run_tool("simplify \"" + test::repo_data("assimp_cube_binary.ply") + "\" \"" +
+                               dir + "/c.ply\" --target-triangles 5000",
                            &log),
             0);
   EXPECT_NE(log.find("warning"), std::string::npos) << log;
@@ -87,7 +90,8 @@ TEST(Cli, UnreachableTargetWarns) {
 
 TEST(Cli, InfoReportsTopology) {
   std::string log;
-  ASSERT_EQ(test::run_tool("info --json \"" + test::repo_data("cgal_cow.off") + "\"", &log), 0) << log;
+  ASSERT_EQ(test::run_tool("info --json \"" + test::repo_data("cgal_cow.off") + "\"", &log), 0)
+      << log;
   const auto j = nlohmann::json::parse(log);
   EXPECT_EQ(j["vertices"], 2904);
   EXPECT_EQ(j["triangles"], 5804);

@@ -27,7 +27,8 @@ TEST(CoreOnly, SimplifiesAMesh) {
   const Status st = simplify(in, o, &out, &s);
   ASSERT_TRUE(st.ok()) << st.message;
   EXPECT_TRUE(s.target_met) << s.target_note;
-  EXPECT_NEAR(double(out.triangle_count()), double(o.target_triangles), 0.05 * double(o.target_triangles));
+  EXPECT_NEAR(double(out.triangle_count()), double(o.target_triangles),
+              0.05 * double(o.target_triangles));
 }
 
 TEST(CoreOnly, OctreeWithoutRefinementWorks) {

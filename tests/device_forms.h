@@ -76,7 +76,9 @@ inline StageForms stage_forms(Backend b) {
     case Backend::kVulkan:
 #ifdef QUADCELL_HAVE_VULKAN
       s.usual.name = "vulkan";
-      s.usual.make = [](Status* st) -> std::unique_ptr<ComputeBackend> { return vk::create_backend("", st); };
+      s.usual.make = [](Status* st) -> std::unique_ptr<ComputeBackend> {
+        return vk::create_backend("", st);
+      };
       // What the pipeline asks of a backend that accumulates while it filters.
       s.usual.fused = true;
       // Every stage was timed on the GPU, and the fused pass as its own.
@@ -86,7 +88,8 @@ inline StageForms stage_forms(Backend b) {
       s.forced = {s.usual};
 #endif
       break;
-    case Backend::kCpu: break;
+    case Backend::kCpu:
+      break;
   }
   return s;
 }
@@ -104,7 +107,8 @@ struct DedupeForm {
 // compare-and-swap on the default device, and the one-item kernel a
 // one-compute-unit device gets (PoCL's basic device, present where the test
 // binary asked for it before main; on another platform that form is skipped).
-inline DedupeForm opencl_dedupe_form(ocl::DedupeInsert insert, const char* device, const char* name) {
+inline DedupeForm opencl_dedupe_form(ocl::DedupeInsert insert, const char* device,
+                                     const char* name) {
   DedupeForm f;
   f.name = std::string("opencl ") + name;
   f.make = [insert, device](Status* st) -> std::unique_ptr<ComputeBackend> {
@@ -133,7 +137,8 @@ inline std::vector<DedupeForm> dedupe_forms(Backend b) {
       out.push_back({"vulkan", [](Status* st) { return make_vulkan_backend("", st); }, false});
 #endif
       break;
-    case Backend::kCpu: break;
+    case Backend::kCpu:
+      break;
   }
   return out;
 }

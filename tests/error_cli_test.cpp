@@ -32,7 +32,9 @@ class ErrorCli : public ::testing::Test {
     cow = test::repo_data("cgal_cow.off");
     lod = dir + "/cow-lod.ply";
     std::string log;
-    ASSERT_EQ(test::run_tool("simplify " + q(cow) + " " + q(lod) + " --target-triangles 600 -q", &log), 0) << log;
+    ASSERT_EQ(
+        test::run_tool("simplify " + q(cow) + " " + q(lod) + " --target-triangles 600 -q", &log), 0)
+        << log;
   }
   std::string dir, cow, lod;
 };
@@ -50,7 +52,8 @@ TEST_F(ErrorCli, MeasureReportsJsonAndColours) {
   std::ifstream f(js);
   const auto j = nlohmann::json::parse(f);
   EXPECT_EQ(j["a"]["file"], cow);
-  EXPECT_EQ(j["a_to_b"]["samples"]["faces"].get<uint64_t>() + j["a_to_b"]["samples"]["edges"].get<uint64_t>(),
+  EXPECT_EQ(j["a_to_b"]["samples"]["faces"].get<uint64_t>() +
+                j["a_to_b"]["samples"]["edges"].get<uint64_t>(),
             4u * 5804u);
   const double h = j["hausdorff_relative"];
   EXPECT_GT(h, 0.0);
@@ -65,15 +68,24 @@ TEST_F(ErrorCli, MeasureReportsJsonAndColours) {
 TEST_F(ErrorCli, RenderAndCompareWritePngs) {
   const std::string r = dir + "/r.png", c = dir + "/c.png";
   std::string log;
-  ASSERT_EQ(test::run_tool("render " + q(lod) + " -o " + q(r) + " --size 160x120 --view side --wireframe", &log), 0)
+  ASSERT_EQ(
+      test::run_tool("render " + q(lod) + " -o " + q(r) + " --size 160x120 --view side --wireframe",
+                     &log),
+      0)
       << log;
   uint32_t w = 0, h = 0;
   ASSERT_TRUE(png_size(r, &w, &h));
   EXPECT_EQ(w, 160u);
   EXPECT_EQ(h, 120u);
-  ASSERT_EQ(test::run_tool("render " + q(lod) + " -o " + q(r) + " --size 64x64 --shading smooth --camera 0,0,5,0,0,0", &log), 0)
+  ASSERT_EQ(test::run_tool("render " + q(lod) + " -o " + q(r) +
+                               " --size 64x64 --shading smooth --camera 0,0,5,0,0,0",
+                           &log),
+            0)
       << log;
-  ASSERT_EQ(test::run_tool("compare " + q(cow) + " " + q(lod) + " -o " + q(c) + " --size 200x150 --samples 2 -q", &log), 0)
+  ASSERT_EQ(test::run_tool("compare " + q(cow) + " " + q(lod) + " -o " + q(c) +
+                               " --size 200x150 --samples 2 -q",
+                           &log),
+            0)
       << log;
   ASSERT_TRUE(png_size(c, &w, &h));
   EXPECT_EQ(w, 600u);
@@ -83,14 +95,18 @@ TEST_F(ErrorCli, RenderAndCompareWritePngs) {
 TEST_F(ErrorCli, SimplifyMeasureAddsTheErrorToStats) {
   const std::string out = dir + "/s.ply", stats = dir + "/s.json";
   std::string log;
-  ASSERT_EQ(test::run_tool("simplify " + q(cow) + " " + q(out) + " --target-triangles 600 --measure --stats " + q(stats), &log), 0)
+  ASSERT_EQ(test::run_tool("simplify " + q(cow) + " " + q(out) +
+                               " --target-triangles 600 --measure --stats " + q(stats),
+                           &log),
+            0)
       << log;
   EXPECT_NE(log.find("B -> A"), std::string::npos) << log;
   std::ifstream f(stats);
   const auto j = nlohmann::json::parse(f);
   ASSERT_TRUE(j.contains("error"));
   EXPECT_GT(j["error"]["mean_relative"].get<double>(), 0.0);
-  EXPECT_GE(j["error"]["hausdorff_relative"].get<double>(), j["error"]["mean_relative"].get<double>());
+  EXPECT_GE(j["error"]["hausdorff_relative"].get<double>(),
+            j["error"]["mean_relative"].get<double>());
 }
 
 TEST_F(ErrorCli, FailuresAreOneLine) {
@@ -101,7 +117,8 @@ TEST_F(ErrorCli, FailuresAreOneLine) {
       {"render " + q(lod) + " -o " + q(dir + "/x.png") + " --size 12", "--size"},
       {"render " + q(lod) + " -o " + q(dir + "/x.png") + " --camera 1,2", "--camera"},
       {"render " + q(lod) + " -o " + q(dir + "/no/such/x.png"), "x.png"},
-      {"compare " + q(cow) + " " + q(dir + "/missing.off") + " -o " + q(dir + "/x.png"), "missing.off"},
+      {"compare " + q(cow) + " " + q(dir + "/missing.off") + " -o " + q(dir + "/x.png"),
+       "missing.off"},
   };
   for (const auto& c : cases) {
     std::string log;

@@ -14,7 +14,8 @@ namespace qc::test {
 
 // The rectangle [x0, x1] x [y0, y1] at height z, as an n x n grid of
 // quads, two triangles each, counter-clockwise seen from +z.
-inline Mesh grid_plane(int n, double z, double x0 = 0, double x1 = 1, double y0 = 0, double y1 = 1) {
+inline Mesh grid_plane(int n, double z, double x0 = 0, double x1 = 1, double y0 = 0,
+                       double y1 = 1) {
   Mesh m;
   for (int j = 0; j <= n; ++j)
     for (int i = 0; i <= n; ++i) {
@@ -45,10 +46,10 @@ inline Mesh icosphere(int level, double radius = 1.0) {
   std::vector<std::array<double, 3>> v = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0},
                                           {0, -1, t}, {0, 1, t}, {0, -1, -t}, {0, 1, -t},
                                           {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
-  std::vector<std::array<uint32_t, 3>> f = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11},
-                                            {1, 5, 9},  {5, 11, 4}, {11, 10, 2}, {10, 7, 6}, {7, 1, 8},
-                                            {3, 9, 4},  {3, 4, 2},  {3, 2, 6},   {3, 6, 8},  {3, 8, 9},
-                                            {4, 9, 5},  {2, 4, 11}, {6, 2, 10},  {8, 6, 7},  {9, 8, 1}};
+  std::vector<std::array<uint32_t, 3>> f = {
+      {0, 11, 5},  {0, 5, 1},  {0, 1, 7},  {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
+      {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
+      {3, 8, 9},   {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
   auto unit = [](std::array<double, 3> p) {
     const double l = std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
     return std::array<double, 3>{p[0] / l, p[1] / l, p[2] / l};
@@ -65,7 +66,8 @@ inline Mesh icosphere(int level, double radius = 1.0) {
     };
     std::vector<std::array<uint32_t, 3>> g;
     for (const auto& tri : f) {
-      const uint32_t a = midpoint(tri[0], tri[1]), b = midpoint(tri[1], tri[2]), c = midpoint(tri[2], tri[0]);
+      const uint32_t a = midpoint(tri[0], tri[1]), b = midpoint(tri[1], tri[2]),
+                     c = midpoint(tri[2], tri[0]);
       g.push_back({tri[0], a, c});
       g.push_back({tri[1], b, a});
       g.push_back({tri[2], c, b});

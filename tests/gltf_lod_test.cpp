@@ -390,8 +390,8 @@ TEST(GltfLod, BadRequestsWriteNothing) {
 TEST(GltfLodCli, EmptyLevelIsOneErrorAndNoFile) {
   const std::string dir = test::temp_dir();
   std::string log;
-  const int rc = test::run_tool("simplify \"" + test::repo_data("cgal_fandisk.off") + "\" \"" + dir +
-                                    "/x.glb\" --lods 30000,4 -q",
+  const int rc = test::run_tool("simplify \"" + test::repo_data("cgal_fandisk.off") + "\" \"" +
+                                    dir + "/x.glb\" --lods 30000,4 -q",
                                 &log);
   EXPECT_EQ(rc, 1) << log;
   EXPECT_NE(log.find("x.glb: level 1 has no triangles"), std::string::npos) << log;

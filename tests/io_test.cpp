@@ -43,13 +43,16 @@ std::vector<std::string> folder_entries(const std::string& dir) {
 // The pyramid every fixture describes (make_fixtures.py: PV, PF, PC).
 const float kPyramidPositions[] = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0.5f, 0.5f, 1};
 const uint32_t kPyramidIndices[] = {0, 3, 2, 0, 2, 1, 0, 1, 4, 1, 2, 4, 2, 3, 4, 3, 0, 4};
-const int kPyramidColors[5][4] = {{255, 0, 0, 255}, {0, 255, 0, 255}, {0, 0, 255, 128}, {255, 255, 0, 255}, {10, 20, 30, 40}};
+const int kPyramidColors[5][4] = {
+    {255, 0, 0, 255}, {0, 255, 0, 255}, {0, 0, 255, 128}, {255, 255, 0, 255}, {10, 20, 30, 40}};
 
 void expect_pyramid_geometry(const Mesh& m, const std::string& what) {
   ASSERT_EQ(m.positions.size(), 15u) << what;
-  for (int i = 0; i < 15; ++i) EXPECT_EQ(m.positions[i], kPyramidPositions[i]) << what << " coordinate " << i;
+  for (int i = 0; i < 15; ++i)
+    EXPECT_EQ(m.positions[i], kPyramidPositions[i]) << what << " coordinate " << i;
   ASSERT_EQ(m.indices.size(), 18u) << what;
-  for (int i = 0; i < 18; ++i) EXPECT_EQ(m.indices[i], kPyramidIndices[i]) << what << " index " << i;
+  for (int i = 0; i < 18; ++i)
+    EXPECT_EQ(m.indices[i], kPyramidIndices[i]) << what << " index " << i;
 }
 
 void expect_pyramid_colors(const Mesh& m, bool alpha, const std::string& what) {
@@ -83,13 +86,15 @@ Mesh sample_mesh(int n) {
   Mesh m;
   for (int y = 0; y <= n; ++y)
     for (int x = 0; x <= n; ++x) {
-      const float fx = float(x) / float(n) * 3.14159274f + 1e-7f * float(y), fy = float(y) / 7.0f - 100.0f;
+      const float fx = float(x) / float(n) * 3.14159274f + 1e-7f * float(y),
+                  fy = float(y) / 7.0f - 100.0f;
       const float fz = std::sin(fx) * std::cos(fy) * 1234.5678f;
       m.positions.insert(m.positions.end(), {fx, fy, fz});
       const float l = std::sqrt(1.0f + fz * fz);
       m.normals.insert(m.normals.end(), {fz / l, 0.0f, 1.0f / l});
       m.uvs.insert(m.uvs.end(), {float(x) / float(n), 1.0f / float(3 + y)});
-      m.colors.insert(m.colors.end(), {float(x % 256) / 255.0f, float(y % 256) / 255.0f, 0.0f, 1.0f});
+      m.colors.insert(m.colors.end(),
+                      {float(x % 256) / 255.0f, float(y % 256) / 255.0f, 0.0f, 1.0f});
     }
   for (int y = 0; y < n; ++y)
     for (int x = 0; x < n; ++x) {
@@ -99,9 +104,11 @@ Mesh sample_mesh(int n) {
   return m;
 }
 
-void expect_same_floats(const std::vector<float>& a, const std::vector<float>& b, const std::string& what) {
+void expect_same_floats(const std::vector<float>& a, const std::vector<float>& b,
+                        const std::string& what) {
   ASSERT_EQ(a.size(), b.size()) << what;
-  for (size_t i = 0; i < a.size(); ++i) ASSERT_EQ(bits(a[i]), bits(b[i])) << what << " element " << i;
+  for (size_t i = 0; i < a.size(); ++i)
+    ASSERT_EQ(bits(a[i]), bits(b[i])) << what << " element " << i;
 }
 
 // ---------------------------------------------------------------- PLY
@@ -290,7 +297,8 @@ TEST(ReadGltf, GlbEmbeddedAndExternalBuffers) {
 TEST(ReadGltf, FromMemoryRefusesExternalFiles) {
   const std::string bytes = slurp(test::test_data("pyramid_external.gltf"));
   Mesh m;
-  Status s = io::read_mesh_from_memory(bytes.data(), bytes.size(), MeshFormat::kGltf, "mem.gltf", &m);
+  Status s =
+      io::read_mesh_from_memory(bytes.data(), bytes.size(), MeshFormat::kGltf, "mem.gltf", &m);
   EXPECT_FALSE(s.ok());
   EXPECT_NE(s.message.find("mem.gltf"), std::string::npos) << s.message;
 }
@@ -361,7 +369,9 @@ TEST(ReadRealMeshes, SharedSetCountsMatchTheTable) {
 std::string bzip2_bytes(const std::string& data) {
   unsigned n = unsigned(data.size() + data.size() / 100 + 1024);
   std::string out(n, '\0');
-  EXPECT_EQ(BZ2_bzBuffToBuffCompress(out.data(), &n, const_cast<char*>(data.data()), unsigned(data.size()), 9, 0, 0), BZ_OK);
+  EXPECT_EQ(BZ2_bzBuffToBuffCompress(out.data(), &n, const_cast<char*>(data.data()),
+                                     unsigned(data.size()), 9, 0, 0),
+            BZ_OK);
   out.resize(n);
   return out;
 }
@@ -376,8 +386,9 @@ void expect_same_mesh(const Mesh& a, const Mesh& b, const std::string& what) {
 
 TEST(ReadCompressed, GzipAndBzip2OfEveryStreamFormat) {
   const std::string dir = test::temp_dir();
-  for (const char* f : {"pyramid_ascii.ply", "pyramid_be.ply", "pyramid_relative.obj", "split_uv.obj",
-                        "pyramid_coff_int.off", "pyramid_binary.stl", "pyramid_ascii.stl"}) {
+  for (const char* f :
+       {"pyramid_ascii.ply", "pyramid_be.ply", "pyramid_relative.obj", "split_uv.obj",
+        "pyramid_coff_int.off", "pyramid_binary.stl", "pyramid_ascii.stl"}) {
     const Mesh plain = read_ok(test::test_data(f));
     const std::string bytes = slurp(test::test_data(f));
     const std::string gz = dir + "/" + f + ".gz", bz = dir + "/" + f + ".bz2";
@@ -418,9 +429,9 @@ TEST(ReadCompressed, BigBinaryPlyThroughGzipGrowsBuffers) {
 
 TEST(ReadFromMemory, MatchesFileReads) {
   const std::pair<const char*, MeshFormat> cases[] = {
-      {"pyramid_le.ply", MeshFormat::kPly}, {"pyramid_relative.obj", MeshFormat::kObj},
+      {"pyramid_le.ply", MeshFormat::kPly},       {"pyramid_relative.obj", MeshFormat::kObj},
       {"pyramid_coff_int.off", MeshFormat::kOff}, {"pyramid_binary.stl", MeshFormat::kStl},
-      {"pyramid.glb", MeshFormat::kGlb}, {"pyramid_embedded.gltf", MeshFormat::kGltf}};
+      {"pyramid.glb", MeshFormat::kGlb},          {"pyramid_embedded.gltf", MeshFormat::kGltf}};
   for (const auto& [f, fmt] : cases) {
     const std::string bytes = slurp(test::test_data(f));
     Mesh m;
@@ -445,7 +456,8 @@ TEST(RoundTrip, PlyBinaryAndAsciiAreExact) {
     expect_same_floats(m.uvs, back.uvs, path);
     EXPECT_EQ(m.indices, back.indices) << path;
     ASSERT_EQ(back.colors.size(), m.colors.size());
-    for (size_t i = 0; i < m.colors.size(); ++i) EXPECT_NEAR(back.colors[i], m.colors[i], 1e-6) << path;
+    for (size_t i = 0; i < m.colors.size(); ++i)
+      EXPECT_NEAR(back.colors[i], m.colors[i], 1e-6) << path;
   }
   const std::string head = slurp(dir + "/b.ply").substr(0, 40);
   EXPECT_NE(head.find("binary_little_endian"), std::string::npos);
@@ -453,7 +465,8 @@ TEST(RoundTrip, PlyBinaryAndAsciiAreExact) {
 
 TEST(RoundTrip, AsciiPlyKeepsAwkwardFloatsExactly) {
   Mesh m;
-  m.positions = {-0.0f, 1e-45f, 3.4028235e38f, -1.17549435e-38f, 0.1f, 1.0f / 3.0f, 123456789.0f, -2.5e-10f, 7.0f};
+  m.positions = {-0.0f,        1e-45f,    3.4028235e38f, -1.17549435e-38f, 0.1f, 1.0f / 3.0f,
+                 123456789.0f, -2.5e-10f, 7.0f};
   m.indices = {0, 1, 2};
   const std::string path = test::temp_dir() + "/awkward.ply";
   ASSERT_TRUE(write_mesh(path, m, WriteFormat::kPlyAscii).ok());
@@ -491,7 +504,8 @@ TEST(RoundTrip, StlKeepsEveryCornerPosition) {
   ASSERT_EQ(back.triangle_count(), m.triangle_count());
   for (size_t c = 0; c < m.indices.size(); ++c)
     for (int k = 0; k < 3; ++k)
-      ASSERT_EQ(bits(back.positions[3 * back.indices[c] + size_t(k)]), bits(m.positions[3 * m.indices[c] + size_t(k)]));
+      ASSERT_EQ(bits(back.positions[3 * back.indices[c] + size_t(k)]),
+                bits(m.positions[3 * m.indices[c] + size_t(k)]));
   EXPECT_FALSE(back.has_normals());
   // The facet normal of the first triangle is its unit normal.
   float n[3];
@@ -579,7 +593,8 @@ TEST(ReadMesh, MissingFileAndUnknownExtension) {
 
 std::vector<std::string> bad_files() {
   std::vector<std::string> out;
-  for (const auto& e : fs::directory_iterator(test::test_data("bad"))) out.push_back(e.path().string());
+  for (const auto& e : fs::directory_iterator(test::test_data("bad")))
+    out.push_back(e.path().string());
   std::sort(out.begin(), out.end());
   return out;
 }
@@ -614,11 +629,16 @@ TEST(BadFiles, MessagesNameTheProblem) {
       {"index_equal_count_uchar.ply", "face 0 references vertex 3 but the file has 3 vertices"},
       {"negative_index.ply", "negative vertex index -1"},
       {"absurd_vertex_count.ply", "header declares 1000000000000 vertices"},
-      {"truncated_vertices.ply", "header declares 3 vertices, which need at least 36 bytes, but only 20 bytes follow the header"},
-      {"truncated_vertices.ply.gz", "truncated: expected 36 bytes of vertex data, file ends after 20"},
+      {"truncated_vertices.ply",
+       "header declares 3 vertices, which need at least 36 bytes, but only 20 bytes follow the "
+       "header"},
+      {"truncated_vertices.ply.gz",
+       "truncated: expected 36 bytes of vertex data, file ends after 20"},
       {"truncated_faces.ply.gz", "truncated: face 0 of 1 is incomplete"},
       // 36 bytes of vertices and one face of 1 + 3 x 4 bytes: 49.
-      {"truncated_faces.ply", "header declares 1 faces (after the elements before them), which need at least 49 bytes, but only 42 bytes follow the header"},
+      {"truncated_faces.ply",
+       "header declares 1 faces (after the elements before them), which need at least 49 bytes, "
+       "but only 42 bytes follow the header"},
       {"two_corner_face.ply", "face 0 has 2 corners"},
       {"unknown_format.ply", "unknown format 'binary_middle_endian'"},
       {"garbage_number.ply", "'zero' is not a number"},
@@ -632,8 +652,11 @@ TEST(BadFiles, MessagesNameTheProblem) {
       {"truncated_binary.stl", "binary STL header declares 4 triangles"},
       {"accessor_past_buffer.glb", "runs past its bufferView"},
       {"view_past_buffer.glb", "runs past its buffer"},
-      {"accessor_end_past_view.glb", "(5 elements from offset 4) runs past its bufferView of 60 bytes"},
-      {"count_wraps_to_size.stl", "binary STL header declares 2147483649 triangles (107374182534 bytes) but the file has 134 bytes"},
+      {"accessor_end_past_view.glb",
+       "(5 elements from offset 4) runs past its bufferView of 60 bytes"},
+      {"count_wraps_to_size.stl",
+       "binary STL header declares 2147483649 triangles (107374182534 bytes) but the file has 134 "
+       "bytes"},
       {"index_out_of_range.glb", "references vertex 77"},
       {"node_cycle.glb", "cycle"},
       {"not_gzip.ply.gz", "gzip"},
@@ -654,7 +677,8 @@ TEST(BadFiles, FromMemoryToo) {
     if (!io::format_from_path(f, &choice)) continue;
     const std::string bytes = slurp(f);
     Mesh m;
-    Status s = io::read_mesh_from_memory(bytes.data(), bytes.size(), choice.format, choice.compression, "mem", &m);
+    Status s = io::read_mesh_from_memory(bytes.data(), bytes.size(), choice.format,
+                                         choice.compression, "mem", &m);
     EXPECT_FALSE(s.ok()) << f;
     EXPECT_EQ(s.message.find('\n'), std::string::npos) << s.message;
     EXPECT_EQ(s.message.rfind("mem", 0), 0u) << s.message;

@@ -1,14 +1,14 @@
 // Two-sided distance (quadcell/measure.h) on cases with known answers.
 #include <gtest/gtest.h>
+#include <quadcell/measure.h>
 
 #include <algorithm>
 #include <cmath>
-#include <memory>
 #include <limits>
+#include <memory>
 
-#include "measure/embree_scene.h"
-#include <quadcell/measure.h>
 #include "error_shapes.h"
+#include "measure/embree_scene.h"
 #include "test_support.h"
 
 namespace qc {
@@ -80,7 +80,8 @@ TEST(Measure, UnitSphereAgainstInscribedIcosphere) {
     for (int k = 0; k < 3; ++k) p[k] = &ico.positions[3 * size_t(ico.indices[3 * t + size_t(k)])];
     double e1[3], e2[3];
     for (int k = 0; k < 3; ++k) e1[k] = p[1][k] - p[0][k], e2[k] = p[2][k] - p[0][k];
-    double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
+    double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2],
+                   e1[0] * e2[1] - e1[1] * e2[0]};
     const double l = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
     h_min = std::min(h_min, (n[0] * p[0][0] + n[1] * p[0][1] + n[2] * p[0][2]) / l);
   }
@@ -149,8 +150,8 @@ TEST(Measure, DegenerateTrianglesInBAreSkipped) {
   Mesh b = test::grid_plane(6, d);
   const uint32_t base = uint32_t(b.vertex_count());
   for (float x : {0.2f, 0.4f, 0.6f}) b.positions.insert(b.positions.end(), {x, 0.5f, float(d)});
-  b.indices.insert(b.indices.end(), {0, 0, 1});                    // repeated corner
-  b.indices.insert(b.indices.end(), {base, base + 1, base + 2});   // collinear, inside the plane
+  b.indices.insert(b.indices.end(), {0, 0, 1});                       // repeated corner
+  b.indices.insert(b.indices.end(), {base, base + 1, base + 2});      // collinear, inside the plane
   b.indices.insert(b.indices.end(), {base + 1, base + 1, base + 1});  // a point
   const MeasureReport r = measure(a, b);
   EXPECT_EQ(r.skipped_triangles_b, 3u);
@@ -274,7 +275,9 @@ double brute_distance(const double p[3], const float* a, const float* b, const f
   auto sub = [](const double* x, const double* y, double* r) {
     for (int k = 0; k < 3; ++k) r[k] = x[k] - y[k];
   };
-  auto dot = [](const double* x, const double* y) { return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]; };
+  auto dot = [](const double* x, const double* y) {
+    return x[0] * y[0] + x[1] * y[1] + x[2] * y[2];
+  };
   const double A[3] = {a[0], a[1], a[2]}, B[3] = {b[0], b[1], b[2]}, C[3] = {c[0], c[1], c[2]};
   auto segment = [&](const double* u, const double* v) {
     double uv[3], up[3];
@@ -291,13 +294,15 @@ double brute_distance(const double p[3], const float* a, const float* b, const f
   sub(B, A, e1);
   sub(C, A, e2);
   sub(p, A, ap);
-  const double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
+  const double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2],
+                       e1[0] * e2[1] - e1[1] * e2[0]};
   const double nn = dot(n, n), h = dot(ap, n) / nn;
   double foot[3], fa[3];
   for (int k = 0; k < 3; ++k) foot[k] = p[k] - h * n[k];
   sub(foot, A, fa);
   // Barycentrics of the foot point.
-  const double d00 = dot(e1, e1), d01 = dot(e1, e2), d11 = dot(e2, e2), d20 = dot(fa, e1), d21 = dot(fa, e2);
+  const double d00 = dot(e1, e1), d01 = dot(e1, e2), d11 = dot(e2, e2), d20 = dot(fa, e1),
+               d21 = dot(fa, e2);
   const double den = d00 * d11 - d01 * d01;
   const double v = (d11 * d20 - d01 * d21) / den, w = (d00 * d21 - d01 * d20) / den;
   if (v >= 0 && w >= 0 && v + w <= 1) best = std::min(best, std::abs(h) * std::sqrt(nn));
@@ -323,14 +328,16 @@ TEST(EmbreeScene, ClosestPointMatchesBruteForce) {
     double brute = std::numeric_limits<double>::infinity();
     for (size_t t = 0; t < m.triangle_count(); ++t) {
       const uint32_t* tri = &m.indices[3 * t];
-      brute = std::min(brute, brute_distance(pd, &m.positions[3 * size_t(tri[0])], &m.positions[3 * size_t(tri[1])],
+      brute = std::min(brute, brute_distance(pd, &m.positions[3 * size_t(tri[0])],
+                                             &m.positions[3 * size_t(tri[1])],
                                              &m.positions[3 * size_t(tri[2])]));
     }
     // Both in double from the same float corners: they agree to rounding.
     EXPECT_NEAR(c.distance, brute, 1e-9);
     // Any point on the mesh bounds the distance; the answer must not change.
     const float* v0 = &m.positions[0];
-    const float bound = float(std::sqrt(double(p[0] - v0[0]) * (p[0] - v0[0]) + double(p[1] - v0[1]) * (p[1] - v0[1]) +
+    const float bound = float(std::sqrt(double(p[0] - v0[0]) * (p[0] - v0[0]) +
+                                        double(p[1] - v0[1]) * (p[1] - v0[1]) +
                                         double(p[2] - v0[2]) * (p[2] - v0[2])));
     ASSERT_TRUE(scene->closest_point(p, bound, &cb));
     EXPECT_DOUBLE_EQ(c.distance, cb.distance);

@@ -1,14 +1,15 @@
 // The octree: levels equal uniform grids, cuts, exact targets, LOD chains.
+#include "octree/octree.h"
+
 #include <gtest/gtest.h>
+#include <quadcell/measure.h>
 
 #include <algorithm>
 #include <cmath>
 
 #include "backends/registry.h"
-#include "pipeline/clusterer.h"
-#include "octree/octree.h"
 #include "octree/octree_search.h"
-#include <quadcell/measure.h>
+#include "pipeline/clusterer.h"
 #include "test_meshes.h"
 #include "test_support.h"
 
@@ -25,7 +26,8 @@ struct Built {
   Octree tree;
 };
 
-std::unique_ptr<Built> build(const Mesh& m, uint32_t depth, Representative rep = Representative::kQuadric) {
+std::unique_ptr<Built> build(const Mesh& m, uint32_t depth,
+                             Representative rep = Representative::kQuadric) {
   auto b = std::make_unique<Built>();
   b->options.target_error = 0.01;
   b->options.octree = true;
@@ -73,7 +75,8 @@ TEST(Octree, ZeroErrorReproducesTheFinestLevel) {
   CutPolicy p;
   p.error = 0.0;
   uint32_t lo, hi;
-  cut_octree(b->tree, p, b->bounds.box.diagonal(), b->bounds.box.longest_extent(), &cells, &lo, &hi);
+  cut_octree(b->tree, p, b->bounds.box.diagonal(), b->bounds.box.longest_extent(), &cells, &lo,
+             &hi);
   EXPECT_EQ(lo, 6u);
   EXPECT_EQ(cells.keys.size(), b->tree.levels[6].keys.size());
   EXPECT_EQ(cells.representatives, b->tree.levels[6].representatives);
@@ -94,7 +97,8 @@ TEST(Octree, AdaptiveCutMixesLevelsAndRespectsTheBound) {
   for (int y = 0; y <= n; ++y)
     for (int x = 0; x <= n; ++x) {
       const double fx = double(x) / n, fy = double(y) / n;
-      const double bump = (fx > 0.7 && fy > 0.7) ? 0.05 * std::sin(60 * fx) * std::sin(60 * fy) : 0.0;
+      const double bump =
+          (fx > 0.7 && fy > 0.7) ? 0.05 * std::sin(60 * fx) * std::sin(60 * fy) : 0.0;
       m.positions.insert(m.positions.end(), {float(fx), float(fy), float(bump)});
     }
   for (int y = 0; y < n; ++y)
@@ -129,7 +133,8 @@ TEST(Octree, TargetTrianglesWithinOnePercent) {
 }
 
 TEST(Octree, TargetSearchOnRealMeshes) {
-  std::vector<std::string> files = {test::repo_data("cgal_armadillo.off"), test::repo_data("cgal_fandisk.off"),
+  std::vector<std::string> files = {test::repo_data("cgal_armadillo.off"),
+                                    test::repo_data("cgal_fandisk.off"),
                                     test::repo_data("mujoco_mug.obj")};
   for (const auto& f : test::shared_meshes()) files.push_back(f);
   for (const auto& file : files) {
@@ -139,13 +144,15 @@ TEST(Octree, TargetSearchOnRealMeshes) {
     SimplifyOptions o;
     o.octree = true;
     o.target_triangles = m.triangle_count() / 20;
-    o.octree_frames = 1;  // the refinement's fit obeys the bound too; one frame, two rounds keep it quick
+    o.octree_frames =
+        1;  // the refinement's fit obeys the bound too; one frame, two rounds keep it quick
     o.octree_refine = 2;
     Mesh out;
     SimplifyStats s;
     ASSERT_TRUE(simplify(m, o, &out, &s).ok()) << file;
     EXPECT_TRUE(s.target_met) << file << ": " << s.target_note;
-    EXPECT_NEAR(double(out.triangle_count()), double(o.target_triangles), 0.01 * o.target_triangles) << file;
+    EXPECT_NEAR(double(out.triangle_count()), double(o.target_triangles), 0.01 * o.target_triangles)
+        << file;
   }
 }
 
@@ -156,11 +163,13 @@ TEST(Octree, LodChainIsMonotoneAndMatchesSingleRuns) {
   std::vector<SimplifyStats> stats;
   ASSERT_TRUE(simplify_lods(m, SimplifyOptions{}, targets, &lods, &stats).ok());
   ASSERT_EQ(lods.size(), targets.size());
-  for (size_t i = 1; i < lods.size(); ++i) EXPECT_LT(lods[i].triangle_count(), lods[i - 1].triangle_count());
+  for (size_t i = 1; i < lods.size(); ++i)
+    EXPECT_LT(lods[i].triangle_count(), lods[i - 1].triangle_count());
   ASSERT_EQ(stats.size(), targets.size());
   for (size_t i = 0; i < lods.size(); ++i) {
     EXPECT_TRUE(stats[i].target_met) << "level " << i << ": " << stats[i].target_note;
-    EXPECT_NEAR(double(lods[i].triangle_count()), double(targets[i]), 0.01 * double(targets[i])) << "level " << i;
+    EXPECT_NEAR(double(lods[i].triangle_count()), double(targets[i]), 0.01 * double(targets[i]))
+        << "level " << i;
     EXPECT_EQ(stats[i].output_triangles, lods[i].triangle_count()) << "level " << i;
   }
   // Level 2 equals a single octree run at that target without the measured
@@ -222,7 +231,8 @@ TEST(OctreeRefine, ManyFramesOnSmallInputs) {
   ASSERT_TRUE(simplify(m, uniform, &u, nullptr).ok());
   ASSERT_TRUE(simplify(m, octree, &o, &so).ok());
   EXPECT_EQ(so.octree.frames, kOctreeManyFrames);
-  EXPECT_NEAR(double(o.triangle_count()), double(uniform.target_triangles), 0.01 * double(uniform.target_triangles));
+  EXPECT_NEAR(double(o.triangle_count()), double(uniform.target_triangles),
+              0.01 * double(uniform.target_triangles));
   MeasureReport eu, eo;
   ASSERT_TRUE(measure_distance(m, u, MeasureOptions{}, &eu).ok());
   ASSERT_TRUE(measure_distance(m, o, MeasureOptions{}, &eo).ok());
@@ -279,7 +289,8 @@ TEST(Octree, FocusRefinesNearAndCoarsensFar) {
   auto count = [&](const Mesh& out, size_t* near, size_t* far) {
     *near = *far = 0;
     for (size_t v = 0; v < out.vertex_count(); ++v) {
-      const double dx = out.positions[3 * v] - 1.2, dy = out.positions[3 * v + 1], dz = out.positions[3 * v + 2];
+      const double dx = out.positions[3 * v] - 1.2, dy = out.positions[3 * v + 1],
+                   dz = out.positions[3 * v + 2];
       const double d = std::sqrt(dx * dx + dy * dy + dz * dz);
       if (d < 0.5 * r) ++*near;
       if (d > 1.5 * r) ++*far;
@@ -324,7 +335,8 @@ TEST_P(OctreeBackends, AgreeWithTheReference) {
   SimplifyOptions probe;
   probe.backend = b;
   Status st;
-  if (!make_backend(probe, &st)) GTEST_SKIP() << backend_name(b) << " backend unavailable here: " << st.message;
+  if (!make_backend(probe, &st))
+    GTEST_SKIP() << backend_name(b) << " backend unavailable here: " << st.message;
   const Mesh m = bumpy_sphere(80, 160);
   for (auto rep : {Representative::kQuadric, Representative::kVertex}) {
     SimplifyOptions o;
@@ -343,8 +355,11 @@ TEST_P(OctreeBackends, AgreeWithTheReference) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(Devices, OctreeBackends, ::testing::Values(Backend::kOpenCL, Backend::kVulkan),
-                         [](const ::testing::TestParamInfo<Backend>& p) { return std::string(backend_name(p.param)); });
+INSTANTIATE_TEST_SUITE_P(Devices, OctreeBackends,
+                         ::testing::Values(Backend::kOpenCL, Backend::kVulkan),
+                         [](const ::testing::TestParamInfo<Backend>& p) {
+                           return std::string(backend_name(p.param));
+                         });
 
 }  // namespace
 }  // namespace qc
@@ -354,7 +369,8 @@ namespace {
 
 // The probabilistic octree (DeCoro & Tatarchuk): hash slots with merging
 // collisions, each vertex writing `writes` levels.
-std::unique_ptr<Built> build_probabilistic(const Mesh& m, uint32_t depth, uint32_t writes, uint64_t capacity) {
+std::unique_ptr<Built> build_probabilistic(const Mesh& m, uint32_t depth, uint32_t writes,
+                                           uint64_t capacity) {
   auto b = std::make_unique<Built>();
   b->options.target_error = 0.01;
   b->options.octree = true;
@@ -413,14 +429,16 @@ TEST(OctreeProbabilistic, WritingEveryLevelReproducesTheExactBuildWhereNoSlotIsS
       for (size_t c = 0; c < a.keys.size(); ++c) {
         bool same = true;
         for (int k = 0; k < 3; ++k)
-          same = same && std::fabs(a.representatives[3 * c + k] - b.representatives[3 * c + k]) <= 1e-5 * extent;
+          same = same && std::fabs(a.representatives[3 * c + k] - b.representatives[3 * c + k]) <=
+                             1e-5 * extent;
         // Errors are small differences of large sums: compared in absolute
         // terms too (normalised units, longest extent 1).
         same = same && std::fabs(a.errors[c] - b.errors[c]) <= 1e-4 * a.errors[c] + 1e-7;
         if (!shared[lev][c]) {
           // Equal to fixed-point rounding (writing every level drops
           // ceil(log2 depth) bits of scale to keep merged slots in range).
-          EXPECT_TRUE(same) << "level " << lev << " cell " << c << ": error " << a.errors[c] << " vs " << b.errors[c];
+          EXPECT_TRUE(same) << "level " << lev << " cell " << c << ": error " << a.errors[c]
+                            << " vs " << b.errors[c];
           ++compared;
         } else {
           differing_merged += !same;
@@ -489,7 +507,8 @@ TEST(OctreeProbabilistic, OneWritePerVertexSamplesEachLevelOnce) {
   std::vector<size_t> per_level(depth + 1, 0);
   for (uint32_t v = 0; v < m.vertex_count(); ++v) ++per_level[probabilistic_level(v, 0, depth)];
   for (uint32_t lev = 1; lev <= depth; ++lev)
-    EXPECT_NEAR(double(per_level[lev]), double(m.vertex_count()) / depth, 0.1 * double(m.vertex_count()) / depth);
+    EXPECT_NEAR(double(per_level[lev]), double(m.vertex_count()) / depth,
+                0.1 * double(m.vertex_count()) / depth);
 
   // Zero error still gives exactly the finest level (its cells are exact).
   CellTable cut;
@@ -525,7 +544,8 @@ TEST(OctreeProbabilistic, TargetsAndChainsStillMet) {
   ASSERT_EQ(lods.size(), targets.size());
   for (size_t i = 0; i < lods.size(); ++i) {
     EXPECT_TRUE(stats[i].target_met) << "level " << i << ": " << stats[i].target_note;
-    EXPECT_NEAR(double(lods[i].triangle_count()), double(targets[i]), 0.01 * double(targets[i])) << "level " << i;
+    EXPECT_NEAR(double(lods[i].triangle_count()), double(targets[i]), 0.01 * double(targets[i]))
+        << "level " << i;
     if (i > 0) {
       EXPECT_LT(lods[i].triangle_count(), lods[i - 1].triangle_count());
     }
@@ -546,9 +566,11 @@ TEST(OctreeProbabilistic, ChainLevelBetweenThresholdsIsTheClosestAndSaysSo) {
   EXPECT_TRUE(stats[1].target_met) << stats[1].target_note;
   EXPECT_FALSE(stats[2].target_met);
   EXPECT_GT(std::fabs(double(lods[2].triangle_count()) - 1000.0), 10.0);
-  EXPECT_NE(stats[2].target_note.find("target of 1000 triangles not reachable within 1%"), std::string::npos)
+  EXPECT_NE(stats[2].target_note.find("target of 1000 triangles not reachable within 1%"),
+            std::string::npos)
       << stats[2].target_note;
-  EXPECT_NE(stats[2].target_note.find("closest is " + std::to_string(lods[2].triangle_count()) + " triangles"),
+  EXPECT_NE(stats[2].target_note.find("closest is " + std::to_string(lods[2].triangle_count()) +
+                                      " triangles"),
             std::string::npos)
       << stats[2].target_note;
 }
@@ -571,8 +593,11 @@ TEST(OctreeProbabilistic, TinyTableCannotMeetTheTargetAndSaysWhy) {
   EXPECT_GT(s.octree.collided_cells, s.octree.written_cells / 2);
   EXPECT_FALSE(s.target_met);
   EXPECT_EQ(s.output_triangles, out.triangle_count());
-  EXPECT_NE(s.target_note.find("target of 2000 triangles not reachable within 1%"), std::string::npos) << s.target_note;
-  EXPECT_NE(s.target_note.find("closest is " + std::to_string(out.triangle_count()) + " triangles"), std::string::npos)
+  EXPECT_NE(s.target_note.find("target of 2000 triangles not reachable within 1%"),
+            std::string::npos)
+      << s.target_note;
+  EXPECT_NE(s.target_note.find("closest is " + std::to_string(out.triangle_count()) + " triangles"),
+            std::string::npos)
       << s.target_note;
   EXPECT_NE(s.target_note.find("the count jumps"), std::string::npos) << s.target_note;
 }

@@ -7,20 +7,20 @@
 // small dedupes, the table's probing away from a shared smallest cell, and
 // the 8-bit epochs that spare clearing the table between calls.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <numeric>
 #include <random>
-#include <sys/wait.h>
 
+#include "backend_agreement.h"
 #include "backends/registry.h"
 #include "core/grid.h"
 #include "cpu/stages.h"
-#include "opencl/opencl_backend.h"
-#include "backend_agreement.h"
 #include "device_forms.h"
+#include "opencl/opencl_backend.h"
 #include "test_support.h"
 
 namespace qc {
@@ -47,7 +47,8 @@ TEST(OpenCL, PreparedBackendServesTheNextSimplify) {
   o.device = "no-such-device-xyz";
   Status s = prepare_backend(o);
   EXPECT_EQ(s.code, StatusCode::kInvalidArgument);
-  EXPECT_NE(s.message.find("no device matches 'no-such-device-xyz'"), std::string::npos) << s.message;
+  EXPECT_NE(s.message.find("no device matches 'no-such-device-xyz'"), std::string::npos)
+      << s.message;
   o.device = "";
   s = prepare_backend(o);
   ASSERT_TRUE(s.ok()) << s.message;
@@ -65,14 +66,16 @@ TEST(OpenCL, PreparedBackendServesTheNextSimplify) {
   // The CLI starts the backend beside the read and says how long it took.
   const std::string dst = test::temp_dir() + "/o.ply";
   std::string text;
-  const int rc = run_tool_env("", "simplify " + test::repo_data("cgal_cow.off") + " " + dst + " --backend opencl", &text);
+  const int rc = run_tool_env(
+      "", "simplify " + test::repo_data("cgal_cow.off") + " " + dst + " --backend opencl", &text);
   EXPECT_EQ(rc, 0) << text;
   EXPECT_NE(text.find("backend start-up"), std::string::npos) << text;
 }
 
 TEST(OpenCL, KernelBuildFailureNamesTheFileAndCarriesTheLog) {
-  Status s = ocl::build_kernel_source("", "broken_stage.cl",
-                                      "#include \"layout.h\"\n__kernel void k(__global int* x) {\n  x[0] = undeclared_thing;\n}\n");
+  Status s = ocl::build_kernel_source(
+      "", "broken_stage.cl",
+      "#include \"layout.h\"\n__kernel void k(__global int* x) {\n  x[0] = undeclared_thing;\n}\n");
   ASSERT_FALSE(s.ok());
   EXPECT_EQ(s.code, StatusCode::kBackendError);
   EXPECT_NE(s.message.find("broken_stage.cl"), std::string::npos) << s.message;
@@ -89,9 +92,11 @@ TEST(OpenCL, NoPlatformIsOneLineAndExitOne) {
   std::string out;
   const int rc = run_tool_env("OCL_ICD_VENDORS=" + empty, "devices --backend opencl", &out);
   EXPECT_EQ(rc, 1) << out;
-  EXPECT_EQ(out, "quadcell: error: no OpenCL platform found (install an ICD such as pocl-opencl-icd)\n");
+  EXPECT_EQ(out,
+            "quadcell: error: no OpenCL platform found (install an ICD such as pocl-opencl-icd)\n");
   const std::string in = test::repo_data("cgal_cow.off"), dst = test::temp_dir() + "/o.ply";
-  const int rc2 = run_tool_env("OCL_ICD_VENDORS=" + empty, "simplify " + in + " " + dst + " --backend opencl", &out);
+  const int rc2 = run_tool_env("OCL_ICD_VENDORS=" + empty,
+                               "simplify " + in + " " + dst + " --backend opencl", &out);
   EXPECT_EQ(rc2, 1) << out;
   EXPECT_NE(out.find("no OpenCL platform found"), std::string::npos) << out;
   EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 1) << out;
@@ -114,8 +119,9 @@ TEST(OpenCL, StartupIsReported) {
     EXPECT_LT(t, 600.0) << name;
   }
   std::sort(names.begin(), names.end());
-  EXPECT_EQ(names, (std::vector<std::string>{"accumulate_quadrics.cl", "bin_vertices.cl", "dedupe_compact.cl",
-                                             "remap_filter_triangles.cl", "solve_representatives.cl"}));
+  EXPECT_EQ(names, (std::vector<std::string>{"accumulate_quadrics.cl", "bin_vertices.cl",
+                                             "dedupe_compact.cl", "remap_filter_triangles.cl",
+                                             "solve_representatives.cl"}));
   EXPECT_EQ(r.cached.size(), r.builds.size());
   EXPECT_GT(r.context_seconds, 0.0);
 }
@@ -134,7 +140,9 @@ TEST(OpenCLAgreement, ChunkedInputsEqualUnchunked) {
         for (auto r : kReps) {
           SimplifyOptions o = grid(30, r);
           o.chunk_triangles = 5000;
-          expect_same(*in, o, std::string(in == m ? "ordered" : "shuffled") + " max alloc " + limit + " " + rep_name(r));
+          expect_same(*in, o,
+                      std::string(in == m ? "ordered" : "shuffled") + " max alloc " + limit + " " +
+                          rep_name(r));
         }
       }
   }
@@ -171,14 +179,16 @@ TEST(OpenCLStages, SmallDedupesRunOnPoclBasicDevice) {
   Status st;
   auto cl = ocl::create_backend(ocl::BackendConfig{}, &st);
   ASSERT_TRUE(cl) << st.message;
-  if (cl->device_name().rfind("pthread", 0) != 0) GTEST_SKIP() << "not PoCL's pthread device: " << cl->device_name();
+  if (cl->device_name().rfind("pthread", 0) != 0)
+    GTEST_SKIP() << "not PoCL's pthread device: " << cl->device_name();
   EXPECT_EQ(cl->small_work_device().rfind("basic", 0), 0u) << cl->small_work_device();
   std::mt19937 rng(5);
   for (size_t n : {1000, 40000}) {
     TriangleCells t;
     const uint32_t cells = 20000;
     for (size_t i = 0; i < n; ++i) {
-      const uint32_t a = rng() % cells, b = (a + 1 + rng() % 30) % cells, c = (a + 31 + rng() % 30) % cells;
+      const uint32_t a = rng() % cells, b = (a + 1 + rng() % 30) % cells,
+                     c = (a + 31 + rng() % 30) % cells;
       t.cells.insert(t.cells.end(), {a, b, c});
       if (i % 6 == 0) t.cells.insert(t.cells.end(), {c, a, b});
     }
@@ -198,7 +208,8 @@ TEST(OpenCLStages, DedupeReusedAcrossManyCalls) {
   TriangleCells all;
   const uint32_t cells = 3000;
   while (all.cells.size() < 3 * 30000) {
-    const uint32_t a = rng() % cells, b = (a + 1 + rng() % 40) % cells, c = (a + 41 + rng() % 40) % cells;
+    const uint32_t a = rng() % cells, b = (a + 1 + rng() % 40) % cells,
+                   c = (a + 41 + rng() % 40) % cells;
     all.cells.insert(all.cells.end(), {a, b, c});
     if (rng() % 4 == 0) all.cells.insert(all.cells.end(), {b, c, a});  // a rotated duplicate
     if (rng() % 8 == 0) all.cells.insert(all.cells.end(), {a, c, b});  // the opposite winding

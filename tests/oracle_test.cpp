@@ -20,10 +20,10 @@
 #include <string>
 #include <vector>
 
-#include "pipeline/backend.h"
 #include "core/grid.h"
 #include "core/layout.h"
 #include "cpu/stages.h"
+#include "pipeline/backend.h"
 #include "test_meshes.h"
 #include "test_support.h"
 

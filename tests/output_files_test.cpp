@@ -7,10 +7,10 @@
 #include <unistd.h>
 
 #include <csignal>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <cstdio>
 
 #include "test_support.h"
 
@@ -36,7 +36,8 @@ int run_sh(const std::string& script, std::string* log) {
 std::map<std::string, std::string> snapshot(const std::string& dir) {
   std::map<std::string, std::string> files;
   for (const auto& e : fs::directory_iterator(dir))
-    files[e.path().filename().string()] = e.is_regular_file() ? test::slurp(e.path().string()) : "<not a file>";
+    files[e.path().filename().string()] =
+        e.is_regular_file() ? test::slurp(e.path().string()) : "<not a file>";
   return files;
 }
 
@@ -56,7 +57,9 @@ class OutputFiles : public ::testing::Test {
     dir_ = test::temp_dir();
     in_ = dir_ + "/in.ply";
     std::string log;
-    ASSERT_EQ(test::run_tool("simplify " + q(test::repo_data("cgal_cow.off")) + " " + q(in_) + " -q --grid 24", &log),
+    ASSERT_EQ(test::run_tool(
+                  "simplify " + q(test::repo_data("cgal_cow.off")) + " " + q(in_) + " -q --grid 24",
+                  &log),
               0)
         << log;
   }
@@ -65,7 +68,8 @@ class OutputFiles : public ::testing::Test {
 
 TEST_F(OutputFiles, TheInputIsNeverReplacedUnlessAsked) {
   const auto before = snapshot(dir_);
-  for (const std::string& out : {in_, dir_ + "/./in.ply", dir_ + "/../" + fs::path(dir_).filename().string() + "/in.ply"}) {
+  for (const std::string& out :
+       {in_, dir_ + "/./in.ply", dir_ + "/../" + fs::path(dir_).filename().string() + "/in.ply"}) {
     std::string log;
     const int rc = test::run_tool("simplify -q --grid 8 " + q(in_) + " " + q(out), &log);
     expect_one_line_error(rc, log, "is the input file");
@@ -74,10 +78,13 @@ TEST_F(OutputFiles, TheInputIsNeverReplacedUnlessAsked) {
   // A hard link is the same file, however spelled.
   ASSERT_EQ(::link(in_.c_str(), (dir_ + "/link.ply").c_str()), 0);
   std::string log;
-  expect_one_line_error(test::run_tool("simplify -q --grid 8 " + q(in_) + " " + q(dir_ + "/link.ply"), &log), log,
-                        "is the input file");
+  expect_one_line_error(
+      test::run_tool("simplify -q --grid 8 " + q(in_) + " " + q(dir_ + "/link.ply"), &log), log,
+      "is the input file");
   // --overwrite-input replaces it.
-  ASSERT_EQ(test::run_tool("simplify -q --grid 8 --overwrite-input " + q(in_) + " " + q(in_), &log), 0) << log;
+  ASSERT_EQ(test::run_tool("simplify -q --grid 8 --overwrite-input " + q(in_) + " " + q(in_), &log),
+            0)
+      << log;
   EXPECT_LT(test::load(in_).triangle_count(), test::load(dir_ + "/link.ply").triangle_count());
 }
 
@@ -86,9 +93,9 @@ TEST_F(OutputFiles, AFailedStatsWriteLeavesAnEarlierOutputAsItWas) {
   std::string log;
   ASSERT_EQ(test::run_tool("simplify -q --grid 16 " + q(in_) + " " + q(out), &log), 0) << log;
   const auto before = snapshot(dir_);
-  const int rc = test::run_tool("simplify -q --grid 8 --stats " + q(dir_ + "/no/such/s.json") + " " + q(in_) + " " +
-                                    q(out),
-                                &log);
+  const int rc = test::run_tool(
+      "simplify -q --grid 8 --stats " + q(dir_ + "/no/such/s.json") + " " + q(in_) + " " + q(out),
+      &log);
   expect_one_line_error(rc, log, "s.json");
   EXPECT_EQ(snapshot(dir_), before);
 }
@@ -100,12 +107,15 @@ TEST_F(OutputFiles, UnwritableOutputsAreFoundBeforeTheWork) {
     std::string args, expect;
   } cases[] = {
       {"simplify -q --grid 8 " + q(in_) + " " + q(dir_ + "/sub"), "is a directory"},
-      {"simplify -q --grid 8 " + q(in_) + " " + q(dir_ + "/x.unknown"), "cannot write this extension"},
+      {"simplify -q --grid 8 " + q(in_) + " " + q(dir_ + "/x.unknown"),
+       "cannot write this extension"},
       {"simplify -q --grid 8 " + q(in_) + " " + q(dir_ + "/none/x.ply"), "does not exist"},
       {"simplify -q --lods 2 " + q(in_) + " " + q(dir_ + "/none/x.ply"), "does not exist"},
-      {"simplify -q --lods 2 " + q(in_) + " " + q(dir_ + "/x.unknown"), "cannot write this extension"},
+      {"simplify -q --lods 2 " + q(in_) + " " + q(dir_ + "/x.unknown"),
+       "cannot write this extension"},
       {"compare " + q(in_) + " " + q(in_) + " -o " + q(dir_ + "/none/c.png"), "does not exist"},
-      {"measure " + q(in_) + " " + q(in_) + " --json " + q(dir_ + "/none/m.json"), "does not exist"},
+      {"measure " + q(in_) + " " + q(in_) + " --json " + q(dir_ + "/none/m.json"),
+       "does not exist"},
       {"measure " + q(in_) + " " + q(in_) + " --error-colors " + q(in_), "is an input file"},
   };
   for (const auto& c : cases) {
@@ -119,7 +129,9 @@ TEST_F(OutputFiles, ADeviceOrFifoIsWrittenIntoNotReplaced) {
   std::string log;
   // /dev/null stays the character device it is (as root, a rename would
   // have replaced it with a regular file).
-  ASSERT_EQ(test::run_tool("simplify -q --grid 8 --ascii " + q(in_) + " /dev/null --stats /dev/null", &log), 0)
+  ASSERT_EQ(test::run_tool(
+                "simplify -q --grid 8 --ascii " + q(in_) + " /dev/null --stats /dev/null", &log),
+            0)
       << log;
   struct stat st;
   ASSERT_EQ(::stat("/dev/null", &st), 0);
@@ -143,9 +155,12 @@ TEST_F(OutputFiles, APlantedSymlinkAtTheOldTemporaryNameIsNotFollowed) {
   const std::string victim = dir_ + "/victim.txt";
   { std::ofstream(victim) << "keep me\n"; }
   const std::string out = dir_ + "/out.ply";
-  for (int pid = 1; pid < 64; ++pid) fs::create_symlink(victim, out + ".tmp-" + std::to_string(pid));
+  for (int pid = 1; pid < 64; ++pid)
+    fs::create_symlink(victim, out + ".tmp-" + std::to_string(pid));
   std::string log;
-  ASSERT_EQ(test::run_tool("simplify -q --grid 8 " + q(in_) + " " + q(out) + " --stats " + q(dir_ + "/s.json"), &log),
+  ASSERT_EQ(test::run_tool(
+                "simplify -q --grid 8 " + q(in_) + " " + q(out) + " --stats " + q(dir_ + "/s.json"),
+                &log),
             0)
       << log;
   EXPECT_EQ(test::slurp(victim), "keep me\n");
@@ -155,7 +170,8 @@ TEST_F(OutputFiles, APlantedSymlinkAtTheOldTemporaryNameIsNotFollowed) {
 TEST_F(OutputFiles, ModeFollowsTheUmaskOrTheReplacedFile) {
   const std::string out = dir_ + "/out.ply";
   std::string log;
-  ASSERT_EQ(run_sh("umask 027; exec \"$0\" simplify -q --grid 8 " + in_ + " " + out, &log), 0) << log;
+  ASSERT_EQ(run_sh("umask 027; exec \"$0\" simplify -q --grid 8 " + in_ + " " + out, &log), 0)
+      << log;
   struct stat st;
   ASSERT_EQ(::stat(out.c_str(), &st), 0);
   EXPECT_EQ(st.st_mode & 0777, 0640u);
@@ -175,11 +191,15 @@ TEST_F(OutputFiles, ASignalDuringTheWriteLeavesNoTemporary) {
   const std::string tmp_glob = dir_ + "/out.ply.tmp-*";
   for (const char* sig : {"INT", "TERM"}) {
     run_sh("\"$0\" simplify -q --grid 2000 --ascii " + big + " " + dir_ + "/out.ply & p=$!; " +
-               "while kill -0 $p 2>/dev/null && ! ls " + tmp_glob + " >/dev/null 2>&1; do sleep 0.005; done; " +
-               "ls " + tmp_glob + " >/dev/null 2>&1 && echo writing; kill -" + sig + " $p; wait $p; echo status=$?",
+               "while kill -0 $p 2>/dev/null && ! ls " + tmp_glob +
+               " >/dev/null 2>&1; do sleep 0.005; done; " + "ls " + tmp_glob +
+               " >/dev/null 2>&1 && echo writing; kill -" + sig + " $p; wait $p; echo status=$?",
            &log);
-    EXPECT_NE(log.find("writing"), std::string::npos) << sig << ": the run ended before its write began\n" << log;
-    EXPECT_NE(log.find(std::string("status=") + (sig[0] == 'I' ? "130" : "143")), std::string::npos) << log;
+    EXPECT_NE(log.find("writing"), std::string::npos)
+        << sig << ": the run ended before its write began\n"
+        << log;
+    EXPECT_NE(log.find(std::string("status=") + (sig[0] == 'I' ? "130" : "143")), std::string::npos)
+        << log;
     EXPECT_EQ(snapshot(dir_), before) << sig;
   }
 }

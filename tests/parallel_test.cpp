@@ -1,12 +1,12 @@
 // The CPU thread pool's contract (host/core/parallel.h).
+#include "core/parallel.h"
+
 #include <gtest/gtest.h>
 
 #include <atomic>
 #include <chrono>
 #include <thread>
 #include <vector>
-
-#include "core/parallel.h"
 
 namespace qc {
 namespace {
@@ -22,7 +22,8 @@ TEST(ParallelFor, ZeroThreadsIsEveryCore) {
   parallel_for(0, 2, [&](size_t task, unsigned) {
     started.fetch_add(1);
     const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(10);
-    while (started.load() < 2 && std::chrono::steady_clock::now() < give_up) std::this_thread::yield();
+    while (started.load() < 2 && std::chrono::steady_clock::now() < give_up)
+      std::this_thread::yield();
     saw_other[task] = started.load() == 2;
   });
   EXPECT_EQ(saw_other[0] + saw_other[1], 2);

@@ -51,7 +51,8 @@ class Pipeline : public ::testing::TestWithParam<Backend> {
   }
 };
 
-INSTANTIATE_TEST_SUITE_P(Backends, Pipeline, ::testing::ValuesIn(test::built_backends()), test::backend_param_name);
+INSTANTIATE_TEST_SUITE_P(Backends, Pipeline, ::testing::ValuesIn(test::built_backends()),
+                         test::backend_param_name);
 
 TEST_P(Pipeline, TriangleSpanningThreeCellsIsKeptExactly) {
   const Mesh in = make_mesh({0, 0, 0, 1, 0, 0, 0, 1, 0}, {0, 1, 2});
@@ -127,9 +128,9 @@ TEST_P(Pipeline, EmptyInput) {
 TEST_P(Pipeline, DuplicateWithSameWindingIsDroppedOppositeIsKept) {
   // Two copies of one triangle, slightly offset (same cells), one rotated,
   // then a reversed copy: a thin two-sided sheet.
-  const Mesh in = make_mesh(
-      {0, 0, 0, 1, 0, 0, 0, 1, 0, 0.01f, 0.01f, 0, 0.99f, 0.01f, 0, 0.01f, 0.99f, 0},
-      {0, 1, 2, /* rotated copy */ 4, 5, 3, /* reversed */ 3, 5, 4});
+  const Mesh in =
+      make_mesh({0, 0, 0, 1, 0, 0, 0, 1, 0, 0.01f, 0.01f, 0, 0.99f, 0.01f, 0, 0.01f, 0.99f, 0},
+                {0, 1, 2, /* rotated copy */ 4, 5, 3, /* reversed */ 3, 5, 4});
   SimplifyStats s;
   Mesh out = run(in, grid_options(2), &s);
   EXPECT_EQ(out.indices, (std::vector<uint32_t>{0, 1, 2, 0, 2, 1}));
@@ -154,7 +155,8 @@ TEST_P(Pipeline, FineGridKeepsEveryTriangle) {
   for (size_t v = 0; v < out.vertex_count(); ++v) {
     bool found = false;
     for (size_t w = 0; w < in.vertex_count() && !found; ++w)
-      found = out.positions[3 * v] == in.positions[3 * w] && out.positions[3 * v + 1] == in.positions[3 * w + 1] &&
+      found = out.positions[3 * v] == in.positions[3 * w] &&
+              out.positions[3 * v + 1] == in.positions[3 * w + 1] &&
               out.positions[3 * v + 2] == in.positions[3 * w + 2];
     EXPECT_TRUE(found) << "vertex " << v;
   }
@@ -176,7 +178,8 @@ TEST_P(Pipeline, PlaneStaysInPlaneWithEveryRepresentative) {
 TEST_P(Pipeline, VertexRepresentativeIsAnInputVertex) {
   // A bent sheet: the vertex mode must pick input vertices only.
   Mesh in = plane_grid(8);
-  for (size_t v = 0; v < in.vertex_count(); ++v) in.positions[3 * v + 2] = 0.1f * in.positions[3 * v] * in.positions[3 * v];
+  for (size_t v = 0; v < in.vertex_count(); ++v)
+    in.positions[3 * v + 2] = 0.1f * in.positions[3 * v] * in.positions[3 * v];
   SimplifyOptions o = grid_options(3);
   o.representative = Representative::kVertex;
   const Mesh out = run(in, o);
@@ -409,7 +412,8 @@ TEST_P(Pipeline, AttributesAreAreaWeightedCellMeans) {
     in.colors.insert(in.colors.end(), {x / 2, y / 2, 1 - (x + y) / 4, 1.0f});
   }
   SimplifyOptions o = grid_options(2);
-  o.representative = Representative::kMean;  // plain means: A (0,0), B (1.5,0), C (0,1.5), D (1.5,1.5)
+  o.representative =
+      Representative::kMean;  // plain means: A (0,0), B (1.5,0), C (0,1.5), D (1.5,1.5)
   const Mesh out = run(in, o);
   ASSERT_EQ(out.vertex_count(), 4u);
   ASSERT_EQ(out.triangle_count(), 2u);
@@ -417,8 +421,8 @@ TEST_P(Pipeline, AttributesAreAreaWeightedCellMeans) {
   ASSERT_EQ(out.uvs.size(), 2 * out.vertex_count());
   ASSERT_EQ(out.colors.size(), 4 * out.vertex_count());
   struct Expected {
-    double x, y;       // the cell's mean position
-    double n[3];       // weighted normal sum (normalised before comparing)
+    double x, y;  // the cell's mean position
+    double n[3];  // weighted normal sum (normalised before comparing)
     double uv[2];
     double rgba[4];
   };
@@ -431,12 +435,17 @@ TEST_P(Pipeline, AttributesAreAreaWeightedCellMeans) {
   int matched = 0;
   for (const Expected& e : cells)
     for (size_t v = 0; v < out.vertex_count(); ++v) {
-      if (std::fabs(out.positions[3 * v] - e.x) > 1e-6 || std::fabs(out.positions[3 * v + 1] - e.y) > 1e-6) continue;
+      if (std::fabs(out.positions[3 * v] - e.x) > 1e-6 ||
+          std::fabs(out.positions[3 * v + 1] - e.y) > 1e-6)
+        continue;
       ++matched;
       const double len = std::sqrt(e.n[0] * e.n[0] + e.n[1] * e.n[1] + e.n[2] * e.n[2]);
-      for (int k = 0; k < 3; ++k) EXPECT_NEAR(out.normals[3 * v + k], e.n[k] / len, 1e-6) << "cell at " << e.x << "," << e.y;
-      for (int k = 0; k < 2; ++k) EXPECT_NEAR(out.uvs[2 * v + k], e.uv[k], 1e-6) << "cell at " << e.x << "," << e.y;
-      for (int k = 0; k < 4; ++k) EXPECT_NEAR(out.colors[4 * v + k], e.rgba[k], 1e-6) << "cell at " << e.x << "," << e.y;
+      for (int k = 0; k < 3; ++k)
+        EXPECT_NEAR(out.normals[3 * v + k], e.n[k] / len, 1e-6) << "cell at " << e.x << "," << e.y;
+      for (int k = 0; k < 2; ++k)
+        EXPECT_NEAR(out.uvs[2 * v + k], e.uv[k], 1e-6) << "cell at " << e.x << "," << e.y;
+      for (int k = 0; k < 4; ++k)
+        EXPECT_NEAR(out.colors[4 * v + k], e.rgba[k], 1e-6) << "cell at " << e.x << "," << e.y;
     }
   EXPECT_EQ(matched, 4);
   o.keep_attributes = false;

@@ -1,11 +1,12 @@
 // Quadric maths against Eigen in double precision.
+#include "core/quadric.h"
+
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
 #include <random>
 
 #include "core/grid.h"
-#include "core/quadric.h"
 
 namespace qc {
 namespace {
@@ -15,7 +16,8 @@ QuadricD quadric_of_planes(const std::vector<Eigen::Vector4d>& planes) {
   Eigen::Matrix4d m = Eigen::Matrix4d::Zero();
   for (const auto& p : planes) m += p * p.transpose();
   QuadricD q{};
-  q.a00 = m(0, 0), q.a01 = m(0, 1), q.a02 = m(0, 2), q.a11 = m(1, 1), q.a12 = m(1, 2), q.a22 = m(2, 2);
+  q.a00 = m(0, 0), q.a01 = m(0, 1), q.a02 = m(0, 2), q.a11 = m(1, 1), q.a12 = m(1, 2),
+  q.a22 = m(2, 2);
   q.b0 = m(0, 3), q.b1 = m(1, 3), q.b2 = m(2, 3), q.c = m(3, 3), q.w = double(planes.size());
   return q;
 }
@@ -118,7 +120,8 @@ TEST(Quadric, FullRankSolveMatchesEigenLeastSquares) {
     Eigen::Matrix3d A;
     A << q.a00, q.a01, q.a02, q.a01, q.a11, q.a12, q.a02, q.a12, q.a22;
     Eigen::JacobiSVD<Eigen::Matrix3d> svd(A, Eigen::ComputeFullU | Eigen::ComputeFullV);
-    if (svd.singularValues()[2] < 1e-2 * svd.singularValues()[0]) continue;  // well conditioned only
+    if (svd.singularValues()[2] < 1e-2 * svd.singularValues()[0])
+      continue;  // well conditioned only
     const Eigen::Vector3d expect = svd.solve(-Eigen::Vector3d(q.b0, q.b1, q.b2));
     const double big_lo[3] = {-100, -100, -100}, big_hi[3] = {100, 100, 100};
     const double mean[3] = {0.5, 0.5, 0.5};
@@ -131,7 +134,8 @@ TEST(Quadric, FullRankSolveMatchesEigenLeastSquares) {
 TEST(Quadric, FlatRegionKeepsTheMeanInPlane) {
   // Many triangles of one plane z = 0.25: rank 1. The solution is the mean
   // moved onto the plane, not an arbitrary point of it.
-  auto q = quadric_of_planes({plane_through({0, 0, 1}, {0, 0, 0.25}), plane_through({0, 0, 1}, {0.3, 0.7, 0.25})});
+  auto q = quadric_of_planes(
+      {plane_through({0, 0, 1}, {0, 0, 0.25}), plane_through({0, 0, 1}, {0.3, 0.7, 0.25})});
   const double mean[3] = {0.4, 0.6, 0.3};
   double x[3];
   EXPECT_EQ(solve_quadric(q, mean, kLo, kHi, x), 1);
@@ -142,7 +146,8 @@ TEST(Quadric, FlatRegionKeepsTheMeanInPlane) {
 
 TEST(Quadric, CreaseProjectsMeanOntoTheEdgeLine) {
   // Planes x = 0.5 and y = 0.5 meet in the line (0.5, 0.5, t): rank 2.
-  auto q = quadric_of_planes({plane_through({1, 0, 0}, {0.5, 0, 0}), plane_through({0, 1, 0}, {0, 0.5, 0})});
+  auto q = quadric_of_planes(
+      {plane_through({1, 0, 0}, {0.5, 0, 0}), plane_through({0, 1, 0}, {0, 0.5, 0})});
   const double mean[3] = {0.45, 0.58, 0.7};
   double x[3];
   EXPECT_EQ(solve_quadric(q, mean, kLo, kHi, x), 2);
@@ -155,7 +160,8 @@ TEST(Quadric, NearlyFlatDirectionsAreDropped) {
   // Two planes at a tiny angle: the second eigenvalue is below the cutoff,
   // so the solve must not shoot off along the near-free direction.
   const double eps = 1e-3;
-  auto q = quadric_of_planes({plane_through({0, 0, 1}, {0, 0, 0.5}), plane_through({eps, 0, 1}, {0.5, 0.5, 0.5})});
+  auto q = quadric_of_planes(
+      {plane_through({0, 0, 1}, {0, 0, 0.5}), plane_through({eps, 0, 1}, {0.5, 0.5, 0.5})});
   const double mean[3] = {0.2, 0.5, 0.5};
   double x[3];
   EXPECT_EQ(solve_quadric(q, mean, kLo, kHi, x), 1);
@@ -167,7 +173,8 @@ TEST(Quadric, SolutionOutsideCellIsClampedAlongTheSegmentFromTheMean) {
   // The planes meet at (2, 0.5, 0.5), outside the unit cell; the walk from
   // the mean (0.5, 0.5, 0.5) stops at the face x = 1.
   const Eigen::Vector3d p(2.0, 0.5, 0.5);
-  auto q = quadric_of_planes({plane_through({1, 0.1, 0}, p), plane_through({0, 1, 0}, p), plane_through({0, 0, 1}, p)});
+  auto q = quadric_of_planes(
+      {plane_through({1, 0.1, 0}, p), plane_through({0, 1, 0}, p), plane_through({0, 0, 1}, p)});
   const double mean[3] = {0.5, 0.5, 0.5};
   double x[3];
   solve_quadric(q, mean, kLo, kHi, x);
@@ -187,14 +194,16 @@ TEST(Quadric, EmptyQuadricFallsBackToTheMean) {
 }
 
 TEST(Quadric, FixedPointRoundTripIsExactToTheScale) {
-  float q[QC_QUADRIC_TERMS] = {0.5f, -0.25f, 1e-3f, 3.0f, -1e-7f, 0.0f, 0.125f, -0.75f, 2.0f, 1.5f, 0.3f};
+  float q[QC_QUADRIC_TERMS] = {0.5f,   -0.25f, 1e-3f, 3.0f, -1e-7f, 0.0f,
+                               0.125f, -0.75f, 2.0f,  1.5f, 0.3f};
   int64_t fx[QC_QUADRIC_TERMS];
   const int shift = 40;
   quadric_to_fixed(q, std::ldexp(1.0f, shift), fx);
   QcCellQuadric c;
   for (int k = 0; k < QC_QUADRIC_TERMS; ++k) c.q[k] = fx[k];
   const QuadricD d = quadric_from_fixed(c, shift);
-  const double got[QC_QUADRIC_TERMS] = {d.a00, d.a01, d.a02, d.a11, d.a12, d.a22, d.b0, d.b1, d.b2, d.c, d.w};
+  const double got[QC_QUADRIC_TERMS] = {d.a00, d.a01, d.a02, d.a11, d.a12, d.a22,
+                                        d.b0,  d.b1,  d.b2,  d.c,   d.w};
   for (int k = 0; k < QC_QUADRIC_TERMS; ++k) EXPECT_NEAR(got[k], q[k], std::ldexp(1.0, -shift));
 }
 

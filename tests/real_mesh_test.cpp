@@ -19,18 +19,22 @@ void check_output(const Mesh& out, const SimplifyStats& s, const std::string& wh
   std::vector<std::array<uint32_t, 3>> canon;
   canon.reserve(out.triangle_count());
   for (size_t t = 0; t < out.triangle_count(); ++t) {
-    std::array<uint32_t, 3> k = {out.indices[3 * t], out.indices[3 * t + 1], out.indices[3 * t + 2]};
+    std::array<uint32_t, 3> k = {out.indices[3 * t], out.indices[3 * t + 1],
+                                 out.indices[3 * t + 2]};
     for (uint32_t i : k) ASSERT_LT(i, nv) << what;
-    ASSERT_TRUE(k[0] != k[1] && k[1] != k[2] && k[0] != k[2]) << what << ": degenerate triangle " << t;
+    ASSERT_TRUE(k[0] != k[1] && k[1] != k[2] && k[0] != k[2])
+        << what << ": degenerate triangle " << t;
     for (uint32_t i : k) used[i] = 1;
     std::rotate(k.begin(), std::min_element(k.begin(), k.end()), k.end());
     canon.push_back(k);
   }
   std::sort(canon.begin(), canon.end());
-  ASSERT_EQ(std::adjacent_find(canon.begin(), canon.end()), canon.end()) << what << ": duplicate triangle";
+  ASSERT_EQ(std::adjacent_find(canon.begin(), canon.end()), canon.end())
+      << what << ": duplicate triangle";
   ASSERT_EQ(std::count(used.begin(), used.end(), 0), 0) << what << ": unreferenced vertex";
   ASSERT_LE(nv, s.occupied_cells) << what;
-  for (size_t i = 0; i < out.positions.size(); ++i) ASSERT_TRUE(std::isfinite(out.positions[i])) << what;
+  for (size_t i = 0; i < out.positions.size(); ++i)
+    ASSERT_TRUE(std::isfinite(out.positions[i])) << what;
   if (out.has_normals()) {
     ASSERT_EQ(out.normals.size(), 3 * nv) << what;
   }
@@ -53,7 +57,9 @@ TEST(RealMeshes, InvariantsAtSeveralGrids) {
         st = simplify(in, o, &out, &s);
         ASSERT_TRUE(st.ok()) << file << ": " << st.message;
         check_output(out, s, file + " grid " + std::to_string(grid));
-        EXPECT_EQ(s.output_triangles + s.dropped_degenerate + s.dropped_duplicate, s.input_triangles) << file;
+        EXPECT_EQ(s.output_triangles + s.dropped_degenerate + s.dropped_duplicate,
+                  s.input_triangles)
+            << file;
       }
     }
   }
@@ -70,8 +76,10 @@ TEST(RealMeshes, TargetTrianglesWithinFivePercent) {
       Mesh out;
       SimplifyStats s;
       ASSERT_TRUE(simplify(in, o, &out, &s).ok());
-      EXPECT_TRUE(s.target_met) << file << " target " << o.target_triangles << ": " << s.target_note;
-      EXPECT_NEAR(double(out.triangle_count()), double(o.target_triangles), 0.05 * o.target_triangles)
+      EXPECT_TRUE(s.target_met) << file << " target " << o.target_triangles << ": "
+                                << s.target_note;
+      EXPECT_NEAR(double(out.triangle_count()), double(o.target_triangles),
+                  0.05 * o.target_triangles)
           << file << " target " << o.target_triangles;
     }
   }

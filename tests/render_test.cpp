@@ -1,12 +1,12 @@
 // Pictures (quadcell/render.h): pixel-level facts that hold for any good
 // rendering, not a stored golden image.
 #include <gtest/gtest.h>
+#include <quadcell/render.h>
 
 #include <algorithm>
 #include <cmath>
 #include <fstream>
 
-#include <quadcell/render.h>
 #include "error_shapes.h"
 #include "test_support.h"
 
@@ -48,9 +48,12 @@ void project(const Camera& c, int w, int h, const double p[3], double* px, doubl
     for (int k = 0; k < 3; ++k) v[k] /= l;
   };
   auto cross = [](const double* a, const double* b, double* o) {
-    o[0] = a[1] * b[2] - a[2] * b[1], o[1] = a[2] * b[0] - a[0] * b[2], o[2] = a[0] * b[1] - a[1] * b[0];
+    o[0] = a[1] * b[2] - a[2] * b[1], o[1] = a[2] * b[0] - a[0] * b[2],
+    o[2] = a[0] * b[1] - a[1] * b[0];
   };
-  auto dot = [](const double* a, const double* b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; };
+  auto dot = [](const double* a, const double* b) {
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+  };
   norm(f);
   cross(f, c.up, r);
   norm(r);
@@ -134,7 +137,8 @@ TEST(Render, LitFaceBrighterThanGrazingFace) {
     project(o.camera, o.width, o.height, p, &px, &py);
     return luminance(im, int(px), int(py));
   };
-  const double lit = lum_at(-0.55, 0.75, 1.0), centre = lum_at(0, 0, 1), grazing = lum_at(0.62, -0.62, 0.35);  // 68 degrees from the view
+  const double lit = lum_at(-0.55, 0.75, 1.0), centre = lum_at(0, 0, 1),
+               grazing = lum_at(0.62, -0.62, 0.35);  // 68 degrees from the view
   EXPECT_GT(lit, centre + 5);
   EXPECT_GT(centre, grazing + 40);
   EXPECT_GT(lit, 2 * grazing);
@@ -153,7 +157,8 @@ TEST(Render, SmoothShadingHasNoFacetSteps) {
     EXPECT_TRUE(render_mesh(sphere, o, &im).ok());
     double step = 0;
     for (int y = 70; y < 130; ++y)
-      for (int x = 70; x < 129; ++x) step = std::max(step, std::abs(luminance(im, x + 1, y) - luminance(im, x, y)));
+      for (int x = 70; x < 129; ++x)
+        step = std::max(step, std::abs(luminance(im, x + 1, y) - luminance(im, x, y)));
     return step;
   };
   const double flat = max_step(Shading::kFlat), smooth = max_step(Shading::kSmooth);
@@ -175,7 +180,7 @@ TEST(Render, WireframeDarkensEdgesOnly) {
   // a silhouette line is half drawn, half the pixel darkened.
   EXPECT_LT(luminance(wire, 40, 100), 0.85 * luminance(plain, 40, 100));
   EXPECT_EQ(luminance(wire, 41, 100), luminance(plain, 41, 100));
-  EXPECT_EQ(luminance(wire, 70, 100), luminance(plain, 70, 100));        // 21 pixels from any edge
+  EXPECT_EQ(luminance(wire, 70, 100), luminance(plain, 70, 100));  // 21 pixels from any edge
   EXPECT_TRUE(is_background(wire, 10, 10));
 }
 
@@ -244,7 +249,8 @@ TEST(Render, CompareHasThreePanelsAndTheErrorScale) {
   EXPECT_EQ(r.b_to_a.p99, direct.b_to_a.p99);
 
   // The panels sit at the same height: find the header from the first panel.
-  const Box pa = silhouette(im, 2, 198, 60, im.height - 80), pb = silhouette(im, 202, 398, 60, im.height - 80),
+  const Box pa = silhouette(im, 2, 198, 60, im.height - 80),
+            pb = silhouette(im, 202, 398, 60, im.height - 80),
             pc = silhouette(im, 402, 598, 60, im.height - 80);
   EXPECT_NEAR(pa.y0, pb.y0, 4);
   EXPECT_EQ(pb.y0, pc.y0);

@@ -45,13 +45,15 @@ using test::spit;
   return std::string(backend_name(b)) + " backend unavailable here: " + s.message;
 }
 
-[[maybe_unused]] constexpr Backend kAllBackends[] = {Backend::kCpu, Backend::kOpenCL, Backend::kVulkan};
+[[maybe_unused]] constexpr Backend kAllBackends[] = {Backend::kCpu, Backend::kOpenCL,
+                                                     Backend::kVulkan};
 [[maybe_unused]] std::string backend_param_name(const ::testing::TestParamInfo<Backend>& info) {
   return backend_name(info.param);
 }
 
 // In-core and streamed at `chunk`, compared exactly.
-[[maybe_unused]] void expect_stream_matches(const std::string& path, SimplifyOptions o, size_t chunk, const std::string& what) {
+[[maybe_unused]] void expect_stream_matches(const std::string& path, SimplifyOptions o,
+                                            size_t chunk, const std::string& what) {
   SCOPED_TRACE(what + " chunk " + std::to_string(chunk));
   Mesh in;
   ASSERT_TRUE(read_mesh(path, &in).ok());
@@ -104,9 +106,11 @@ class Generated : public ::testing::Test {
     spit(*dir_ + "/g.ply.gz", gzip_bytes(slurp(*dir_ + "/g.ply")));
     spit(*dir_ + "/g.obj.gz", gzip_bytes(slurp(*dir_ + "/g.obj")));
     // Big endian, with the faces as int (signed) lists.
-    std::string be = "ply\nformat binary_big_endian 1.0\nelement vertex " + std::to_string(m.vertex_count()) +
+    std::string be = "ply\nformat binary_big_endian 1.0\nelement vertex " +
+                     std::to_string(m.vertex_count()) +
                      "\nproperty float x\nproperty float y\nproperty float z\nelement face " +
-                     std::to_string(m.triangle_count()) + "\nproperty list uchar int vertex_indices\nend_header\n";
+                     std::to_string(m.triangle_count()) +
+                     "\nproperty list uchar int vertex_indices\nend_header\n";
     auto put32 = [&](uint32_t v) {
       v = __builtin_bswap32(v);
       be.append(reinterpret_cast<const char*>(&v), 4);
@@ -144,7 +148,8 @@ TEST_P(GeneratedOnBackend, GridMatchesInCoreForEveryChunkSize) {
       expect_stream_matches(path("g.ply"), o, chunk, std::string("g.ply ") + backend_name(b));
 }
 
-INSTANTIATE_TEST_SUITE_P(Backends, GeneratedOnBackend, ::testing::ValuesIn(kAllBackends), backend_param_name);
+INSTANTIATE_TEST_SUITE_P(Backends, GeneratedOnBackend, ::testing::ValuesIn(kAllBackends),
+                         backend_param_name);
 
 class StreamBundledOnBackend : public ::testing::TestWithParam<Backend> {};
 
@@ -158,10 +163,12 @@ TEST_P(StreamBundledOnBackend, SmallChunks) {
     for (size_t chunk : {size_t(1), size_t(2), size_t(1000)})
       expect_stream_matches(test::test_data(f), o, chunk, std::string(f) + " " + backend_name(b));
   o.grid = 12;
-  expect_stream_matches(test::repo_data("cgal_pig.stl"), o, 7, std::string("pig ") + backend_name(b));
+  expect_stream_matches(test::repo_data("cgal_pig.stl"), o, 7,
+                        std::string("pig ") + backend_name(b));
 }
 
-INSTANTIATE_TEST_SUITE_P(Backends, StreamBundledOnBackend, ::testing::ValuesIn(kAllBackends), backend_param_name);
+INSTANTIATE_TEST_SUITE_P(Backends, StreamBundledOnBackend, ::testing::ValuesIn(kAllBackends),
+                         backend_param_name);
 
 TEST_F(Generated, EveryFormatMatchesInCore) {
   SimplifyOptions o;
@@ -257,7 +264,8 @@ TEST_F(Generated, BoundsWeightSumIsTheSameForAnyChunkingAndThreads) {
   ASSERT_GT(m.triangle_count, 2 * BoundsPass::kBlock);
   for (unsigned threads : {1u, 2u, 4u}) {
     const MeshBounds t = compute_bounds(m, Weight::kSqrtArea, threads);
-    EXPECT_EQ(std::memcmp(&whole.weight_sum_model, &t.weight_sum_model, sizeof(double)), 0) << threads;
+    EXPECT_EQ(std::memcmp(&whole.weight_sum_model, &t.weight_sum_model, sizeof(double)), 0)
+        << threads;
     EXPECT_EQ(std::memcmp(&whole.area_sum_model, &t.area_sum_model, sizeof(double)), 0) << threads;
     EXPECT_EQ(whole.referenced, t.referenced);
     EXPECT_EQ(whole.referenced_vertices, t.referenced_vertices);
@@ -270,7 +278,8 @@ TEST_F(Generated, BoundsWeightSumIsTheSameForAnyChunkingAndThreads) {
       BoundsPass p;
       p.begin(m.vertex_count, threads);
       for (size_t first = 0; first < m.triangle_count; first += chunk)
-        ASSERT_TRUE(p.add(m, first, std::min(chunk, m.triangle_count - first), first, Weight::kSqrtArea));
+        ASSERT_TRUE(
+            p.add(m, first, std::min(chunk, m.triangle_count - first), first, Weight::kSqrtArea));
       p.finish(m.positions);
       EXPECT_EQ(std::memcmp(&whole.weight_sum_model, &p.bounds.weight_sum_model, sizeof(double)), 0)
           << "chunk " << chunk << " threads " << threads;
@@ -284,28 +293,31 @@ TEST_F(Generated, BoundsWeightSumIsTheSameForAnyChunkingAndThreads) {
   bad[3 * 30000 + 2] = uint32_t(m.vertex_count) + 5;
   MeshView mb = m;
   mb.indices = bad.data();
-  for (unsigned threads : {1u, 2u, 4u}) EXPECT_EQ(compute_bounds(mb, Weight::kArea, threads).bad_triangle, 30000u);
+  for (unsigned threads : {1u, 2u, 4u})
+    EXPECT_EQ(compute_bounds(mb, Weight::kArea, threads).bad_triangle, 30000u);
 }
 
 TEST(StreamBundled, RepoMeshesMatchInCore) {
   SimplifyOptions o;
   o.grid = 24;
-  for (const char* f : {"cgal_pig.stl", "mujoco_mug.obj", "petsc_horse.ply.bz2", "cgal_colored_tetra.ply",
-                        "assimp_cube_binary.ply"})
+  for (const char* f : {"cgal_pig.stl", "mujoco_mug.obj", "petsc_horse.ply.bz2",
+                        "cgal_colored_tetra.ply", "assimp_cube_binary.ply"})
     for (size_t chunk : {size_t(1), size_t(7), size_t(1000), size_t(1) << 20})
       expect_stream_matches(test::repo_data(f), o, chunk, f);
   o.grid = 3;
-  for (const char* f : {"pyramid_le.ply", "pyramid_be.ply", "pyramid_ascii.ply", "pyramid_ascii.stl", "pyramid_binary.stl",
-                        "two_solids.stl", "colors.obj", "normals_only.obj", "uv_only.obj", "pyramid_relative.obj",
-                        "int_types.ply"})
-    for (size_t chunk : {size_t(1), size_t(2), size_t(1000)}) expect_stream_matches(test::test_data(f), o, chunk, f);
+  for (const char* f : {"pyramid_le.ply", "pyramid_be.ply", "pyramid_ascii.ply",
+                        "pyramid_ascii.stl", "pyramid_binary.stl", "two_solids.stl", "colors.obj",
+                        "normals_only.obj", "uv_only.obj", "pyramid_relative.obj", "int_types.ply"})
+    for (size_t chunk : {size_t(1), size_t(2), size_t(1000)})
+      expect_stream_matches(test::test_data(f), o, chunk, f);
 }
 
 TEST(StreamBundled, ObjCornersWithTheirOwnUvsSplitAsInCore) {
   SimplifyOptions o;
   o.grid = 3;
   for (const char* f : {"split_uv.obj", "mixed_attrs.obj", "forward_ref.obj", "crlf.obj"})
-    for (size_t chunk : {size_t(1), size_t(1000)}) expect_stream_matches(test::test_data(f), o, chunk, f);
+    for (size_t chunk : {size_t(1), size_t(1000)})
+      expect_stream_matches(test::test_data(f), o, chunk, f);
 }
 
 TEST(StreamBundled, NonStreamableFormatSaysSo) {
@@ -338,7 +350,9 @@ TEST_F(Generated, TruncatedMidFacesNamesTheFaceAndWritesNothing) {
   // The tool leaves no output file.
   std::string log;
   const std::string res = path("never.ply");
-  EXPECT_NE(test::run_tool("simplify " + path("cut.ply.gz") + " " + res + " --stream --grid 32", &log), 0);
+  EXPECT_NE(
+      test::run_tool("simplify " + path("cut.ply.gz") + " " + res + " --stream --grid 32", &log),
+      0);
   EXPECT_NE(log.find("face 149"), std::string::npos) << log;
   EXPECT_FALSE(fs::exists(res));
 }
@@ -357,11 +371,15 @@ TEST_F(Generated, BadIndexLateNamesTheFace) {
   Mesh out;
   Status s = simplify_stream(path("badindex.ply"), o, StreamOptions{}, &out, nullptr);
   ASSERT_FALSE(s.ok());
-  EXPECT_NE(s.message.find("face " + std::to_string(face) + " references vertex 999999999"), std::string::npos)
+  EXPECT_NE(s.message.find("face " + std::to_string(face) + " references vertex 999999999"),
+            std::string::npos)
       << s.message;
   std::string log;
   const std::string res = path("never2.ply");
-  EXPECT_NE(test::run_tool("simplify " + path("badindex.ply") + " " + res + " --stream --chunk-triangles 1000 --grid 32", &log), 0);
+  EXPECT_NE(test::run_tool("simplify " + path("badindex.ply") + " " + res +
+                               " --stream --chunk-triangles 1000 --grid 32",
+                           &log),
+            0);
   EXPECT_NE(log.find("face " + std::to_string(face)), std::string::npos) << log;
   EXPECT_FALSE(fs::exists(res));
 }
@@ -372,9 +390,14 @@ TEST_F(Generated, StandardInputMatchesTheFile) {
   for (const char* f : {"g.ply", "g_ascii.ply", "g.obj", "g.stl", "g.ply.gz"}) {
     SCOPED_TRACE(f);
     std::string log;
-    const std::string a = path(std::string("in-") + f + ".ply"), b = path(std::string("stdin-") + f + ".ply");
-    ASSERT_EQ(test::run_tool("simplify " + path(f) + " " + a + " --in-core --grid 40 -q", &log), 0) << log;
-    ASSERT_EQ(test::run_tool("simplify - " + b + " --grid 40 -q --chunk-triangles 777 < " + path(f), &log), 0) << log;
+    const std::string a = path(std::string("in-") + f + ".ply"),
+                      b = path(std::string("stdin-") + f + ".ply");
+    ASSERT_EQ(test::run_tool("simplify " + path(f) + " " + a + " --in-core --grid 40 -q", &log), 0)
+        << log;
+    ASSERT_EQ(test::run_tool("simplify - " + b + " --grid 40 -q --chunk-triangles 777 < " + path(f),
+                             &log),
+              0)
+        << log;
     EXPECT_EQ(slurp(a), slurp(b));
   }
 }
@@ -408,12 +431,17 @@ TEST_P(StreamPassesOnBackend, SizeTargetKeptAtTheFirstExactGridReadsTheFileTwice
   EXPECT_EQ(ss.stream.input_passes, 2u);
 }
 
-INSTANTIATE_TEST_SUITE_P(Backends, StreamPassesOnBackend, ::testing::ValuesIn(kAllBackends), backend_param_name);
+INSTANTIATE_TEST_SUITE_P(Backends, StreamPassesOnBackend, ::testing::ValuesIn(kAllBackends),
+                         backend_param_name);
 
 TEST_F(Generated, StatsReportPassesAndNoProgressWithoutATerminal) {
   std::string log;
   const std::string out = path("s.ply"), stats = path("s.json");
-  ASSERT_EQ(test::run_tool("simplify " + path("g.ply") + " " + out + " --stream --grid 40 --stats " + stats, &log), 0) << log;
+  ASSERT_EQ(
+      test::run_tool(
+          "simplify " + path("g.ply") + " " + out + " --stream --grid 40 --stats " + stats, &log),
+      0)
+      << log;
   EXPECT_EQ(log.find('\r'), std::string::npos) << "progress drawn to a pipe";
   const std::string j = slurp(stats);
   EXPECT_NE(j.find("\"input_passes\": 2"), std::string::npos) << j;
@@ -424,7 +452,9 @@ TEST_F(Generated, BoundsGiveTheirGridAndMustContainTheMesh) {
   Mesh m = test::load(path("g.ply"));
   float lo[3] = {1e30f, 1e30f, 1e30f}, hi[3] = {-1e30f, -1e30f, -1e30f};
   for (size_t v = 0; v < m.vertex_count(); ++v)
-    for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], m.positions[3 * v + a]), hi[a] = std::max(hi[a], m.positions[3 * v + a]);
+    for (int a = 0; a < 3; ++a)
+      lo[a] = std::min(lo[a], m.positions[3 * v + a]),
+      hi[a] = std::max(hi[a], m.positions[3 * v + a]);
   SimplifyOptions o;
   o.grid = 40;
   StreamOptions so;
@@ -497,12 +527,13 @@ TEST(StreamSlow, TwentyMillionTrianglesBoundedMemoryAndExact) {
   // indices; and a fixed margin (chunk buffers, code, allocator). Nothing
   // per input triangle: the in-core run holds 12 B of indices per triangle
   // on top of the positions, which this must stay below.
-  const double bound = 16.0 * double(nv) + 300.0 * double(counts[0]) + 48.0 * double(counts[1]) + 64e6;
+  const double bound =
+      16.0 * double(nv) + 300.0 * double(counts[0]) + 48.0 * double(counts[1]) + 64e6;
   const double in_core = 12.0 * double(nv) + 12.0 * double(nt);
   EXPECT_LT(rss, bound) << "peak RSS " << rss / 1e6 << " MB";
   EXPECT_LT(rss, in_core) << "peak RSS " << rss / 1e6 << " MB";
-  std::printf("20M streamed: peak RSS %.0f MB (bound %.0f MB, in-core input alone %.0f MB)\n", rss / 1e6,
-              bound / 1e6, in_core / 1e6);
+  std::printf("20M streamed: peak RSS %.0f MB (bound %.0f MB, in-core input alone %.0f MB)\n",
+              rss / 1e6, bound / 1e6, in_core / 1e6);
 
   Mesh in = test::load(file);
   Mesh a;

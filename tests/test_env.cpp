@@ -18,7 +18,8 @@ const bool kTestEnvironmentSet = [] {
     if (end == std::string::npos) end = all.size();
     const std::string entry = all.substr(begin, end - begin);
     const size_t eq = entry.find('=');
-    if (eq != std::string::npos && eq > 0) ::setenv(entry.substr(0, eq).c_str(), entry.c_str() + eq + 1, 0);
+    if (eq != std::string::npos && eq > 0)
+      ::setenv(entry.substr(0, eq).c_str(), entry.c_str() + eq + 1, 0);
     begin = end + 1;
   }
   return true;

@@ -1,7 +1,5 @@
 #include "test_support.h"
 
-#include "backends/registry.h"
-
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <zlib.h>
@@ -14,12 +12,18 @@
 #include <fstream>
 #include <sstream>
 
+#include "backends/registry.h"
+
 namespace fs = std::filesystem;
 
 namespace qc::test {
 
-std::string repo_data(const std::string& name) { return std::string(QUADCELL_REPO_DATA) + "/" + name; }
-std::string test_data(const std::string& name) { return std::string(QUADCELL_TEST_DATA) + "/" + name; }
+std::string repo_data(const std::string& name) {
+  return std::string(QUADCELL_REPO_DATA) + "/" + name;
+}
+std::string test_data(const std::string& name) {
+  return std::string(QUADCELL_TEST_DATA) + "/" + name;
+}
 
 std::string shared_data_dir() {
   const char* env = std::getenv("QUADCELL_SHARED_DATA");
@@ -42,8 +46,9 @@ std::vector<std::string> shared_meshes() {
 }
 
 std::vector<std::string> all_meshes() {
-  std::vector<std::string> files = {"cgal_cow.off",           "cgal_fandisk.off",     "cgal_dino.off",
-                                    "cgal_armadillo.off",     "cgal_colored_tetra.ply", "cgal_pig.stl",
+  std::vector<std::string> files = {"cgal_cow.off",           "cgal_fandisk.off",
+                                    "cgal_dino.off",          "cgal_armadillo.off",
+                                    "cgal_colored_tetra.ply", "cgal_pig.stl",
                                     "assimp_cube_binary.ply", "assimp_2CylinderEngine.glb",
                                     "petsc_horse.ply.bz2",    "mujoco_mug.obj"};
   for (auto& f : files) f = repo_data(f);
@@ -169,7 +174,9 @@ std::string unavailable(Backend b) {
   return std::string(backend_name(b)) + " backend unavailable here: " + s.message;
 }
 
-std::string backend_param_name(const ::testing::TestParamInfo<Backend>& info) { return backend_name(info.param); }
+std::string backend_param_name(const ::testing::TestParamInfo<Backend>& info) {
+  return backend_name(info.param);
+}
 
 namespace {
 // A failure names the stage.
@@ -179,20 +186,22 @@ Status named(Status s, const char* stage) {
 }
 }  // namespace
 
-Status accumulate_all(ComputeBackend& dev, const MeshView& mesh, const GridSpec& grid, CellTable* cells,
-                      uint64_t* zero_area, size_t chunk) {
+Status accumulate_all(ComputeBackend& dev, const MeshView& mesh, const GridSpec& grid,
+                      CellTable* cells, uint64_t* zero_area, size_t chunk) {
   TriangleRanges triangles(mesh, 0, mesh.triangle_count, chunk);
-  return named(dev.accumulate_quadrics(triangles, grid, cells, zero_area, nullptr), "accumulate_quadrics");
+  return named(dev.accumulate_quadrics(triangles, grid, cells, zero_area, nullptr),
+               "accumulate_quadrics");
 }
 
-Status remap_all(ComputeBackend& dev, const MeshView& mesh, const CellTable& cells, TriangleCells* out,
-                 size_t chunk) {
+Status remap_all(ComputeBackend& dev, const MeshView& mesh, const CellTable& cells,
+                 TriangleCells* out, size_t chunk) {
   TriangleRanges triangles(mesh, 0, mesh.triangle_count, chunk);
   return named(dev.remap_filter_triangles(triangles, cells, out), "remap_filter_triangles");
 }
 
 Status accumulate_and_filter_all(ComputeBackend& dev, const MeshView& mesh, const GridSpec& grid,
-                                 CellTable* cells, uint64_t* zero_area, TriangleCells* out, size_t chunk) {
+                                 CellTable* cells, uint64_t* zero_area, TriangleCells* out,
+                                 size_t chunk) {
   TriangleRanges triangles(mesh, 0, mesh.triangle_count, chunk);
   return named(dev.accumulate_quadrics(triangles, grid, cells, zero_area, out),
                "accumulate_quadrics with survivors");

@@ -81,11 +81,11 @@ std::string backend_param_name(const ::testing::TestParamInfo<Backend>& info);
 // One accumulation: the triangles' quadrics added to cells->quadrics (which
 // holds cell_count() entries: zeros, or sums to add to), the zero-area count
 // to *zero_area.
-Status accumulate_all(ComputeBackend& dev, const MeshView& mesh, const GridSpec& grid, CellTable* cells,
-                      uint64_t* zero_area, size_t chunk = SIZE_MAX);
+Status accumulate_all(ComputeBackend& dev, const MeshView& mesh, const GridSpec& grid,
+                      CellTable* cells, uint64_t* zero_area, size_t chunk = SIZE_MAX);
 // The triangles mapped to cell triples, appended to `out`.
-Status remap_all(ComputeBackend& dev, const MeshView& mesh, const CellTable& cells, TriangleCells* out,
-                 size_t chunk = SIZE_MAX);
+Status remap_all(ComputeBackend& dev, const MeshView& mesh, const CellTable& cells,
+                 TriangleCells* out, size_t chunk = SIZE_MAX);
 // Both in one accumulation: accumulate_quadrics given survivors.
 Status accumulate_and_filter_all(ComputeBackend& dev, const MeshView& mesh, const GridSpec& grid,
                                  CellTable* cells, uint64_t* zero_area, TriangleCells* out,

@@ -14,13 +14,16 @@ class ValidationGuard : public ::testing::Environment {
  public:
   void SetUp() override {
     const char* v = std::getenv("QUADCELL_VK_VALIDATION");
-    ASSERT_TRUE(v && std::string(v) == "1") << "run the Vulkan tests with QUADCELL_VK_VALIDATION=1 (the test binary sets it unless set)";
+    ASSERT_TRUE(v && std::string(v) == "1") << "run the Vulkan tests with QUADCELL_VK_VALIDATION=1 "
+                                               "(the test binary sets it unless set)";
   }
   void TearDown() override {
-    EXPECT_EQ(qc::vk::validation_messages(), 0u) << "the Vulkan validation layer reported messages (see stderr)";
+    EXPECT_EQ(qc::vk::validation_messages(), 0u)
+        << "the Vulkan validation layer reported messages (see stderr)";
   }
 };
 
-[[maybe_unused]] ::testing::Environment* const kGuard = ::testing::AddGlobalTestEnvironment(new ValidationGuard);
+[[maybe_unused]] ::testing::Environment* const kGuard =
+    ::testing::AddGlobalTestEnvironment(new ValidationGuard);
 
 }  // namespace

@@ -7,15 +7,15 @@
 // limit); and its key table regrown when the cells outgrow it. Every test
 // runs with the validation layer on (vulkan_guard.cpp).
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
-#include <sys/wait.h>
 
+#include "backend_agreement.h"
 #include "backends/registry.h"
 #include "core/grid.h"
-#include "backend_agreement.h"
 #include "test_support.h"
 #include "vulkan/vulkan_backend.h"
 
@@ -47,8 +47,10 @@ TEST(Vulkan, NoDriverIsOneLineAndExitOne) {
   // No ICD: the loader finds no driver.
   const std::string src = test::repo_data("cgal_cow.off"), dst = test::temp_dir() + "/o.ply";
   std::string out;
-  const int rc = run_tool_env("QUADCELL_VK_VALIDATION=0 VK_ICD_FILENAMES=/nonexistent.json VK_DRIVER_FILES=/nonexistent.json",
-                              "simplify " + src + " " + dst + " --backend vulkan", &out);
+  const int rc = run_tool_env(
+      "QUADCELL_VK_VALIDATION=0 VK_ICD_FILENAMES=/nonexistent.json "
+      "VK_DRIVER_FILES=/nonexistent.json",
+      "simplify " + src + " " + dst + " --backend vulkan", &out);
   EXPECT_EQ(rc, 1) << out;
   EXPECT_NE(out.find("vulkan"), std::string::npos) << out;
   EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 1) << out;
@@ -102,7 +104,8 @@ TEST(VulkanAgreement, BuffersBeyondTheLargestAllocation) {
       Mesh out;
       SimplifyStats st;
       ASSERT_TRUE(simplify(in, vo, &out, &st).ok());
-      EXPECT_NE(st.stream.input_mode.find("in chunks of"), std::string::npos) << st.stream.input_mode;
+      EXPECT_NE(st.stream.input_mode.find("in chunks of"), std::string::npos)
+          << st.stream.input_mode;
     }
     SimplifyOptions o;
     o.ratio = 0.02;
@@ -141,7 +144,8 @@ TEST(VulkanAgreement, BuffersBeyondTheLargestAllocation) {
   Mesh out;
   const Status s = simplify(generated(600000, 3), vo, &out, nullptr);
   EXPECT_EQ(s.code, StatusCode::kOutOfMemory) << s.message;
-  EXPECT_NE(s.message.find("above the device's largest allocation (256 KiB)"), std::string::npos) << s.message;
+  EXPECT_NE(s.message.find("above the device's largest allocation (256 KiB)"), std::string::npos)
+      << s.message;
 }
 
 // ------------------------------------------------------------------ stage by stage
@@ -166,7 +170,8 @@ TEST(VulkanStages, KeyTableGrowsWhenTheCellsOutgrowIt) {
     EXPECT_EQ(a.keys, c.keys) << "grid " << res;
     EXPECT_EQ(a.vertex_cell, c.vertex_cell) << "grid " << res;
     if (res > 100) {
-      EXPECT_GT(a.cell_count(), 64 * std::max<size_t>(last, 16)) << "grid " << res << ": no overflow to test";
+      EXPECT_GT(a.cell_count(), 64 * std::max<size_t>(last, 16))
+          << "grid " << res << ": no overflow to test";
     }
     last = a.cell_count();
   }
@@ -178,7 +183,8 @@ TEST(VulkanStages, KeyTableGrowsWhenTheCellsOutgrowIt) {
 TEST(VulkanStages, SplitDispatchesAndDeepScans) {
   ScopedEnv env("QUADCELL_VK_MAX_GROUPS", "3");
   const Mesh m = generated(200000, 5);
-  for (auto r : kReps) expect_same(m, grid(150, r), std::string("max 3 groups, grid 150 ") + rep_name(r));
+  for (auto r : kReps)
+    expect_same(m, grid(150, r), std::string("max 3 groups, grid 150 ") + rep_name(r));
   SimplifyOptions o;
   o.ratio = 0.02;
   o.drop_opposite = true;

@@ -25,7 +25,8 @@ int print_devices(Backend backend) {
 }  // namespace
 
 CLI::App* add_devices_command(CLI::App& app) {
-  auto* cmd = app.add_subcommand("devices", "List the OpenCL and Vulkan devices the backends can use");
+  auto* cmd =
+      app.add_subcommand("devices", "List the OpenCL and Vulkan devices the backends can use");
   cmd->add_option("--backend", g_which, "opencl | vulkan | all (default)")
       ->check(CLI::IsMember({"opencl", "vulkan", "all"}));
   return cmd;

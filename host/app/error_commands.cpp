@@ -1,14 +1,14 @@
 #include "app/error_commands.h"
 
+#include <quadcell/render.h>
+#include <unistd.h>
+
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <initializer_list>
 #include <sstream>
 #include <thread>
-#include <unistd.h>
-
-#include <quadcell/render.h>
 
 namespace qc::app {
 
@@ -57,7 +57,8 @@ std::string base_name(const std::string& path) {
 }
 
 // Before the work: every output given can be written, and none is an input.
-int check_outputs(std::initializer_list<std::string> inputs, std::initializer_list<std::string> outputs) {
+int check_outputs(std::initializer_list<std::string> inputs,
+                  std::initializer_list<std::string> outputs) {
   for (const std::string& out : outputs) {
     if (out.empty()) continue;
     for (const std::string& in : inputs)
@@ -69,19 +70,32 @@ int check_outputs(std::initializer_list<std::string> inputs, std::initializer_li
 
 Status read_nonempty(const std::string& path, Mesh* mesh) {
   if (Status s = read_mesh(path, mesh); !s.ok()) return s;
-  if (mesh->triangle_count() == 0) return Status::error(StatusCode::kInvalidArgument, path + ": mesh has no triangles");
+  if (mesh->triangle_count() == 0)
+    return Status::error(StatusCode::kInvalidArgument, path + ": mesh has no triangles");
   return Status::success();
 }
 
 json stats_json(const DistanceStats& s, double diagonal) {
   auto rel = [&](double d) { return diagonal > 0 ? d / diagonal : 0.0; };
   return json{
-      {"samples", {{"vertices", s.vertex_samples}, {"edges", s.edge_samples}, {"faces", s.face_samples},
-                   {"total", s.samples()}}},
-      {"max", s.max}, {"mean", s.mean}, {"rms", s.rms}, {"p50", s.p50}, {"p95", s.p95}, {"p99", s.p99},
+      {"samples",
+       {{"vertices", s.vertex_samples},
+        {"edges", s.edge_samples},
+        {"faces", s.face_samples},
+        {"total", s.samples()}}},
+      {"max", s.max},
+      {"mean", s.mean},
+      {"rms", s.rms},
+      {"p50", s.p50},
+      {"p95", s.p95},
+      {"p99", s.p99},
       {"relative",
-       {{"max", rel(s.max)}, {"mean", rel(s.mean)}, {"rms", rel(s.rms)}, {"p50", rel(s.p50)},
-        {"p95", rel(s.p95)}, {"p99", rel(s.p99)}}},
+       {{"max", rel(s.max)},
+        {"mean", rel(s.mean)},
+        {"rms", rel(s.rms)},
+        {"p50", rel(s.p50)},
+        {"p95", rel(s.p95)},
+        {"p99", rel(s.p99)}}},
   };
 }
 
@@ -90,8 +104,8 @@ bool parse_size(const std::string& s, int* w, int* h) {
   if (s.empty()) return true;
   int a = 0, b = 0;
   char x = 0, rest = 0;
-  if (std::sscanf(s.c_str(), "%d%c%d%c", &a, &x, &b, &rest) != 3 || (x != 'x' && x != 'X') || a < 1 ||
-      b < 1 || a > 16384 || b > 16384)
+  if (std::sscanf(s.c_str(), "%d%c%d%c", &a, &x, &b, &rest) != 3 || (x != 'x' && x != 'X') ||
+      a < 1 || b < 1 || a > 16384 || b > 16384)
     return false;
   *w = a, *h = b;
   return true;
@@ -118,14 +132,19 @@ bool parse_camera(const std::string& s, Camera* c) {
 }
 
 View view_of(const std::string& s) {
-  return s == "front" ? View::kFront : s == "side" ? View::kSide : s == "top" ? View::kTop : View::kIso;
+  return s == "front"  ? View::kFront
+         : s == "side" ? View::kSide
+         : s == "top"  ? View::kTop
+                       : View::kIso;
 }
 
 // Size, camera, shading, wireframe shared by render and compare.
-Status render_options(const ErrorCommands& c, int default_w, int default_h, RenderOptions* o, bool* framed) {
+Status render_options(const ErrorCommands& c, int default_w, int default_h, RenderOptions* o,
+                      bool* framed) {
   o->width = default_w, o->height = default_h;
   if (!parse_size(c.size, &o->width, &o->height))
-    return Status::error(StatusCode::kInvalidArgument, "--size must be WxH, e.g. 800x600 (1 .. 16384 each)");
+    return Status::error(StatusCode::kInvalidArgument,
+                         "--size must be WxH, e.g. 800x600 (1 .. 16384 each)");
   o->shading = c.shading == "smooth" ? Shading::kSmooth : Shading::kFlat;
   o->wireframe = c.wireframe;
   o->supersample = c.supersample;
@@ -140,7 +159,8 @@ Status render_options(const ErrorCommands& c, int default_w, int default_h, Rend
   return Status::success();
 }
 
-void print_row(std::FILE* out, const char* indent, const char* name, const DistanceStats& s, double diag) {
+void print_row(std::FILE* out, const char* indent, const char* name, const DistanceStats& s,
+               double diag) {
   std::fprintf(out, "%s%-7s %13s  %11.5g %11.5g %11.5g %11.5g %11.5g %11.5g\n", indent, name,
                with_commas(s.samples()).c_str(), s.max, s.mean, s.rms, s.p50, s.p95, s.p99);
   auto pct = [&](double d) {
@@ -148,14 +168,15 @@ void print_row(std::FILE* out, const char* indent, const char* name, const Dista
     std::snprintf(b, sizeof b, "%.4f%%", diag > 0 ? 100.0 * d / diag : 0.0);
     return std::string(b);
   };
-  std::fprintf(out, "%s%-7s %13s  %11s %11s %11s %11s %11s %11s\n", indent, "", "% diag", pct(s.max).c_str(),
-               pct(s.mean).c_str(), pct(s.rms).c_str(), pct(s.p50).c_str(), pct(s.p95).c_str(),
-               pct(s.p99).c_str());
+  std::fprintf(out, "%s%-7s %13s  %11s %11s %11s %11s %11s %11s\n", indent, "", "% diag",
+               pct(s.max).c_str(), pct(s.mean).c_str(), pct(s.rms).c_str(), pct(s.p50).c_str(),
+               pct(s.p95).c_str(), pct(s.p99).c_str());
 }
 
 int cmd_measure(const ErrorCommands& c) {
   if (int rc = check_outputs({c.m_a, c.m_b}, {c.m_colors, c.m_json}); rc != 0) return rc;
-  if (Status s; !c.m_colors.empty() && !(s = check_mesh_output(c.m_colors)).ok()) return fail(s.message);
+  if (Status s; !c.m_colors.empty() && !(s = check_mesh_output(c.m_colors)).ok())
+    return fail(s.message);
   Mesh a, b;
   if (Status s = read_nonempty(c.m_a, &a); !s.ok()) return fail(s.message);
   if (Status s = read_nonempty(c.m_b, &b); !s.ok()) return fail(s.message);
@@ -164,7 +185,8 @@ int cmd_measure(const ErrorCommands& c) {
   mo.seed = c.seed;
   mo.vertex_distances = !c.m_colors.empty();
   MeasureReport r;
-  if (Status s = measure_distance(a, b, mo, &r); !s.ok()) return fail(c.m_a + " vs " + c.m_b + ": " + s.message);
+  if (Status s = measure_distance(a, b, mo, &r); !s.ok())
+    return fail(c.m_a + " vs " + c.m_b + ": " + s.message);
 
   if (!c.m_colors.empty()) {
     // A coloured by each vertex's distance to B, on the pictures' scale
@@ -178,7 +200,8 @@ int cmd_measure(const ErrorCommands& c) {
     }
     if (Status s = write_mesh(c.m_colors, a); !s.ok()) return fail(s.message);
     if (!c.m_quiet)
-      std::fprintf(stderr, "%s: A coloured by distance to B, viridis 0 .. %.5g (A -> B 99th percentile)\n",
+      std::fprintf(stderr,
+                   "%s: A coloured by distance to B, viridis 0 .. %.5g (A -> B 99th percentile)\n",
                    c.m_colors.c_str(), top);
   }
   if (!c.m_json.empty()) {
@@ -188,8 +211,9 @@ int cmd_measure(const ErrorCommands& c) {
     if (Status s = write_file(c.m_json, j.dump(2) + "\n"); !s.ok()) return fail(s.message);
   }
   if (!c.m_quiet) {
-    std::printf("A: %s  %s triangles\nB: %s  %s triangles\n", c.m_a.c_str(), with_commas(a.triangle_count()).c_str(),
-                c.m_b.c_str(), with_commas(b.triangle_count()).c_str());
+    std::printf("A: %s  %s triangles\nB: %s  %s triangles\n", c.m_a.c_str(),
+                with_commas(a.triangle_count()).c_str(), c.m_b.c_str(),
+                with_commas(b.triangle_count()).c_str());
     print_measure(stdout, r, "");
   }
   return 0;
@@ -215,7 +239,8 @@ int cmd_compare(const ErrorCommands& c) {
   if (Status s = read_nonempty(c.c_a, &a); !s.ok()) return fail(s.message);
   if (Status s = read_nonempty(c.c_b, &b); !s.ok()) return fail(s.message);
   CompareOptions co;
-  if (Status s = render_options(c, 600, 600, &co.render, &co.frame); !s.ok()) return fail(s.message);
+  if (Status s = render_options(c, 600, 600, &co.render, &co.frame); !s.ok())
+    return fail(s.message);
   co.view = view_of(c.view);
   co.label_a = base_name(c.c_a);
   co.label_b = base_name(c.c_b);
@@ -223,7 +248,8 @@ int cmd_compare(const ErrorCommands& c) {
   co.measure.seed = c.seed;
   Image im;
   MeasureReport r;
-  if (Status s = render_compare(a, b, co, &im, &r); !s.ok()) return fail(c.c_a + " vs " + c.c_b + ": " + s.message);
+  if (Status s = render_compare(a, b, co, &im, &r); !s.ok())
+    return fail(c.c_a + " vs " + c.c_b + ": " + s.message);
   if (Status s = write_png(c.out_png, im); !s.ok()) return fail(s.message);
   if (!c.c_json.empty()) {
     json j = measure_json(r);
@@ -232,8 +258,9 @@ int cmd_compare(const ErrorCommands& c) {
     if (Status s = write_file(c.c_json, j.dump(2) + "\n"); !s.ok()) return fail(s.message);
   }
   if (!c.c_quiet) {
-    std::printf("A: %s  %s triangles\nB: %s  %s triangles\n", c.c_a.c_str(), with_commas(a.triangle_count()).c_str(),
-                c.c_b.c_str(), with_commas(b.triangle_count()).c_str());
+    std::printf("A: %s  %s triangles\nB: %s  %s triangles\n", c.c_a.c_str(),
+                with_commas(a.triangle_count()).c_str(), c.c_b.c_str(),
+                with_commas(b.triangle_count()).c_str());
     print_measure(stdout, r, "");
     std::printf("%s: %dx%d\n", c.out_png.c_str(), im.width, im.height);
   }
@@ -242,18 +269,23 @@ int cmd_compare(const ErrorCommands& c) {
 
 void add_view_options(CLI::App* sub, ErrorCommands& c, const char* size_help) {
   sub->add_option("-o,--output", c.out_png, "output PNG")->required();
-  sub->add_option("--view", c.view, "front | side | top | iso (camera framed from the bounding box)")
+  sub->add_option("--view", c.view,
+                  "front | side | top | iso (camera framed from the bounding box)")
       ->check(CLI::IsMember({"front", "side", "top", "iso"}));
-  sub->add_option("--camera", c.camera, "ex,ey,ez,tx,ty,tz[,ux,uy,uz]: eye, target and up (model units)");
+  sub->add_option("--camera", c.camera,
+                  "ex,ey,ez,tx,ty,tz[,ux,uy,uz]: eye, target and up (model units)");
   sub->add_option("--fov", c.fov, "vertical field of view, degrees")->check(CLI::Range(1.0, 170.0));
   sub->add_option("--size", c.size, size_help);
-  sub->add_option("--shading", c.shading, "flat | smooth")->check(CLI::IsMember({"flat", "smooth"}));
+  sub->add_option("--shading", c.shading, "flat | smooth")
+      ->check(CLI::IsMember({"flat", "smooth"}));
   sub->add_flag("--wireframe", c.wireframe, "draw triangle edges over the shading");
-  sub->add_option("--supersample", c.supersample, "n x n rays per pixel (anti-aliasing)")->check(CLI::Range(1, 8));
+  sub->add_option("--supersample", c.supersample, "n x n rays per pixel (anti-aliasing)")
+      ->check(CLI::Range(1, 8));
 }
 
 void add_sample_options(CLI::App* sub, ErrorCommands& c) {
-  sub->add_option("--samples", c.samples, "samples per face of the larger mesh, per direction (default 10)")
+  sub->add_option("--samples", c.samples,
+                  "samples per face of the larger mesh, per direction (default 10)")
       ->check(CLI::PositiveNumber);
   sub->add_option("--seed", c.seed, "seed of the sample positions");
 }
@@ -262,19 +294,24 @@ void add_sample_options(CLI::App* sub, ErrorCommands& c) {
 
 std::shared_ptr<ErrorCommands> add_error_commands(CLI::App& app) {
   auto c = std::make_shared<ErrorCommands>();
-  c->measure = app.add_subcommand("measure", "Two-sided distance between meshes A and B (Metro-style, Embree)");
-  c->measure->add_option("A", c->m_a, "mesh A (the reference: percentages are of its bbox diagonal)")->required();
+  c->measure = app.add_subcommand(
+      "measure", "Two-sided distance between meshes A and B (Metro-style, Embree)");
+  c->measure
+      ->add_option("A", c->m_a, "mesh A (the reference: percentages are of its bbox diagonal)")
+      ->required();
   c->measure->add_option("B", c->m_b, "mesh B")->required();
   add_sample_options(c->measure, *c);
   c->measure->add_option("--json", c->m_json, "write the report as JSON");
-  c->measure->add_option("--error-colors", c->m_colors, "write A with vertex colours by distance to B (.ply)");
+  c->measure->add_option("--error-colors", c->m_colors,
+                         "write A with vertex colours by distance to B (.ply)");
   c->measure->add_flag("-q,--quiet", c->m_quiet, "no report on stdout");
 
   c->render = app.add_subcommand("render", "Picture of a mesh by ray casting (PNG)");
   c->render->add_option("MESH", c->r_in, "mesh file")->required();
   add_view_options(c->render, *c, "WxH pixels (default 800x800)");
 
-  c->compare = app.add_subcommand("compare", "A and B side by side, and B coloured by its distance to A (PNG)");
+  c->compare = app.add_subcommand(
+      "compare", "A and B side by side, and B coloured by its distance to A (PNG)");
   c->compare->add_option("A", c->c_a, "mesh A (the original)")->required();
   c->compare->add_option("B", c->c_b, "mesh B (e.g. its simplification)")->required();
   add_view_options(c->compare, *c, "WxH pixels of each panel (default 600x600)");
@@ -306,26 +343,29 @@ json measure_json(const MeasureReport& r) {
       // Flat copies with names found once per file, for scripts.
       {"hausdorff_relative", r.relative(r.combined.max)},
       {"mean_relative", r.relative(r.combined.mean)},
-      {"seconds", {{"scenes", r.scene_seconds}, {"queries", r.query_seconds}, {"total", r.seconds}}},
+      {"seconds",
+       {{"scenes", r.scene_seconds}, {"queries", r.query_seconds}, {"total", r.seconds}}},
       {"samples_per_second", r.samples_per_second()},
   };
 }
 
 void print_measure(std::FILE* out, const MeasureReport& r, const char* indent) {
-  std::fprintf(out, "%s%-7s %13s  %11s %11s %11s %11s %11s %11s\n", indent, "", "samples", "max", "mean", "rms",
-               "p50", "p95", "p99");
+  std::fprintf(out, "%s%-7s %13s  %11s %11s %11s %11s %11s %11s\n", indent, "", "samples", "max",
+               "mean", "rms", "p50", "p95", "p99");
   print_row(out, indent, "A -> B", r.a_to_b, r.diagonal);
   print_row(out, indent, "B -> A", r.b_to_a, r.diagonal);
   print_row(out, indent, "both", r.combined, r.diagonal);
-  std::fprintf(out,
-               "%smodel units and %% of A's bbox diagonal (%.6g); max over all samples, the rest over "
-               "area-weighted face samples\n",
-               indent, r.diagonal);
+  std::fprintf(
+      out,
+      "%smodel units and %% of A's bbox diagonal (%.6g); max over all samples, the rest over "
+      "area-weighted face samples\n",
+      indent, r.diagonal);
   if (r.skipped_triangles_a || r.skipped_triangles_b)
     std::fprintf(out, "%sdegenerate triangles skipped: A %s, B %s\n", indent,
-                 with_commas(r.skipped_triangles_a).c_str(), with_commas(r.skipped_triangles_b).c_str());
-  std::fprintf(out, "%stime %.3f s (scenes %.3f s, queries %.3f s: %.2fM samples/s, %u threads)\n", indent,
-               r.seconds, r.scene_seconds, r.query_seconds, r.samples_per_second() * 1e-6,
+                 with_commas(r.skipped_triangles_a).c_str(),
+                 with_commas(r.skipped_triangles_b).c_str());
+  std::fprintf(out, "%stime %.3f s (scenes %.3f s, queries %.3f s: %.2fM samples/s, %u threads)\n",
+               indent, r.seconds, r.scene_seconds, r.query_seconds, r.samples_per_second() * 1e-6,
                std::max(1u, std::thread::hardware_concurrency()));
 }
 

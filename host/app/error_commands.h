@@ -3,14 +3,13 @@
 // the tool's other subcommands and these can change independently.
 #pragma once
 
+#include <quadcell/measure.h>
 #include <quadcell/quadcell.h>
 
 #include <CLI/CLI.hpp>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
-
-#include <quadcell/measure.h>
 
 namespace qc::app {
 

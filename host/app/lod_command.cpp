@@ -26,20 +26,25 @@ int fail(const std::string& message) {
 
 }  // namespace
 
-Status parse_lod_spec(const std::string& spec, uint64_t input_triangles, std::vector<uint64_t>* targets) {
+Status parse_lod_spec(const std::string& spec, uint64_t input_triangles,
+                      std::vector<uint64_t>* targets) {
   targets->clear();
   const auto bad = [&] {
-    return Status::error(StatusCode::kInvalidArgument,
-                         "--lods takes a level count or a comma-separated list of triangle counts, not '" +
-                             spec + "'");
+    return Status::error(
+        StatusCode::kInvalidArgument,
+        "--lods takes a level count or a comma-separated list of triangle counts, not '" + spec +
+            "'");
   };
   if (spec.empty()) return bad();
   std::vector<uint64_t> values;
   size_t pos = 0;
   while (pos <= spec.size()) {
     const size_t comma = spec.find(',', pos);
-    const std::string item = spec.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
-    if (item.empty() || item.find_first_not_of("0123456789") != std::string::npos || item.size() > 18) return bad();
+    const std::string item =
+        spec.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
+    if (item.empty() || item.find_first_not_of("0123456789") != std::string::npos ||
+        item.size() > 18)
+      return bad();
     values.push_back(std::stoull(item));
     if (values.back() == 0) return bad();
     if (comma == std::string::npos) break;
@@ -54,7 +59,8 @@ Status parse_lod_spec(const std::string& spec, uint64_t input_triangles, std::ve
       if (t < 4) break;
       targets->push_back(t);
     }
-    if (targets->empty()) return Status::error(StatusCode::kInvalidArgument, "--lods: the mesh is too small");
+    if (targets->empty())
+      return Status::error(StatusCode::kInvalidArgument, "--lods: the mesh is too small");
     return Status::success();
   }
   *targets = values;
@@ -77,13 +83,15 @@ int check_lod_outputs(const std::string& in, const std::string& out, const std::
     // At most as many levels as the spec names (a count, or a list); an
     // unparseable spec is reported by parse_lod_spec after the read.
     size_t levels = size_t(std::count(spec.begin(), spec.end(), ',')) + 1;
-    if (levels == 1 && !spec.empty() && spec.size() <= 2 && spec.find_first_not_of("0123456789") == std::string::npos)
+    if (levels == 1 && !spec.empty() && spec.size() <= 2 &&
+        spec.find_first_not_of("0123456789") == std::string::npos)
       levels = size_t(std::stoul(spec));
     for (size_t i = 0; i < std::min<size_t>(levels, 32); ++i) paths.push_back(lod_path(out, i));
   }
   for (const std::string& p : paths) {
     if (same_file(in, p)) return fail(p + ": is the input file");
-    if (Status s = is_gltf(p) ? check_output_path(p) : check_mesh_output(p); !s.ok()) return fail(s.message);
+    if (Status s = is_gltf(p) ? check_output_path(p) : check_mesh_output(p); !s.ok())
+      return fail(s.message);
   }
   return 0;
 }
@@ -95,17 +103,20 @@ int run_lods(const std::string& in, const std::string& out, const SimplifyOption
   if (Status s = read_mesh(in, &mesh); !s.ok()) return fail(s.message);
   if (mesh.triangle_count() == 0) return fail(in + ": mesh has no triangles");
   std::vector<uint64_t> targets;
-  if (Status s = parse_lod_spec(spec, mesh.triangle_count(), &targets); !s.ok()) return fail(s.message);
+  if (Status s = parse_lod_spec(spec, mesh.triangle_count(), &targets); !s.ok())
+    return fail(s.message);
 
   std::vector<Mesh> lods;
   std::vector<SimplifyStats> stats;
-  if (Status s = simplify_lods(mesh, options, targets, &lods, &stats); !s.ok()) return fail(in + ": " + s.message);
+  if (Status s = simplify_lods(mesh, options, targets, &lods, &stats); !s.ok())
+    return fail(in + ": " + s.message);
 
   std::vector<MeasureReport> errors(lods.size());
   if (measure)
     for (size_t i = 0; i < lods.size(); ++i)
       if (Status s = measure_simplified(mesh, lods[i], &errors[i]); !s.ok()) {
-        std::fprintf(stderr, "quadcell: warning: cannot measure level %zu: %s\n", i, s.message.c_str());
+        std::fprintf(stderr, "quadcell: warning: cannot measure level %zu: %s\n", i,
+                     s.message.c_str());
         measure = false;
       }
 
@@ -116,7 +127,8 @@ int run_lods(const std::string& in, const std::string& out, const SimplifyOption
   } else {
     for (size_t i = 0; i < lods.size(); ++i) {
       const std::string path = lod_path(out, i);
-      if (Status s = write_mesh(path, lods[i], ascii ? WriteFormat::kPlyAscii : WriteFormat::kFromExtension);
+      if (Status s = write_mesh(path, lods[i],
+                                ascii ? WriteFormat::kPlyAscii : WriteFormat::kFromExtension);
           !s.ok())
         return fail(s.message);
     }
@@ -142,16 +154,18 @@ int run_lods(const std::string& in, const std::string& out, const SimplifyOption
     levels.push_back(l);
   }
   if (!stats_path.empty()) {
-    const nlohmann::json j = {{"input", {{"file", in}, {"triangles", mesh.triangle_count()}, {"vertices", mesh.vertex_count()}}},
-                              {"octree_depth", options.max_depth},
-                              {"octree_bytes", stats.empty() ? 0 : stats[0].octree.bytes},
-                              {"levels", levels},
-                              {"seconds", total}};
+    const nlohmann::json j = {
+        {"input",
+         {{"file", in}, {"triangles", mesh.triangle_count()}, {"vertices", mesh.vertex_count()}}},
+        {"octree_depth", options.max_depth},
+        {"octree_bytes", stats.empty() ? 0 : stats[0].octree.bytes},
+        {"levels", levels},
+        {"seconds", total}};
     if (Status s = write_file(stats_path, j.dump(2) + "\n"); !s.ok()) return fail(s.message);
   }
   if (!quiet) {
-    std::fprintf(stderr, "%s: %zu triangles -> %zu levels from one octree (depth %u) in %.1f ms\n", in.c_str(),
-                 mesh.triangle_count(), lods.size(), options.max_depth, total * 1e3);
+    std::fprintf(stderr, "%s: %zu triangles -> %zu levels from one octree (depth %u) in %.1f ms\n",
+                 in.c_str(), mesh.triangle_count(), lods.size(), options.max_depth, total * 1e3);
     for (size_t i = 0; i < lods.size(); ++i) {
       std::fprintf(stderr, "  lod%-2zu %10llu triangles (target %llu)%s", i,
                    (unsigned long long)stats[i].output_triangles, (unsigned long long)targets[i],

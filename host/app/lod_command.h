@@ -11,7 +11,8 @@ namespace qc::app {
 
 // SPEC is a level count N (each level half the triangles of the one before,
 // starting from half the input) or a comma-separated list of triangle counts.
-Status parse_lod_spec(const std::string& spec, uint64_t input_triangles, std::vector<uint64_t>* targets);
+Status parse_lod_spec(const std::string& spec, uint64_t input_triangles,
+                      std::vector<uint64_t>* targets);
 
 // Where level i goes when OUT is not glTF: "out.ply" -> "out.lod0.ply".
 std::string lod_path(const std::string& out, size_t level);

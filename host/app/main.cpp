@@ -1,6 +1,7 @@
 // The quadcell command-line tool. Every failure ends in one line on stderr
 // and a non-zero exit; no output file is left behind by a failed run.
 #include <quadcell/quadcell.h>
+#include <unistd.h>
 
 #include <CLI/CLI.hpp>
 #include <chrono>
@@ -11,11 +12,10 @@
 #include <nlohmann/json.hpp>
 #include <string>
 #include <thread>
-#include <unistd.h>
 
+#include "app/devices_command.h"
 #include "app/error_commands.h"
 #include "app/lod_command.h"
-#include "app/devices_command.h"
 #include "app/stream_command.h"
 
 namespace {
@@ -47,7 +47,8 @@ int check_output(const std::string& in, const std::string& out, bool overwrite_i
   if (!overwrite_input && qc::same_file(in, out))
     return fail(out + ": is the input file; pass --overwrite-input to replace it");
   const auto format = ascii ? qc::WriteFormat::kPlyAscii : qc::WriteFormat::kFromExtension;
-  if (qc::Status s = mesh ? qc::check_mesh_output(out, format) : qc::check_output_path(out); !s.ok())
+  if (qc::Status s = mesh ? qc::check_mesh_output(out, format) : qc::check_output_path(out);
+      !s.ok())
     return fail(s.message);
   return 0;
 }
@@ -62,9 +63,12 @@ void on_stop_signal(int sig) {
 
 const char* representative_name(qc::Representative r) {
   switch (r) {
-    case qc::Representative::kQuadric: return "quadric";
-    case qc::Representative::kMean: return "mean";
-    case qc::Representative::kVertex: return "vertex";
+    case qc::Representative::kQuadric:
+      return "quadric";
+    case qc::Representative::kMean:
+      return "mean";
+    case qc::Representative::kVertex:
+      return "vertex";
   }
   return "?";
 }
@@ -77,7 +81,8 @@ json stats_json(const qc::SimplifyStats& s, const qc::SimplifyOptions& o, const 
   stages["write"] = write_s;
   json j = json{
       {"input", {{"file", in}, {"vertices", s.input_vertices}, {"triangles", s.input_triangles}}},
-      {"output", {{"file", out}, {"vertices", s.output_vertices}, {"triangles", s.output_triangles}}},
+      {"output",
+       {{"file", out}, {"vertices", s.output_vertices}, {"triangles", s.output_triangles}}},
       {"grid", {s.grid[0], s.grid[1], s.grid[2]}},
       {"cell_size", s.cell_size},
       {"occupied_cells", s.occupied_cells},
@@ -90,8 +95,9 @@ json stats_json(const qc::SimplifyStats& s, const qc::SimplifyOptions& o, const 
       {"target_met", s.target_met},
       {"target_note", s.target_note},
       {"max_cell_error_relative", s.max_cell_error},
-      {"bbox", {{"min", {s.bbox_min[0], s.bbox_min[1], s.bbox_min[2]}},
-                {"max", {s.bbox_max[0], s.bbox_max[1], s.bbox_max[2]}}}},
+      {"bbox",
+       {{"min", {s.bbox_min[0], s.bbox_min[1], s.bbox_min[2]}},
+        {"max", {s.bbox_max[0], s.bbox_max[1], s.bbox_max[2]}}}},
       {"backend", s.backend},
       {"representative", representative_name(o.representative)},
       {"weight", o.weight == qc::Weight::kArea ? "area" : "sqrt-area"},
@@ -104,7 +110,8 @@ json stats_json(const qc::SimplifyStats& s, const qc::SimplifyOptions& o, const 
                    {"staged_vertex_bytes", s.stream.staged_vertex_bytes},
                    {"mode", s.stream.input_mode}};
   else if (!s.stream.input_mode.empty())
-    j["input"]["mode"] = s.stream.input_mode;  // in memory, but in chunks (the device's largest buffer)
+    j["input"]["mode"] =
+        s.stream.input_mode;  // in memory, but in chunks (the device's largest buffer)
   if (s.octree.depth > 0)
     j["octree"] = {{"depth", s.octree.depth},
                    {"levels_used", {s.octree.level_min, s.octree.level_max}},
@@ -145,7 +152,7 @@ int cmd_simplify(const std::string& in, const std::string& out, qc::SimplifyOpti
   double read_s = 0.0;
   double setup_s = -1.0;      // backend start-up, run beside the read; < 0: none
   double setup_wait_s = 0.0;  // how long it outlasted the read
-  if (stream) {  // reading is part of every pass: its time is in the stage times
+  if (stream) {               // reading is part of every pass: its time is in the stage times
     if (qc::Status s = qc::simplify_stream(in, o, *stream, &result, &stats); !s.ok()) {
       const bool named = s.message.rfind(in + ":", 0) == 0 || s.message.rfind("<stdin>:", 0) == 0;
       return fail(named ? s.message : in + ": " + s.message);
@@ -169,11 +176,13 @@ int cmd_simplify(const std::string& in, const std::string& out, qc::SimplifyOpti
     setup_wait_s = since(w0);
     if (!read.ok()) return fail(read.message);
     if (mesh.triangle_count() == 0) return fail(in + ": mesh has no triangles");
-    if (qc::Status s = qc::simplify(mesh, o, &result, &stats); !s.ok()) return fail(in + ": " + s.message);
+    if (qc::Status s = qc::simplify(mesh, o, &result, &stats); !s.ok())
+      return fail(in + ": " + s.message);
   }
   qc::MeasureReport error;  // --measure: the result against the input
   if (qc::Status s; measure && !(s = qc::app::measure_simplified(mesh, result, &error)).ok()) {
-    std::fprintf(stderr, "quadcell: warning: %s: cannot measure the result: %s\n", in.c_str(), s.message.c_str());
+    std::fprintf(stderr, "quadcell: warning: %s: cannot measure the result: %s\n", in.c_str(),
+                 s.message.c_str());
     measure = false;
   }
 
@@ -190,23 +199,25 @@ int cmd_simplify(const std::string& in, const std::string& out, qc::SimplifyOpti
     }
     if (measure) j["error"] = qc::app::measure_json(error);
     // OUT stays written: it is complete, and the paths were checked up front.
-    if (qc::Status s = qc::write_file(stats_path, j.dump(2) + "\n"); !s.ok()) return fail(s.message);
+    if (qc::Status s = qc::write_file(stats_path, j.dump(2) + "\n"); !s.ok())
+      return fail(s.message);
   }
   if (!stats.target_met) std::fprintf(stderr, "quadcell: warning: %s\n", stats.target_note.c_str());
   if (result.triangle_count() == 0)
     std::fprintf(stderr, "quadcell: warning: the output has no triangles (grid too coarse)\n");
   if (!quiet) {
-    std::fprintf(stderr, "%s: %s vertices, %s triangles -> %s vertices, %s triangles\n", in.c_str(),
-                 with_commas(stats.input_vertices).c_str(), with_commas(stats.input_triangles).c_str(),
-                 with_commas(stats.output_vertices).c_str(), with_commas(stats.output_triangles).c_str());
-    std::fprintf(stderr,
-                 "  grid %ux%ux%u, %s occupied cells, dropped %s degenerate + %s duplicate%s, "
-                 "max cell error %.3g%% of diagonal\n",
-                 stats.grid[0], stats.grid[1], stats.grid[2], with_commas(stats.occupied_cells).c_str(),
-                 with_commas(stats.dropped_degenerate).c_str(),
-                 with_commas(stats.dropped_duplicate).c_str(),
-                 o.drop_opposite ? (" + " + with_commas(stats.dropped_opposite) + " opposite").c_str() : "",
-                 stats.max_cell_error * 100.0);
+    std::fprintf(
+        stderr, "%s: %s vertices, %s triangles -> %s vertices, %s triangles\n", in.c_str(),
+        with_commas(stats.input_vertices).c_str(), with_commas(stats.input_triangles).c_str(),
+        with_commas(stats.output_vertices).c_str(), with_commas(stats.output_triangles).c_str());
+    std::fprintf(
+        stderr,
+        "  grid %ux%ux%u, %s occupied cells, dropped %s degenerate + %s duplicate%s, "
+        "max cell error %.3g%% of diagonal\n",
+        stats.grid[0], stats.grid[1], stats.grid[2], with_commas(stats.occupied_cells).c_str(),
+        with_commas(stats.dropped_degenerate).c_str(), with_commas(stats.dropped_duplicate).c_str(),
+        o.drop_opposite ? (" + " + with_commas(stats.dropped_opposite) + " opposite").c_str() : "",
+        stats.max_cell_error * 100.0);
     std::string times;
     for (const auto& st : stats.stage_times) {
       char buf[96];
@@ -215,8 +226,8 @@ int cmd_simplify(const std::string& in, const std::string& out, qc::SimplifyOpti
     }
     char setup[64] = "";
     if (setup_s >= 0)
-      std::snprintf(setup, sizeof setup, ", backend start-up %.1f beside it (%.1f after it)", setup_s * 1e3,
-                    setup_wait_s * 1e3);
+      std::snprintf(setup, sizeof setup, ", backend start-up %.1f beside it (%.1f after it)",
+                    setup_s * 1e3, setup_wait_s * 1e3);
     std::fprintf(stderr, "  ms: read %.1f%s,%s, write %.1f (simplify %.1f)\n", read_s * 1e3, setup,
                  times.c_str(), write_s * 1e3, stats.total_seconds * 1e3);
     if (measure) qc::app::print_measure(stderr, error, "  ");
@@ -229,18 +240,20 @@ int cmd_info(const std::string& in, bool as_json) {
   if (qc::Status s = qc::read_mesh(in, &mesh); !s.ok()) return fail(s.message);
   const qc::MeshInfo i = qc::mesh_info(mesh);
   if (as_json) {
-    const json j{{"file", in},
-                 {"vertices", i.vertices},
-                 {"triangles", i.triangles},
-                 {"bbox", {{"min", {i.bbox_min[0], i.bbox_min[1], i.bbox_min[2]}},
-                           {"max", {i.bbox_max[0], i.bbox_max[1], i.bbox_max[2]}}}},
-                 {"attributes", {{"normals", i.has_normals}, {"uvs", i.has_uvs}, {"colors", i.has_colors}}},
-                 {"unreferenced_vertices", i.unreferenced_vertices},
-                 {"boundary_edges", i.boundary_edges},
-                 {"non_manifold_edges", i.non_manifold_edges},
-                 {"components", i.components},
-                 {"duplicate_faces", i.duplicate_faces},
-                 {"zero_area_faces", i.zero_area_faces}};
+    const json j{
+        {"file", in},
+        {"vertices", i.vertices},
+        {"triangles", i.triangles},
+        {"bbox",
+         {{"min", {i.bbox_min[0], i.bbox_min[1], i.bbox_min[2]}},
+          {"max", {i.bbox_max[0], i.bbox_max[1], i.bbox_max[2]}}}},
+        {"attributes", {{"normals", i.has_normals}, {"uvs", i.has_uvs}, {"colors", i.has_colors}}},
+        {"unreferenced_vertices", i.unreferenced_vertices},
+        {"boundary_edges", i.boundary_edges},
+        {"non_manifold_edges", i.non_manifold_edges},
+        {"components", i.components},
+        {"duplicate_faces", i.duplicate_faces},
+        {"zero_area_faces", i.zero_area_faces}};
     std::printf("%s\n", j.dump(2).c_str());
     return 0;
   }
@@ -251,8 +264,10 @@ int cmd_info(const std::string& in, bool as_json) {
   std::printf("%s\n", in.c_str());
   std::printf("  vertices            %s\n", with_commas(i.vertices).c_str());
   std::printf("  triangles           %s\n", with_commas(i.triangles).c_str());
-  std::printf("  bbox min            %.6g %.6g %.6g\n", i.bbox_min[0], i.bbox_min[1], i.bbox_min[2]);
-  std::printf("  bbox max            %.6g %.6g %.6g\n", i.bbox_max[0], i.bbox_max[1], i.bbox_max[2]);
+  std::printf("  bbox min            %.6g %.6g %.6g\n", i.bbox_min[0], i.bbox_min[1],
+              i.bbox_min[2]);
+  std::printf("  bbox max            %.6g %.6g %.6g\n", i.bbox_max[0], i.bbox_max[1],
+              i.bbox_max[2]);
   std::printf("  attributes         %s\n", attrs.empty() ? " none" : attrs.c_str());
   std::printf("  unreferenced verts  %s\n", with_commas(i.unreferenced_vertices).c_str());
   std::printf("  boundary edges      %s\n", with_commas(i.boundary_edges).c_str());
@@ -302,11 +317,13 @@ int main(int argc, char** argv) {
   auto* t = simp->add_option("--target-triangles", o.target_triangles,
                              "output triangle count to hit (within 5%, after duplicate removal)")
                 ->check(CLI::PositiveNumber);
-  auto* r = simp->add_option("--ratio", o.ratio, "output triangles as a fraction of the input (default 0.1)")
+  auto* r = simp->add_option("--ratio", o.ratio,
+                             "output triangles as a fraction of the input (default 0.1)")
                 ->check(CLI::Range(1e-12, 1.0));
-  simp->add_option("--tolerance", o.target_tolerance,
-                   "count targets: accepted relative distance from the target (default 0.05; the octree "
-                   "uses at most 0.01)")
+  simp->add_option(
+          "--tolerance", o.target_tolerance,
+          "count targets: accepted relative distance from the target (default 0.05; the octree "
+          "uses at most 0.01)")
       ->check(CLI::Range(0.0, 0.5));
   auto* e = simp->add_option("--target-error", o.target_error,
                              "largest cell error, relative to the bbox diagonal")
@@ -320,51 +337,61 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"area", "sqrt-area"}));
   simp->add_option("--backend", backend, "cpu | opencl | vulkan")
       ->check(CLI::IsMember({"cpu", "opencl", "vulkan"}));
-  simp->add_option("--device", o.device, "backend device: index (see `quadcell devices`) or name substring");
+  simp->add_option("--device", o.device,
+                   "backend device: index (see `quadcell devices`) or name substring");
   simp->add_option("--stats", stats_path, "write counts, grid and stage times as JSON");
   simp->add_flag("--drop-opposite", o.drop_opposite,
                  "also drop a triangle whose opposite winding was already kept");
   simp->add_flag("--no-attributes", no_attributes, "drop normals, uvs and colours");
   simp->add_option("--chunk-triangles", o.chunk_triangles, "triangles per accumulation chunk")
       ->check(CLI::PositiveNumber);
-  simp->add_option("--threads", o.threads,
-                   "CPU threads for the stages and the bounds pass (default: every core; 1: the single-threaded "
-                   "reference; the result is the same)");
+  simp->add_option(
+      "--threads", o.threads,
+      "CPU threads for the stages and the bounds pass (default: every core; 1: the single-threaded "
+      "reference; the result is the same)");
   simp->add_flag("--ascii", ascii, "write ascii PLY");
   simp->add_flag("-q,--quiet", quiet, "no summary on stderr");
   std::string lods_spec;
   std::vector<float> focus;
   std::string octree_build;
-  simp->add_flag("--octree{exact}", octree_build,
-                 "adaptive octree clustering: every level from one pass; regions stop at the coarsest "
-                 "cell within the error (with --target-error) or the threshold is searched (with a count); "
-                 "--octree=probabilistic samples levels into a fixed-size hash (DeCoro & Tatarchuk)");
-  simp->add_option("--octree-capacity", o.octree_capacity,
-                   "probabilistic octree: hash slots, a power of two (default 4x the cells written)");
+  simp->add_flag(
+      "--octree{exact}", octree_build,
+      "adaptive octree clustering: every level from one pass; regions stop at the coarsest "
+      "cell within the error (with --target-error) or the threshold is searched (with a count); "
+      "--octree=probabilistic samples levels into a fixed-size hash (DeCoro & Tatarchuk)");
+  simp->add_option(
+      "--octree-capacity", o.octree_capacity,
+      "probabilistic octree: hash slots, a power of two (default 4x the cells written)");
   simp->add_option("--octree-writes", o.octree_writes,
                    "probabilistic octree: levels each vertex writes (default 1)")
       ->check(CLI::Range(1u, 21u));
-  simp->add_option("--octree-refine", o.octree_refine,
-                   "octree with a triangle count: rounds of measured refinement of the cut (default 8, a "
-                   "quarter of them above 256K input triangles, none above 4M; 0 = the threshold cut alone)")
+  simp->add_option(
+          "--octree-refine", o.octree_refine,
+          "octree with a triangle count: rounds of measured refinement of the cut (default 8, a "
+          "quarter of them above 256K input triangles, none above 4M; 0 = the threshold cut alone)")
       ->check(CLI::Range(0u, 1000u));
   simp->add_option("--octree-frames", o.octree_frames,
-                   "octree with a triangle count: shifted frames tried, each its own build (default: 16 up to "
+                   "octree with a triangle count: shifted frames tried, each its own build "
+                   "(default: 16 up to "
                    "32K input triangles, 3 up to 256K, 1 above)")
       ->check(CLI::Range(0u, 16u));
-  simp->add_option("--max-depth", o.max_depth, "octree: finest level, 2^D cells per axis (default 10)")
+  simp->add_option("--max-depth", o.max_depth,
+                   "octree: finest level, 2^D cells per axis (default 10)")
       ->check(CLI::Range(1u, 21u));
   simp->add_option("--focus", focus, "octree: refine near X,Y,Z (model units), coarsen far away")
       ->delimiter(',')
       ->expected(3);
-  simp->add_option("--falloff", o.focus_falloff,
-                   "octree focus: distance (x bbox diagonal) where the threshold is the target error")
+  simp->add_option(
+          "--falloff", o.focus_falloff,
+          "octree focus: distance (x bbox diagonal) where the threshold is the target error")
       ->check(CLI::PositiveNumber);
-  simp->add_option("--lods", lods_spec,
-                   "a chain of LODs from one octree: N levels (each half the last) or a list T1,T2,...; "
-                   "OUT .gltf/.glb holds all levels (MSFT_lod), other formats get OUT.lod0.ext, ...");
+  simp->add_option(
+      "--lods", lods_spec,
+      "a chain of LODs from one octree: N levels (each half the last) or a list T1,T2,...; "
+      "OUT .gltf/.glb holds all levels (MSFT_lod), other formats get OUT.lod0.ext, ...");
   bool measure = false;
-  simp->add_flag("--measure", measure, "measure the result against the input (as `quadcell measure`)");
+  simp->add_flag("--measure", measure,
+                 "measure the result against the input (as `quadcell measure`)");
   bool overwrite_input = false;
   simp->add_flag("--overwrite-input", overwrite_input, "allow OUT to be the input file itself");
   qc::app::StreamCli stream_cli;
@@ -386,7 +413,8 @@ int main(int argc, char** argv) {
   uint32_t gen_seed = 1;
   bool gen_ascii = false;
   gen->add_option("OUT", gen_out, "output mesh (.ply recommended)")->required();
-  gen->add_option("-n,--triangles", gen_tris, "about this many triangles")->check(CLI::PositiveNumber);
+  gen->add_option("-n,--triangles", gen_tris, "about this many triangles")
+      ->check(CLI::PositiveNumber);
   gen->add_option("--seed", gen_seed, "shape variation");
   gen->add_flag("--ascii", gen_ascii, "write ascii PLY");
 
@@ -401,9 +429,11 @@ int main(int argc, char** argv) {
       if (octree_build != "exact" && octree_build != "probabilistic")
         return fail("--octree takes exact or probabilistic, not '" + octree_build + "'");
       o.octree = true;
-      o.octree_build = octree_build == "probabilistic" ? qc::OctreeBuild::kProbabilistic : qc::OctreeBuild::kExact;
+      o.octree_build = octree_build == "probabilistic" ? qc::OctreeBuild::kProbabilistic
+                                                       : qc::OctreeBuild::kExact;
     }
-    if (o.grid == 0 && o.target_triangles == 0 && o.ratio == 0.0 && o.target_error == 0.0 && lods_spec.empty())
+    if (o.grid == 0 && o.target_triangles == 0 && o.ratio == 0.0 && o.target_error == 0.0 &&
+        lods_spec.empty())
       o.ratio = 0.1;
     o.representative = representative == "mean"     ? qc::Representative::kMean
                        : representative == "vertex" ? qc::Representative::kVertex
@@ -429,14 +459,18 @@ int main(int argc, char** argv) {
       if (int rc = qc::app::check_lod_outputs(in, out, lods_spec); rc != 0) return rc;
       return qc::app::run_lods(in, out, o, lods_spec, stats_path, ascii, quiet, measure);
     }
-    if (o.octree && o.grid > 0) return fail("--grid is a uniform-grid size; with --octree use --max-depth");
+    if (o.octree && o.grid > 0)
+      return fail("--grid is a uniform-grid size; with --octree use --max-depth");
     bool streaming = false;
     qc::StreamOptions stream;
-    if (std::string why; !qc::app::decide_streaming(in, stream_cli, o, quiet, &streaming, &stream, &why))
+    if (std::string why;
+        !qc::app::decide_streaming(in, stream_cli, o, quiet, &streaming, &stream, &why))
       return fail(why);
-    if (streaming && measure) return fail("--measure needs the input in memory: drop --stream (or use --in-core)");
+    if (streaming && measure)
+      return fail("--measure needs the input in memory: drop --stream (or use --in-core)");
     if (int rc = check_output(in, out, overwrite_input, true, ascii); rc != 0) return rc;
-    return cmd_simplify(in, out, o, stats_path, ascii, quiet, measure, streaming ? &stream : nullptr);
+    return cmd_simplify(in, out, o, stats_path, ascii, quiet, measure,
+                        streaming ? &stream : nullptr);
   }
   if (int rc = 0; qc::app::run_error_commands(*error_commands, &rc)) return rc;
   if (*devices) return qc::app::run_devices_command();

@@ -8,21 +8,22 @@
 #include <sstream>
 #include <vector>
 
-
 namespace qc::app {
 
 void add_stream_options(CLI::App* simp, StreamCli* cli) {
-  simp->add_flag("--stream", cli->stream,
-                 "stream the input a chunk at a time (memory grows with the vertices and the output, not the "
-                 "triangles); automatic for inputs over 1 GiB; IN may be - (standard input)");
+  simp->add_flag(
+      "--stream", cli->stream,
+      "stream the input a chunk at a time (memory grows with the vertices and the output, not the "
+      "triangles); automatic for inputs over 1 GiB; IN may be - (standard input)");
   simp->add_flag("--in-core", cli->in_core, "never stream, however large the input");
-  simp->add_option("--bounds", cli->bounds,
-                   "streaming: the grid's box xmin,ymin,zmin,xmax,ymax,zmax (default: the mesh's; another box "
-                   "gives another grid than in-core)");
+  simp->add_option(
+      "--bounds", cli->bounds,
+      "streaming: the grid's box xmin,ymin,zmin,xmax,ymax,zmax (default: the mesh's; another box "
+      "gives another grid than in-core)");
 }
 
-bool decide_streaming(const std::string& in, const StreamCli& cli, const SimplifyOptions& options, bool quiet,
-                      bool* stream, StreamOptions* out, std::string* error) {
+bool decide_streaming(const std::string& in, const StreamCli& cli, const SimplifyOptions& options,
+                      bool quiet, bool* stream, StreamOptions* out, std::string* error) {
   *stream = false;
   if (cli.stream && cli.in_core) {
     *error = "--stream and --in-core exclude each other";

@@ -28,7 +28,7 @@ void add_stream_options(CLI::App* simplify, StreamCli* cli);
 
 // Whether this run streams, and its options; false with *error set when the
 // options cannot stream (e.g. --stream with --lods, or an OFF file).
-bool decide_streaming(const std::string& in, const StreamCli& cli, const SimplifyOptions& options, bool quiet,
-                      bool* stream, StreamOptions* out, std::string* error);
+bool decide_streaming(const std::string& in, const StreamCli& cli, const SimplifyOptions& options,
+                      bool quiet, bool* stream, StreamOptions* out, std::string* error);
 
 }  // namespace qc::app

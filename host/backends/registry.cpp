@@ -11,9 +11,12 @@ namespace qc {
 
 const char* backend_name(Backend b) {
   switch (b) {
-    case Backend::kCpu: return "cpu";
-    case Backend::kOpenCL: return "opencl";
-    case Backend::kVulkan: return "vulkan";
+    case Backend::kCpu:
+      return "cpu";
+    case Backend::kOpenCL:
+      return "opencl";
+    case Backend::kVulkan:
+      return "vulkan";
   }
   return "unknown";
 }
@@ -30,7 +33,8 @@ std::unique_ptr<ComputeBackend> make_backend(const SimplifyOptions& options, Sta
   *status = Status::success();
   const Backend kind = options.backend;
   switch (kind) {
-    case Backend::kCpu: return make_cpu_backend(options.threads);
+    case Backend::kCpu:
+      return make_cpu_backend(options.threads);
     case Backend::kOpenCL:
 #ifdef QUADCELL_HAVE_OPENCL
       return make_opencl_backend(options.device, status);
@@ -66,7 +70,8 @@ void prepare_device_drivers() {
 Status describe_devices(Backend backend, std::string* text) {
   text->clear();
   switch (backend) {
-    case Backend::kCpu: break;
+    case Backend::kCpu:
+      break;
     case Backend::kOpenCL:
 #ifdef QUADCELL_HAVE_OPENCL
       return ocl::describe_devices(text);

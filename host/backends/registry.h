@@ -17,11 +17,13 @@ std::unique_ptr<ComputeBackend> make_cpu_backend(unsigned threads = 1);
 // *status saying why (not built, no device).
 std::unique_ptr<ComputeBackend> make_backend(const SimplifyOptions& options, Status* status);
 #ifdef QUADCELL_HAVE_OPENCL
-// host/backends/opencl: the OpenCL backend on `device` (index or name substring; "" = first GPU, else first device).
+// host/backends/opencl: the OpenCL backend on `device` (index or name substring; "" = first GPU,
+// else first device).
 std::unique_ptr<ComputeBackend> make_opencl_backend(const std::string& device, Status* status);
 #endif
 #ifdef QUADCELL_HAVE_VULKAN
-// host/backends/vulkan: the Vulkan backend on `device` (index or name substring; "" = first GPU, else first usable device).
+// host/backends/vulkan: the Vulkan backend on `device` (index or name substring; "" = first GPU,
+// else first usable device).
 std::unique_ptr<ComputeBackend> make_vulkan_backend(const std::string& device, Status* status);
 #endif
 

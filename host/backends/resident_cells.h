@@ -23,7 +23,8 @@ class ResidentCells {
   }
   // Whether it still does: the same table, its array neither moved nor resized.
   bool holds(const CellTable& cells) const {
-    return owner_ == &cells && data_ == cells.vertex_cell.data() && size_ == cells.vertex_cell.size();
+    return owner_ == &cells && data_ == cells.vertex_cell.data() &&
+           size_ == cells.vertex_cell.size();
   }
   void forget() { *this = ResidentCells{}; }
   // `cells` was rewritten outside the stages (ComputeBackend::cells_changed).

@@ -1,9 +1,9 @@
 #include "core/grid.h"
 
-#include "core/parallel.h"
-
 #include <algorithm>
 #include <cmath>
+
+#include "core/parallel.h"
 
 namespace qc {
 
@@ -44,8 +44,8 @@ namespace {
 // docs/performance.md#first-touch-and-host-passes).
 // Returns the first triangle with an out-of-range index, else SIZE_MAX.
 template <Weight kWeight>
-size_t add_triangles(const uint32_t* __restrict idx, const float* __restrict pos, size_t nv, size_t t0,
-                     size_t t1, uint64_t* __restrict used, BoundsPass::Piece* piece) {
+size_t add_triangles(const uint32_t* __restrict idx, const float* __restrict pos, size_t nv,
+                     size_t t0, size_t t1, uint64_t* __restrict used, BoundsPass::Piece* piece) {
   double wsum = piece->weight, area_sum = piece->area;
   size_t bad = SIZE_MAX;
   for (size_t t = t0; t < t1; ++t) {
@@ -76,7 +76,8 @@ size_t add_triangles(const uint32_t* __restrict idx, const float* __restrict pos
 
 }  // namespace
 
-bool BoundsPass::add(const MeshView& mesh, size_t first, size_t count, size_t global_first, Weight weight) {
+bool BoundsPass::add(const MeshView& mesh, size_t first, size_t count, size_t global_first,
+                     Weight weight) {
   const size_t nv = vertex_count_;
   const uint32_t* idx = mesh.indices;
   const float* pos = mesh.positions;
@@ -93,8 +94,9 @@ bool BoundsPass::add(const MeshView& mesh, size_t first, size_t count, size_t gl
     piece.weight = i == 0 ? open_weight_ : 0.0;
     piece.area = i == 0 ? open_area_ : 0.0;
     const size_t t0 = first + (g0 - global_first), t1 = first + (g1 - global_first);
-    const size_t bad = weight == Weight::kArea ? add_triangles<Weight::kArea>(idx, pos, nv, t0, t1, used, &piece)
-                                               : add_triangles<Weight::kSqrtArea>(idx, pos, nv, t0, t1, used, &piece);
+    const size_t bad = weight == Weight::kArea
+                           ? add_triangles<Weight::kArea>(idx, pos, nv, t0, t1, used, &piece)
+                           : add_triangles<Weight::kSqrtArea>(idx, pos, nv, t0, t1, used, &piece);
     if (bad != SIZE_MAX) piece.bad = global_first + (bad - first);
   });
   for (size_t i = 0; i < pieces; ++i) {
@@ -135,7 +137,8 @@ void BoundsPass::finish(const float* pos) {
     const size_t w0 = k * kWords, w1 = std::min(words, w0 + kWords);
     for (const std::vector<uint64_t>& other : used_)
       for (size_t i = w0; i < w1; ++i) used[i] |= other[i];
-    float lo0 = INFINITY, lo1 = INFINITY, lo2 = INFINITY, hi0 = -INFINITY, hi1 = -INFINITY, hi2 = -INFINITY;
+    float lo0 = INFINITY, lo1 = INFINITY, lo2 = INFINITY, hi0 = -INFINITY, hi1 = -INFINITY,
+          hi2 = -INFINITY;
     uint64_t referenced = 0;
     auto take = [&](size_t v) {
       const float* p = pos + 3 * v;
@@ -216,8 +219,8 @@ GridSpec make_grid(const MeshBounds& bounds, float resolution, uint64_t vertex_c
   // of per-triangle weights (tiny triangles' float areas can be well off
   // their double areas); it costs one bit of the ~50 kept.
   const double s = 1.0 / extent;  // area scales by s^2, sqrt(area) by s
-  double w_unit = weight == Weight::kArea ? bounds.weight_sum_model * s * s
-                                          : bounds.weight_sum_model * s;
+  double w_unit =
+      weight == Weight::kArea ? bounds.weight_sum_model * s * s : bounds.weight_sum_model * s;
   w_unit = std::max(w_unit * 2.0, 1e-30);
   int k = int(std::floor(std::log2(std::ldexp(1.0, 62) / (9.0 * w_unit))));
   g.quadric_shift = std::clamp(k, 0, 100);

@@ -64,9 +64,10 @@ class BoundsPass {
  private:
   size_t vertex_count_ = 0;
   unsigned threads_ = 1;
-  double wsum_ = 0.0, area_sum_ = 0.0;            // the blocks completed
-  double open_weight_ = 0.0, open_area_ = 0.0;    // the block in progress, so far
-  std::vector<std::vector<uint64_t>> used_;       // workers > 0: their referenced bits, OR-ed in by finish
+  double wsum_ = 0.0, area_sum_ = 0.0;          // the blocks completed
+  double open_weight_ = 0.0, open_area_ = 0.0;  // the block in progress, so far
+  std::vector<std::vector<uint64_t>>
+      used_;  // workers > 0: their referenced bits, OR-ed in by finish
   std::vector<Piece> pieces_;
 };
 
@@ -74,11 +75,11 @@ class BoundsPass {
 struct GridSpec {
   QcGridParams params{};
   Bounds box;
-  float resolution = 0;      // cells along the longest axis (the search uses fractions)
-  double extent = 0.0;       // longest bbox extent, model units (normalised unit = extent)
-  double diagonal = 0.0;     // bbox diagonal, model units
-  int quadric_shift = 0;     // quadric fixed point: value * 2^quadric_shift
-  int position_shift = 0;    // position fixed point: value * 2^position_shift
+  float resolution = 0;    // cells along the longest axis (the search uses fractions)
+  double extent = 0.0;     // longest bbox extent, model units (normalised unit = extent)
+  double diagonal = 0.0;   // bbox diagonal, model units
+  int quadric_shift = 0;   // quadric fixed point: value * 2^quadric_shift
+  int position_shift = 0;  // position fixed point: value * 2^position_shift
   uint64_t cell_count_bound() const {
     return uint64_t(params.dims[0]) * params.dims[1] * params.dims[2];
   }
@@ -93,7 +94,9 @@ GridSpec make_grid(const MeshBounds& bounds, float resolution, uint64_t vertex_c
 
 // --- per-element maths, shared by the stages (the kernels mirror these) -----
 
-inline bool is_referenced(const uint64_t* bits, size_t v) { return (bits[v >> 6] >> (v & 63)) & 1u; }
+inline bool is_referenced(const uint64_t* bits, size_t v) {
+  return (bits[v >> 6] >> (v & 63)) & 1u;
+}
 
 inline void normalize_position(const QcGridParams& g, const float* p, float u[3]) {
   u[0] = (p[0] - g.origin[0]) * g.scale;

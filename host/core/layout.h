@@ -81,8 +81,17 @@ enum { QC_DD_KEPT = 0, QC_DD_USED = 1, QC_DD_DUPLICATE = 2, QC_DD_OPPOSITE = 3 }
  * gives the same bits. */
 #define QC_QUADRIC_TERMS 11
 enum {
-  QC_Q_A00 = 0, QC_Q_A01, QC_Q_A02, QC_Q_A11, QC_Q_A12, QC_Q_A22,
-  QC_Q_B0, QC_Q_B1, QC_Q_B2, QC_Q_C, QC_Q_W
+  QC_Q_A00 = 0,
+  QC_Q_A01,
+  QC_Q_A02,
+  QC_Q_A11,
+  QC_Q_A12,
+  QC_Q_A22,
+  QC_Q_B0,
+  QC_Q_B1,
+  QC_Q_B2,
+  QC_Q_C,
+  QC_Q_W
 };
 typedef struct QcCellQuadric {
   qc_i64 q[QC_QUADRIC_TERMS];
@@ -100,13 +109,14 @@ typedef struct QcCellSums {
  * cell coordinate = min(floor(u * resolution), dims - 1). */
 typedef struct QcGridParams {
   float origin[3];
-  float scale;          /* 1 / longest bbox extent */
-  float resolution;     /* cells along the longest axis, as float */
-  qc_u32 dims[3];       /* cells per axis */
-  float quadric_factor; /* 2^quadric_shift: quadric terms to fixed point */
-  float position_factor;/* 2^position_shift: positions to fixed point */
-  qc_u32 weight_mode;   /* QC_WEIGHT_AREA or QC_WEIGHT_SQRT_AREA */
-  qc_u32 position_windows; /* Vulkan only: 0 positions in one buffer, else vertices per window (others: 0) */
+  float scale;             /* 1 / longest bbox extent */
+  float resolution;        /* cells along the longest axis, as float */
+  qc_u32 dims[3];          /* cells per axis */
+  float quadric_factor;    /* 2^quadric_shift: quadric terms to fixed point */
+  float position_factor;   /* 2^position_shift: positions to fixed point */
+  qc_u32 weight_mode;      /* QC_WEIGHT_AREA or QC_WEIGHT_SQRT_AREA */
+  qc_u32 position_windows; /* Vulkan only: 0 positions in one buffer, else vertices per window
+                              (others: 0) */
 } QcGridParams;
 
 #endif /* QUADCELL_LAYOUT_H */

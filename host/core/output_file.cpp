@@ -83,10 +83,12 @@ Status check_output_path(const std::string& path) {
       return Status::success();
     }
     if (S_ISDIR(st.st_mode)) return fail(path, "is a directory");
-    if (!S_ISREG(st.st_mode)) return fail(path, "is not a regular file, a device or a FIFO: not replaced");
+    if (!S_ISREG(st.st_mode))
+      return fail(path, "is not a regular file, a device or a FIFO: not replaced");
   }
   const std::string folder = folder_of(path);
-  if (::stat(folder.c_str(), &st) != 0) return fail(path, "its folder " + folder + " does not exist");
+  if (::stat(folder.c_str(), &st) != 0)
+    return fail(path, "its folder " + folder + " does not exist");
   if (!S_ISDIR(st.st_mode)) return fail(path, folder + " is not a folder");
   if (::access(folder.c_str(), W_OK | X_OK) != 0)
     return fail(path, "cannot create a file in " + folder + ": " + errno_text());
@@ -121,7 +123,8 @@ Status OutputFile::open(const std::string& path) {
   // mkstemp's O_EXCL: the name is new, so nothing planted there is followed.
   std::string tmpl = path + ".tmp-XXXXXX";
   fd_ = ::mkostemp(tmpl.data(), O_CLOEXEC);
-  if (fd_ < 0) return error_ = fail(path, "cannot create a temporary file beside it: " + errno_text());
+  if (fd_ < 0)
+    return error_ = fail(path, "cannot create a temporary file beside it: " + errno_text());
   tmp_ = tmpl;
   slot_ = register_temporary(tmp_);
   if (::fchmod(fd_, mode) != 0) {

@@ -96,6 +96,8 @@ unsigned resolve_threads(unsigned requested) {
   return cores;
 }
 
-void parallel_for(unsigned threads, size_t tasks, const TaskFn& fn) { pool().run(resolve_threads(threads), tasks, fn); }
+void parallel_for(unsigned threads, size_t tasks, const TaskFn& fn) {
+  pool().run(resolve_threads(threads), tasks, fn);
+}
 
 }  // namespace qc

@@ -41,9 +41,9 @@ void parallel_for(unsigned threads, size_t tasks, const TaskFn& fn);
 template <class T>
 struct LocalCells {
   static constexpr uint32_t kNone = 0xffffffffu;
-  std::vector<uint32_t> slot;     // per cell: index into values/cells, or kNone
+  std::vector<uint32_t> slot;  // per cell: index into values/cells, or kNone
   std::vector<T> values;
-  std::vector<uint32_t> cells;    // which cell each value is
+  std::vector<uint32_t> cells;  // which cell each value is
 
   void prepare(size_t cell_count) {
     if (slot.size() < cell_count) slot.resize(cell_count, kNone);

@@ -22,7 +22,8 @@ namespace qc {
 inline bool triangle_quadric(const float u0[3], const float u1[3], const float u2[3],
                              uint32_t weight_mode, float q[QC_QUADRIC_TERMS]) {
   QcPlaneQuadric p;
-  if (!qc_plane_quadric(u0[0], u0[1], u0[2], u1[0], u1[1], u1[2], u2[0], u2[1], u2[2], weight_mode, &p))
+  if (!qc_plane_quadric(u0[0], u0[1], u0[2], u1[0], u1[1], u1[2], u2[0], u2[1], u2[2], weight_mode,
+                        &p))
     return false;
   q[QC_Q_A00] = p.a00;
   q[QC_Q_A01] = p.a01;

@@ -52,8 +52,9 @@ typedef struct QcPlaneQuadric {
  * sqrt(area) (weight_mode). Returns 0 for a zero-area triangle (no plane:
  * it contributes nothing). Corners as scalars: OpenCL keeps them in
  * registers that way. */
-QC_INLINE int qc_plane_quadric(float u0x, float u0y, float u0z, float u1x, float u1y, float u1z, float u2x,
-                               float u2y, float u2z, qc_u32 weight_mode, QcPlaneQuadric* q) {
+QC_INLINE int qc_plane_quadric(float u0x, float u0y, float u0z, float u1x, float u1y, float u1z,
+                               float u2x, float u2y, float u2z, qc_u32 weight_mode,
+                               QcPlaneQuadric* q) {
   const float e1x = u1x - u0x, e1y = u1y - u0y, e1z = u1z - u0z;
   const float e2x = u2x - u0x, e2y = u2y - u0y, e2z = u2z - u0z;
   float nx = e1y * e2z - e1z * e2y;
@@ -145,7 +146,8 @@ QC_INLINE void qc_symmetric_eigen3(const double a_in[3][3], double l[3], double 
         const double apr = a[p][r];
         if (apr == 0.0) continue;
         const double theta = (a[r][r] - a[p][p]) / (2.0 * apr);
-        const double t = (theta >= 0 ? 1.0 : -1.0) / (QC_FABS(theta) + QC_SQRT(theta * theta + 1.0));
+        const double t =
+            (theta >= 0 ? 1.0 : -1.0) / (QC_FABS(theta) + QC_SQRT(theta * theta + 1.0));
         const double c = 1.0 / QC_SQRT(t * t + 1.0);
         const double s = t * c;
         for (int k = 0; k < 3; ++k) { /* A <- J^T A J */
@@ -178,7 +180,8 @@ QC_INLINE int qc_solve_quadric(const QcQuadricD* q, const double mean[3], const 
   out[0] = mean[0];
   out[1] = mean[1];
   out[2] = mean[2];
-  const double a[3][3] = {{q->a00, q->a01, q->a02}, {q->a01, q->a11, q->a12}, {q->a02, q->a12, q->a22}};
+  const double a[3][3] = {
+      {q->a00, q->a01, q->a02}, {q->a01, q->a11, q->a12}, {q->a02, q->a12, q->a22}};
   double l[3], v[3][3];
   qc_symmetric_eigen3(a, l, v);
   const double lmax = qc_max(qc_max(l[0], l[1]), l[2]); /* the first largest, as std::max({...}) */

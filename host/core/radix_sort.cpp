@@ -12,7 +12,8 @@ void radix_sort_pairs(std::vector<uint64_t>& keys, std::vector<uint32_t>& payloa
   if (n < 256) {  // small inputs: an index sort beats 6 counting passes
     std::vector<uint32_t> order(n);
     for (size_t i = 0; i < n; ++i) order[i] = uint32_t(i);
-    std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return keys[a] < keys[b]; });
+    std::stable_sort(order.begin(), order.end(),
+                     [&](uint32_t a, uint32_t b) { return keys[a] < keys[b]; });
     scratch_keys.resize(n);
     scratch_payload.resize(n);
     for (size_t i = 0; i < n; ++i) {

@@ -55,7 +55,8 @@ class FileSource final : public ByteSource {
 
 class MemorySource final : public ByteSource {
  public:
-  MemorySource(const void* data, size_t size) : data_(static_cast<const uint8_t*>(data)), size_(size) {}
+  MemorySource(const void* data, size_t size)
+      : data_(static_cast<const uint8_t*>(data)), size_(size) {}
   size_t read(void* dst, size_t n) override {
     const size_t k = std::min(n, size_ - pos_);
     if (k) std::memcpy(dst, data_ + pos_, k);
@@ -81,11 +82,14 @@ uint64_t mul_sat(uint64_t a, uint64_t b) {
 
 class GzipSource final : public ByteSource {
  public:
-  explicit GzipSource(std::unique_ptr<ByteSource> raw) : raw_(std::move(raw)), in_(new uint8_t[kInputChunk]) {
+  explicit GzipSource(std::unique_ptr<ByteSource> raw)
+      : raw_(std::move(raw)), in_(new uint8_t[kInputChunk]) {
     std::memset(&zs_, 0, sizeof zs_);
     // 15 + 32: a window of 32 kB and automatic gzip/zlib header detection.
-    if (inflateInit2(&zs_, 15 + 32) != Z_OK) error_ = "cannot initialise zlib";
-    else ready_ = true;
+    if (inflateInit2(&zs_, 15 + 32) != Z_OK)
+      error_ = "cannot initialise zlib";
+    else
+      ready_ = true;
   }
   ~GzipSource() override {
     if (ready_) inflateEnd(&zs_);
@@ -111,8 +115,10 @@ class GzipSource final : public ByteSource {
       }
       if (zs_.avail_in == 0 && raw_eof_) {
         // The end of the file without the end of the stream.
-        if (!in_member_end_) error_ = raw_seen_ == 0 ? "file is empty" : "gzip data is truncated";
-        else finished_ = true;
+        if (!in_member_end_)
+          error_ = raw_seen_ == 0 ? "file is empty" : "gzip data is truncated";
+        else
+          finished_ = true;
         break;
       }
       in_member_end_ = false;
@@ -168,7 +174,8 @@ class GzipSource final : public ByteSource {
 
 class Bzip2Source final : public ByteSource {
  public:
-  explicit Bzip2Source(std::unique_ptr<ByteSource> raw) : raw_(std::move(raw)), in_(new uint8_t[kInputChunk]) {
+  explicit Bzip2Source(std::unique_ptr<ByteSource> raw)
+      : raw_(std::move(raw)), in_(new uint8_t[kInputChunk]) {
     init();
   }
   ~Bzip2Source() override {
@@ -183,8 +190,10 @@ class Bzip2Source final : public ByteSource {
     while (bs_.avail_out > 0) {
       if (bs_.avail_in == 0 && !raw_eof_ && !refill()) break;
       if (bs_.avail_in == 0 && raw_eof_) {
-        if (!at_stream_end_) error_ = raw_seen_ == 0 ? "file is empty" : "bzip2 data is truncated";
-        else finished_ = true;
+        if (!at_stream_end_)
+          error_ = raw_seen_ == 0 ? "file is empty" : "bzip2 data is truncated";
+        else
+          finished_ = true;
         break;
       }
       at_stream_end_ = false;
@@ -291,21 +300,27 @@ std::unique_ptr<ByteSource> memory_source(const void* data, size_t size) {
   return std::make_unique<MemorySource>(data, size);
 }
 
-std::unique_ptr<ByteSource> decompressing_source(std::unique_ptr<ByteSource> raw, Compression compression) {
+std::unique_ptr<ByteSource> decompressing_source(std::unique_ptr<ByteSource> raw,
+                                                 Compression compression) {
   switch (compression) {
-    case Compression::kNone: return raw;
-    case Compression::kGzip: return std::make_unique<GzipSource>(std::move(raw));
-    case Compression::kBzip2: return std::make_unique<Bzip2Source>(std::move(raw));
+    case Compression::kNone:
+      return raw;
+    case Compression::kGzip:
+      return std::make_unique<GzipSource>(std::move(raw));
+    case Compression::kBzip2:
+      return std::make_unique<Bzip2Source>(std::move(raw));
   }
   return raw;
 }
 
 // ---------------------------------------------------------------- BufferedReader
 
-BufferedReader::BufferedReader(ByteSource* source, size_t capacity) : source_(source), capacity_(capacity) {
+BufferedReader::BufferedReader(ByteSource* source, size_t capacity)
+    : source_(source), capacity_(capacity) {
   // A small file needs no large window (fuzzers read thousands a second).
   const uint64_t exact = source->exact_size();
-  if (exact != kUnknownSize && exact + 1 < capacity_) capacity_ = std::max<size_t>(size_t(exact) + 1, 4096);
+  if (exact != kUnknownSize && exact + 1 < capacity_)
+    capacity_ = std::max<size_t>(size_t(exact) + 1, 4096);
   buf_ = static_cast<uint8_t*>(std::malloc(capacity_));
   if (!buf_) throw std::bad_alloc();
 }

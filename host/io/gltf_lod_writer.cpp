@@ -5,8 +5,8 @@
 
 #include <cstdio>
 #include <cstring>
-#include <sstream>
 #include <filesystem>
+#include <sstream>
 
 namespace qc {
 namespace {
@@ -14,7 +14,8 @@ namespace {
 bool ends_with(const std::string& s, const std::string& suffix) {
   if (s.size() < suffix.size()) return false;
   for (size_t i = 0; i < suffix.size(); ++i)
-    if (std::tolower(static_cast<unsigned char>(s[s.size() - suffix.size() + i])) != suffix[i]) return false;
+    if (std::tolower(static_cast<unsigned char>(s[s.size() - suffix.size() + i])) != suffix[i])
+      return false;
   return true;
 }
 
@@ -58,23 +59,26 @@ int add_mesh(tinygltf::Model& model, const Mesh& m, size_t level) {
     }
   }
   const size_t nv = m.vertex_count();
-  prim.attributes["POSITION"] =
-      add_accessor(model, add_view(model, m.positions.data(), m.positions.size() * 4, TINYGLTF_TARGET_ARRAY_BUFFER),
-                   TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, nv, lo, hi);
+  prim.attributes["POSITION"] = add_accessor(
+      model,
+      add_view(model, m.positions.data(), m.positions.size() * 4, TINYGLTF_TARGET_ARRAY_BUFFER),
+      TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, nv, lo, hi);
   if (m.has_normals())
-    prim.attributes["NORMAL"] =
-        add_accessor(model, add_view(model, m.normals.data(), m.normals.size() * 4, TINYGLTF_TARGET_ARRAY_BUFFER),
-                     TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, nv);
+    prim.attributes["NORMAL"] = add_accessor(
+        model,
+        add_view(model, m.normals.data(), m.normals.size() * 4, TINYGLTF_TARGET_ARRAY_BUFFER),
+        TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, nv);
   if (m.has_uvs())
-    prim.attributes["TEXCOORD_0"] =
-        add_accessor(model, add_view(model, m.uvs.data(), m.uvs.size() * 4, TINYGLTF_TARGET_ARRAY_BUFFER),
-                     TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC2, nv);
+    prim.attributes["TEXCOORD_0"] = add_accessor(
+        model, add_view(model, m.uvs.data(), m.uvs.size() * 4, TINYGLTF_TARGET_ARRAY_BUFFER),
+        TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC2, nv);
   if (m.has_colors())
-    prim.attributes["COLOR_0"] =
-        add_accessor(model, add_view(model, m.colors.data(), m.colors.size() * 4, TINYGLTF_TARGET_ARRAY_BUFFER),
-                     TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, nv);
+    prim.attributes["COLOR_0"] = add_accessor(
+        model, add_view(model, m.colors.data(), m.colors.size() * 4, TINYGLTF_TARGET_ARRAY_BUFFER),
+        TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, nv);
   prim.indices = add_accessor(
-      model, add_view(model, m.indices.data(), m.indices.size() * 4, TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER),
+      model,
+      add_view(model, m.indices.data(), m.indices.size() * 4, TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER),
       TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR, m.indices.size());
   tinygltf::Mesh mesh;
   mesh.name = "lod" + std::to_string(level);
@@ -86,17 +90,20 @@ int add_mesh(tinygltf::Model& model, const Mesh& m, size_t level) {
 }  // namespace
 
 Status write_gltf_lods(const std::string& path, const std::vector<Mesh>& lods) {
-  if (lods.empty()) return Status::error(StatusCode::kInvalidArgument, path + ": no levels to write");
+  if (lods.empty())
+    return Status::error(StatusCode::kInvalidArgument, path + ": no levels to write");
   const bool binary = ends_with(path, ".glb");
   if (!binary && !ends_with(path, ".gltf"))
-    return Status::error(StatusCode::kUnsupported, path + ": LOD files are written as .gltf or .glb");
+    return Status::error(StatusCode::kUnsupported,
+                         path + ": LOD files are written as .gltf or .glb");
   // glTF has no empty primitive (an accessor's count is at least 1), so a
   // level that kept no triangle cannot be written as one.
   for (size_t i = 0; i < lods.size(); ++i)
     if (lods[i].triangle_count() == 0)
-      return Status::error(StatusCode::kInvalidArgument,
-                           path + ": level " + std::to_string(i) +
-                               " has no triangles (its target is coarser than the mesh can express)");
+      return Status::error(
+          StatusCode::kInvalidArgument,
+          path + ": level " + std::to_string(i) +
+              " has no triangles (its target is coarser than the mesh can express)");
   tinygltf::Model model;
   model.asset.version = "2.0";
   model.asset.generator = std::string("quadcell ") + version();
@@ -125,11 +132,13 @@ Status write_gltf_lods(const std::string& path, const std::vector<Mesh>& lods) {
   tinygltf::TinyGLTF writer;
   bool ok = false;
   try {
-    ok = writer.WriteGltfSceneToStream(&model, bytes, /*prettyPrint=*/!binary, /*writeBinary=*/binary);
+    ok = writer.WriteGltfSceneToStream(&model, bytes, /*prettyPrint=*/!binary,
+                                       /*writeBinary=*/binary);
   } catch (const std::exception&) {
     ok = false;
   }
-  if (!ok || !bytes) return Status::error(StatusCode::kIoError, path + ": cannot serialise the glTF file");
+  if (!ok || !bytes)
+    return Status::error(StatusCode::kIoError, path + ": cannot serialise the glTF file");
   return write_file(path, bytes.view());
 }
 

@@ -3,10 +3,9 @@
 // Every triangle primitive reached from the scene is expanded once per node
 // instance, in world space. tinygltf's own accessor checks are not relied on:
 // every read below is bounds-checked against the buffer.
-#include <tiny_gltf.h>
-
 #include <fcntl.h>
 #include <sys/stat.h>
+#include <tiny_gltf.h>
 #include <unistd.h>
 
 #include <array>
@@ -54,10 +53,22 @@ Mat4 local_matrix(const tinygltf::Node& n) {
     for (int i = 0; i < 4; ++i) q[i] = n.rotation[i];
   const double x = q[0], y = q[1], z = q[2], w = q[3];
   // T * R * S, column-major.
-  Mat4 m = {(1 - 2 * (y * y + z * z)) * s[0], (2 * (x * y + z * w)) * s[0], (2 * (x * z - y * w)) * s[0], 0,
-            (2 * (x * y - z * w)) * s[1], (1 - 2 * (x * x + z * z)) * s[1], (2 * (y * z + x * w)) * s[1], 0,
-            (2 * (x * z + y * w)) * s[2], (2 * (y * z - x * w)) * s[2], (1 - 2 * (x * x + y * y)) * s[2], 0,
-            t[0], t[1], t[2], 1};
+  Mat4 m = {(1 - 2 * (y * y + z * z)) * s[0],
+            (2 * (x * y + z * w)) * s[0],
+            (2 * (x * z - y * w)) * s[0],
+            0,
+            (2 * (x * y - z * w)) * s[1],
+            (1 - 2 * (x * x + z * z)) * s[1],
+            (2 * (y * z + x * w)) * s[1],
+            0,
+            (2 * (x * z + y * w)) * s[2],
+            (2 * (y * z - x * w)) * s[2],
+            (1 - 2 * (x * x + y * y)) * s[2],
+            0,
+            t[0],
+            t[1],
+            t[2],
+            1};
   return m;
 }
 
@@ -79,22 +90,31 @@ struct View {
 size_t component_size(int t) {
   switch (t) {
     case TINYGLTF_COMPONENT_TYPE_BYTE:
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return 1;
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
+      return 1;
     case TINYGLTF_COMPONENT_TYPE_SHORT:
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: return 2;
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT:
+      return 2;
     case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT:
-    case TINYGLTF_COMPONENT_TYPE_FLOAT: return 4;
-    default: return 0;
+    case TINYGLTF_COMPONENT_TYPE_FLOAT:
+      return 4;
+    default:
+      return 0;
   }
 }
 
 int component_count(int type) {
   switch (type) {
-    case TINYGLTF_TYPE_SCALAR: return 1;
-    case TINYGLTF_TYPE_VEC2: return 2;
-    case TINYGLTF_TYPE_VEC3: return 3;
-    case TINYGLTF_TYPE_VEC4: return 4;
-    default: return 0;
+    case TINYGLTF_TYPE_SCALAR:
+      return 1;
+    case TINYGLTF_TYPE_VEC2:
+      return 2;
+    case TINYGLTF_TYPE_VEC3:
+      return 3;
+    case TINYGLTF_TYPE_VEC4:
+      return 4;
+    default:
+      return 0;
   }
 }
 
@@ -122,27 +142,34 @@ Status GltfBuilder::view(int index, const std::string& what, View* v) const {
     return err(what + ": accessor " + std::to_string(index) + " does not exist");
   const tinygltf::Accessor& a = m_.accessors[size_t(index)];
   const std::string an = "accessor " + std::to_string(index);
-  if (a.sparse.isSparse) return Status::error(StatusCode::kUnsupported, name_ + ": " + an + ": sparse accessors are not supported");
+  if (a.sparse.isSparse)
+    return Status::error(StatusCode::kUnsupported,
+                         name_ + ": " + an + ": sparse accessors are not supported");
   const size_t cs = component_size(a.componentType);
   const int comps = component_count(a.type);
-  if (cs == 0 || comps == 0) return err(what + ": " + an + " has an unsupported component type or shape");
+  if (cs == 0 || comps == 0)
+    return err(what + ": " + an + " has an unsupported component type or shape");
   const size_t elem = cs * size_t(comps);
   if (a.bufferView < 0 || size_t(a.bufferView) >= m_.bufferViews.size())
     return err(what + ": " + an + " has no valid bufferView");
   const tinygltf::BufferView& bv = m_.bufferViews[size_t(a.bufferView)];
   if (bv.buffer < 0 || size_t(bv.buffer) >= m_.buffers.size())
-    return err(what + ": " + an + ": bufferView " + std::to_string(a.bufferView) + " has no valid buffer");
+    return err(what + ": " + an + ": bufferView " + std::to_string(a.bufferView) +
+               " has no valid buffer");
   const tinygltf::Buffer& buf = m_.buffers[size_t(bv.buffer)];
   using U = unsigned __int128;
   if (U(bv.byteOffset) + bv.byteLength > buf.data.size())
-    return err(what + ": bufferView " + std::to_string(a.bufferView) + " (offset " + std::to_string(bv.byteOffset) +
-               ", length " + std::to_string(bv.byteLength) + ") runs past its buffer of " +
-               std::to_string(buf.data.size()) + " bytes");
+    return err(what + ": bufferView " + std::to_string(a.bufferView) + " (offset " +
+               std::to_string(bv.byteOffset) + ", length " + std::to_string(bv.byteLength) +
+               ") runs past its buffer of " + std::to_string(buf.data.size()) + " bytes");
   const size_t stride = bv.byteStride ? bv.byteStride : elem;
-  if (stride < elem) return err(what + ": bufferView " + std::to_string(a.bufferView) + " stride is smaller than an element");
+  if (stride < elem)
+    return err(what + ": bufferView " + std::to_string(a.bufferView) +
+               " stride is smaller than an element");
   if (a.count > 0 && U(a.byteOffset) + U(stride) * (a.count - 1) + elem > bv.byteLength)
     return err(what + ": " + an + " (" + std::to_string(a.count) + " elements from offset " +
-               std::to_string(a.byteOffset) + ") runs past its bufferView of " + std::to_string(bv.byteLength) + " bytes");
+               std::to_string(a.byteOffset) + ") runs past its bufferView of " +
+               std::to_string(bv.byteLength) + " bytes");
   v->base = buf.data.data() + bv.byteOffset + (a.count > 0 ? a.byteOffset : 0);
   v->stride = stride;
   v->count = a.count;
@@ -183,19 +210,25 @@ float GltfBuilder::load(const View& v, size_t i, int c) const {
       std::memcpy(&u, p + 4 * c, 4);
       return float(u);
     }
-    default: return 0.0f;
+    default:
+      return 0.0f;
   }
 }
 
 Status GltfBuilder::visit(int node, const Mat4& parent, int depth, std::vector<uint8_t>* on_path) {
-  if (node < 0 || size_t(node) >= m_.nodes.size()) return err("node " + std::to_string(node) + " does not exist");
-  if ((*on_path)[size_t(node)]) return err("node " + std::to_string(node) + " is its own ancestor (a cycle)");
+  if (node < 0 || size_t(node) >= m_.nodes.size())
+    return err("node " + std::to_string(node) + " does not exist");
+  if ((*on_path)[size_t(node)])
+    return err("node " + std::to_string(node) + " is its own ancestor (a cycle)");
   if (depth > kMaxDepth) return err("node hierarchy is deeper than " + std::to_string(kMaxDepth));
   const tinygltf::Node& n = m_.nodes[size_t(node)];
   const Mat4 world = mul(parent, local_matrix(n));
   if (n.mesh >= 0) {
-    if (size_t(n.mesh) >= m_.meshes.size()) return err("node " + std::to_string(node) + " references mesh " + std::to_string(n.mesh) + ", which does not exist");
-    if (instances_.size() >= kMaxInstances) return err("more than " + std::to_string(kMaxInstances) + " mesh instances");
+    if (size_t(n.mesh) >= m_.meshes.size())
+      return err("node " + std::to_string(node) + " references mesh " + std::to_string(n.mesh) +
+                 ", which does not exist");
+    if (instances_.size() >= kMaxInstances)
+      return err("more than " + std::to_string(kMaxInstances) + " mesh instances");
     instances_.push_back({n.mesh, world});
   }
   (*on_path)[size_t(node)] = 1;
@@ -218,7 +251,8 @@ Status GltfBuilder::build(Mesh* mesh) {
   if (!m_.scenes.empty()) {
     std::vector<uint8_t> on_path(m_.nodes.size(), 0);
     std::vector<int> scenes;
-    if (m_.defaultScene >= 0 && size_t(m_.defaultScene) < m_.scenes.size()) scenes.push_back(m_.defaultScene);
+    if (m_.defaultScene >= 0 && size_t(m_.defaultScene) < m_.scenes.size())
+      scenes.push_back(m_.defaultScene);
     else
       for (size_t i = 0; i < m_.scenes.size(); ++i) scenes.push_back(int(i));
     for (int sc : scenes)
@@ -239,14 +273,18 @@ Status GltfBuilder::build(Mesh* mesh) {
     for (size_t p = 0; p < gm.primitives.size(); ++p) {
       const tinygltf::Primitive& pr = gm.primitives[p];
       if (!is_triangles(pr.mode)) continue;
-      const std::string what = "mesh " + std::to_string(inst.mesh) + " primitive " + std::to_string(p);
+      const std::string what =
+          "mesh " + std::to_string(inst.mesh) + " primitive " + std::to_string(p);
       auto pos = pr.attributes.find("POSITION");
       if (pos == pr.attributes.end()) return err(what + " has no POSITION");
       View v;
       Status s = view(pos->second, what + " POSITION", &v);
       if (!s.ok()) return s;
       if (v.comps != 3 || v.comp_type != TINYGLTF_COMPONENT_TYPE_FLOAT)
-        return Status::error(StatusCode::kUnsupported, name_ + ": " + what + ": POSITION is not float VEC3 (quantized positions are not supported)");
+        return Status::error(
+            StatusCode::kUnsupported,
+            name_ + ": " + what +
+                ": POSITION is not float VEC3 (quantized positions are not supported)");
       total_vertices += v.count;
       all_n &= pr.attributes.count("NORMAL") > 0;
       all_t &= pr.attributes.count("TEXCOORD_0") > 0;
@@ -255,7 +293,8 @@ Status GltfBuilder::build(Mesh* mesh) {
     }
   }
   if (prims == 0) return Status::success();
-  if (total_vertices > UINT32_MAX) return err("instanced meshes add up to more than 4294967295 vertices");
+  if (total_vertices > UINT32_MAX)
+    return err("instanced meshes add up to more than 4294967295 vertices");
   // Instancing multiplies data; past this, a small file would ask for
   // absurd memory.
   if (total_vertices * 12 > (unsigned __int128)file_size_ * 1024 + (size_t(16) << 20))
@@ -274,11 +313,14 @@ Status GltfBuilder::build(Mesh* mesh) {
     const Mat4& w = inst.world;
     // Normals go by the cofactor matrix (the inverse transpose times the
     // determinant); a mirroring transform also flips the winding.
-    const double a00 = w[0], a10 = w[1], a20 = w[2], a01 = w[4], a11 = w[5], a21 = w[6], a02 = w[8], a12 = w[9],
-                 a22 = w[10];
-    const double c00 = a11 * a22 - a12 * a21, c01 = a12 * a20 - a10 * a22, c02 = a10 * a21 - a11 * a20;
-    const double c10 = a02 * a21 - a01 * a22, c11 = a00 * a22 - a02 * a20, c12 = a01 * a20 - a00 * a21;
-    const double c20 = a01 * a12 - a02 * a11, c21 = a02 * a10 - a00 * a12, c22 = a00 * a11 - a01 * a10;
+    const double a00 = w[0], a10 = w[1], a20 = w[2], a01 = w[4], a11 = w[5], a21 = w[6], a02 = w[8],
+                 a12 = w[9], a22 = w[10];
+    const double c00 = a11 * a22 - a12 * a21, c01 = a12 * a20 - a10 * a22,
+                 c02 = a10 * a21 - a11 * a20;
+    const double c10 = a02 * a21 - a01 * a22, c11 = a00 * a22 - a02 * a20,
+                 c12 = a01 * a20 - a00 * a21;
+    const double c20 = a01 * a12 - a02 * a11, c21 = a02 * a10 - a00 * a12,
+                 c22 = a00 * a11 - a01 * a10;
     const double det = a00 * c00 + a01 * c01 + a02 * c02;
     const double sgn = det < 0 ? -1.0 : 1.0;
     const bool flip = det < 0;
@@ -287,14 +329,16 @@ Status GltfBuilder::build(Mesh* mesh) {
     for (size_t p = 0; p < gm.primitives.size(); ++p) {
       const tinygltf::Primitive& pr = gm.primitives[p];
       if (!is_triangles(pr.mode)) continue;
-      const std::string what = "mesh " + std::to_string(inst.mesh) + " primitive " + std::to_string(p);
+      const std::string what =
+          "mesh " + std::to_string(inst.mesh) + " primitive " + std::to_string(p);
       View pos, nrm, tex, col;
       Status s = view(pr.attributes.at("POSITION"), what + " POSITION", &pos);
       if (!s.ok()) return s;
       const size_t n = pos.count;
       auto check_count = [&](const View& v, const char* attr) -> Status {
         if (v.count != n)
-          return err(what + ": " + attr + " has " + std::to_string(v.count) + " elements but POSITION has " + std::to_string(n));
+          return err(what + ": " + attr + " has " + std::to_string(v.count) +
+                     " elements but POSITION has " + std::to_string(n));
         return Status::success();
       };
       if (all_n) {
@@ -357,7 +401,8 @@ Status GltfBuilder::build(Mesh* mesh) {
         for (size_t i = 0; i < ix.count; ++i) {
           const uint8_t* q = ix.base + i * ix.stride;
           uint32_t v;
-          if (ix.comp_type == TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE) v = q[0];
+          if (ix.comp_type == TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE)
+            v = q[0];
           else if (ix.comp_type == TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT) {
             uint16_t u;
             std::memcpy(&u, q, 2);
@@ -366,8 +411,9 @@ Status GltfBuilder::build(Mesh* mesh) {
             std::memcpy(&v, q, 4);
           }
           if (v >= n)
-            return err(what + ": index " + std::to_string(i) + " references vertex " + std::to_string(v) +
-                       " but the primitive has " + std::to_string(n) + " vertices");
+            return err(what + ": index " + std::to_string(i) + " references vertex " +
+                       std::to_string(v) + " but the primitive has " + std::to_string(n) +
+                       " vertices");
           prim_indices[i] = v;
         }
       } else {
@@ -383,8 +429,10 @@ Status GltfBuilder::build(Mesh* mesh) {
       const uint32_t* ind = prim_indices.data();
       if (pr.mode == TINYGLTF_MODE_TRIANGLE_STRIP) {
         for (size_t i = 0; i + 2 < k; ++i) {
-          if (i % 2 == 0) emit(ind[i], ind[i + 1], ind[i + 2]);
-          else emit(ind[i + 1], ind[i], ind[i + 2]);
+          if (i % 2 == 0)
+            emit(ind[i], ind[i + 1], ind[i + 2]);
+          else
+            emit(ind[i + 1], ind[i], ind[i + 2]);
         }
       } else if (pr.mode == TINYGLTF_MODE_TRIANGLE_FAN) {
         for (size_t i = 1; i + 1 < k; ++i) emit(ind[i], ind[i + 1], ind[0]);
@@ -412,13 +460,15 @@ bool fs_exists(const std::string& path, void* user) {
 // No ~ or $VAR expansion: a file's URI is a path, nothing more.
 std::string fs_expand(const std::string& path, void*) { return path; }
 
-bool fs_read(std::vector<unsigned char>* out, std::string* error, const std::string& path, void* user) {
+bool fs_read(std::vector<unsigned char>* out, std::string* error, const std::string& path,
+             void* user) {
   if (!static_cast<FsContext*>(user)->allow_files) {
     if (error) *error += "external file '" + path + "' cannot be read here; ";
     return false;
   }
   // Images are never decoded: do not read them either.
-  static const char* const kImages[] = {".png", ".jpg", ".jpeg", ".ktx", ".ktx2", ".webp", ".bmp", ".gif", ".dds", ".basis"};
+  static const char* const kImages[] = {".png",  ".jpg", ".jpeg", ".ktx", ".ktx2",
+                                        ".webp", ".bmp", ".gif",  ".dds", ".basis"};
   std::string low = path;
   for (char& c : low)
     if (c >= 'A' && c <= 'Z') c = char(c - 'A' + 'a');
@@ -450,24 +500,29 @@ bool fs_write(std::string* error, const std::string&, const std::vector<unsigned
   return false;
 }
 
-bool skip_image(tinygltf::Image*, const int, std::string*, std::string*, int, int, const unsigned char*, int, void*) {
+bool skip_image(tinygltf::Image*, const int, std::string*, std::string*, int, int,
+                const unsigned char*, int, void*) {
   return true;
 }
 
 }  // namespace
 
-Status read_gltf(const uint8_t* data, size_t size, bool binary_only, const std::string& name, const std::string& base_dir,
-                 Mesh* mesh) {
+Status read_gltf(const uint8_t* data, size_t size, bool binary_only, const std::string& name,
+                 const std::string& base_dir, Mesh* mesh) {
   if (size == 0) return parse_error(name, "file is empty");
-  if (size > UINT32_MAX) return Status::error(StatusCode::kUnsupported, name + ": glTF files over 4 GiB are not supported");
+  if (size > UINT32_MAX)
+    return Status::error(StatusCode::kUnsupported,
+                         name + ": glTF files over 4 GiB are not supported");
   const bool glb = size >= 4 && std::memcmp(data, "glTF", 4) == 0;
-  if (binary_only && !glb) return parse_error(name, "not a GLB file (it does not start with 'glTF')");
+  if (binary_only && !glb)
+    return parse_error(name, "not a GLB file (it does not start with 'glTF')");
   if (!glb) {
     // JSON glTF starts with '{' (after whitespace or a UTF-8 BOM).
     size_t i = 0;
     if (size >= 3 && data[0] == 0xEF && data[1] == 0xBB && data[2] == 0xBF) i = 3;
     while (i < size && is_space(data[i])) ++i;
-    if (i == size || data[i] != '{') return parse_error(name, "not a glTF file (neither 'glTF' magic nor a JSON object)");
+    if (i == size || data[i] != '{')
+      return parse_error(name, "not a glTF file (neither 'glTF' magic nor a JSON object)");
   }
 
   tinygltf::Model model;
@@ -479,10 +534,14 @@ Status read_gltf(const uint8_t* data, size_t size, bool binary_only, const std::
   loader.SetImageLoader(&skip_image, nullptr);
   std::string error, warning;
   bool ok;
-  if (glb) ok = loader.LoadBinaryFromMemory(&model, &error, &warning, data, unsigned(size), base_dir);
-  else ok = loader.LoadASCIIFromString(&model, &error, &warning, reinterpret_cast<const char*>(data), unsigned(size), base_dir);
+  if (glb)
+    ok = loader.LoadBinaryFromMemory(&model, &error, &warning, data, unsigned(size), base_dir);
+  else
+    ok = loader.LoadASCIIFromString(&model, &error, &warning, reinterpret_cast<const char*>(data),
+                                    unsigned(size), base_dir);
   if (!ok) {
-    while (!error.empty() && (error.back() == '\n' || error.back() == ' ' || error.back() == ';')) error.pop_back();
+    while (!error.empty() && (error.back() == '\n' || error.back() == ' ' || error.back() == ';'))
+      error.pop_back();
     if (error.empty()) error = "tinygltf could not load the file";
     if (error.size() > 300) error = error.substr(0, 300) + "...";
     for (char& c : error)

@@ -26,7 +26,8 @@ std::string lower(std::string_view s) {
 }
 
 bool ends_with(const std::string& s, std::string_view suffix) {
-  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+  return s.size() >= suffix.size() &&
+         s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
 std::string one_line(std::string s) {
@@ -35,18 +36,26 @@ std::string one_line(std::string s) {
   return s;
 }
 
-const char* kKnownExtensions = ".ply .obj .off .stl .gltf .glb, and .ply/.obj/.off/.stl with .gz or .bz2";
+const char* kKnownExtensions =
+    ".ply .obj .off .stl .gltf .glb, and .ply/.obj/.off/.stl with .gz or .bz2";
 
-Status read_source(std::unique_ptr<ByteSource> source, MeshFormat fmt, const std::string& name, Mesh* mesh) {
+Status read_source(std::unique_ptr<ByteSource> source, MeshFormat fmt, const std::string& name,
+                   Mesh* mesh) {
   switch (fmt) {
-    case MeshFormat::kPly: return read_ply(source.get(), name, mesh);
-    case MeshFormat::kObj: return read_obj(source.get(), name, mesh);
-    case MeshFormat::kOff: return read_off(source.get(), name, mesh);
-    case MeshFormat::kStl: return read_stl(source.get(), name, mesh);
+    case MeshFormat::kPly:
+      return read_ply(source.get(), name, mesh);
+    case MeshFormat::kObj:
+      return read_obj(source.get(), name, mesh);
+    case MeshFormat::kOff:
+      return read_off(source.get(), name, mesh);
+    case MeshFormat::kStl:
+      return read_stl(source.get(), name, mesh);
     case MeshFormat::kGltf:
-    case MeshFormat::kGlb: break;
+    case MeshFormat::kGlb:
+      break;
   }
-  return Status::error(StatusCode::kUnsupported, name + ": this format cannot be read from a stream");
+  return Status::error(StatusCode::kUnsupported,
+                       name + ": this format cannot be read from a stream");
 }
 
 // Reads a whole (possibly compressed) source into memory, for glTF.
@@ -81,13 +90,15 @@ Status guarded(const std::string& name, Mesh* mesh, F&& read) {
     return s;
   } catch (const std::bad_alloc&) {
     *mesh = Mesh();
-    return Status::error(StatusCode::kOutOfMemory, one_line(name + ": out of memory while reading"));
+    return Status::error(StatusCode::kOutOfMemory,
+                         one_line(name + ": out of memory while reading"));
   } catch (const std::exception& e) {
     *mesh = Mesh();
     return Status::error(StatusCode::kParseError, one_line(name + ": " + e.what()));
   } catch (...) {
     *mesh = Mesh();
-    return Status::error(StatusCode::kParseError, one_line(name + ": unexpected failure while reading"));
+    return Status::error(StatusCode::kParseError,
+                         one_line(name + ": unexpected failure while reading"));
   }
 }
 
@@ -105,13 +116,20 @@ bool format_from_path(const std::string& path, FormatChoice* choice) {
     base.resize(base.size() - 4);
   }
   const bool compressed = choice->compression != Compression::kNone;
-  if (ends_with(base, ".ply")) choice->format = MeshFormat::kPly;
-  else if (ends_with(base, ".obj")) choice->format = MeshFormat::kObj;
-  else if (ends_with(base, ".off")) choice->format = MeshFormat::kOff;
-  else if (ends_with(base, ".stl")) choice->format = MeshFormat::kStl;
-  else if (!compressed && ends_with(base, ".gltf")) choice->format = MeshFormat::kGltf;
-  else if (!compressed && ends_with(base, ".glb")) choice->format = MeshFormat::kGlb;
-  else return false;
+  if (ends_with(base, ".ply"))
+    choice->format = MeshFormat::kPly;
+  else if (ends_with(base, ".obj"))
+    choice->format = MeshFormat::kObj;
+  else if (ends_with(base, ".off"))
+    choice->format = MeshFormat::kOff;
+  else if (ends_with(base, ".stl"))
+    choice->format = MeshFormat::kStl;
+  else if (!compressed && ends_with(base, ".gltf"))
+    choice->format = MeshFormat::kGltf;
+  else if (!compressed && ends_with(base, ".glb"))
+    choice->format = MeshFormat::kGlb;
+  else
+    return false;
   return true;
 }
 
@@ -123,19 +141,22 @@ Status io_error(const std::string& name, std::string_view what) {
   return Status::error(StatusCode::kIoError, one_line(name + ": " + std::string(what)));
 }
 
-Status truncated_error(const std::string& name, const BufferedReader& r, std::string_view truncated) {
+Status truncated_error(const std::string& name, const BufferedReader& r,
+                       std::string_view truncated) {
   if (r.failed()) {
     // A corrupt compressed stream is a content problem; a failing read(2) is I/O.
     const std::string& e = r.error();
     const bool io = e.rfind("read failed", 0) == 0;
-    return Status::error(io ? StatusCode::kIoError : StatusCode::kParseError, one_line(name + ": " + e));
+    return Status::error(io ? StatusCode::kIoError : StatusCode::kParseError,
+                         one_line(name + ": " + e));
   }
   return parse_error(name, truncated);
 }
 
 size_t safe_reserve(uint64_t count, uint64_t min_bytes, uint64_t remaining) {
   constexpr uint64_t kBlind = uint64_t(1) << 20;
-  if (remaining != kUnknownSize && min_bytes > 0 && count <= remaining / min_bytes) return size_t(count);
+  if (remaining != kUnknownSize && min_bytes > 0 && count <= remaining / min_bytes)
+    return size_t(count);
   return size_t(count < kBlind ? count : kBlind);
 }
 
@@ -143,12 +164,14 @@ namespace {
 
 const char* nonfinite_word(float v) { return std::isnan(v) ? "NaN" : "infinite"; }
 
-Status check_finite(const std::string& name, const std::vector<float>& a, size_t comps, const char* what) {
+Status check_finite(const std::string& name, const std::vector<float>& a, size_t comps,
+                    const char* what) {
   const float* p = a.data();
   const size_t n = a.size();
   for (size_t i = 0; i < n; ++i) {
     if (!std::isfinite(p[i]))
-      return parse_error(name, "vertex " + std::to_string(i / comps) + ": " + what + " is " + nonfinite_word(p[i]));
+      return parse_error(name, "vertex " + std::to_string(i / comps) + ": " + what + " is " +
+                                   nonfinite_word(p[i]));
   }
   return Status::success();
 }
@@ -157,7 +180,8 @@ Status check_finite(const std::string& name, const std::vector<float>& a, size_t
 
 Status finish_mesh(const std::string& name, Mesh* mesh) {
   const size_t n = mesh->vertex_count();
-  if (mesh->positions.size() % 3 != 0) return parse_error(name, "internal: position array is not whole vertices");
+  if (mesh->positions.size() % 3 != 0)
+    return parse_error(name, "internal: position array is not whole vertices");
   if (n > size_t(UINT32_MAX)) return parse_error(name, "more than 4294967295 vertices");
   if (!mesh->normals.empty() && mesh->normals.size() != 3 * n) mesh->normals.clear();
   if (!mesh->uvs.empty() && mesh->uvs.size() != 2 * n) mesh->uvs.clear();
@@ -167,7 +191,8 @@ Status finish_mesh(const std::string& name, Mesh* mesh) {
     mesh->uvs.clear();
     mesh->colors.clear();
   }
-  if (mesh->indices.size() % 3 != 0) return parse_error(name, "internal: index array is not whole triangles");
+  if (mesh->indices.size() % 3 != 0)
+    return parse_error(name, "internal: index array is not whole triangles");
 
   Status s = check_finite(name, mesh->positions, 3, "coordinate");
   if (s.ok()) s = check_finite(name, mesh->normals, 3, "normal");
@@ -179,8 +204,9 @@ Status finish_mesh(const std::string& name, Mesh* mesh) {
   const size_t ni = mesh->indices.size();
   for (size_t i = 0; i < ni; ++i) {
     if (idx[i] >= n)
-      return parse_error(name, "triangle " + std::to_string(i / 3) + " references vertex " + std::to_string(idx[i]) +
-                                   " but the file has " + std::to_string(n) + " vertices");
+      return parse_error(name, "triangle " + std::to_string(i / 3) + " references vertex " +
+                                   std::to_string(idx[i]) + " but the file has " +
+                                   std::to_string(n) + " vertices");
   }
   for (float& c : mesh->colors) c = c < 0.0f ? 0.0f : (c > 1.0f ? 1.0f : c);
   return Status::success();
@@ -300,18 +326,21 @@ Status read_mesh_from_memory(const void* data, size_t size, MeshFormat fmt, Comp
     if (size == 0) return parse_error(name, "file is empty");
     if (fmt == MeshFormat::kGltf || fmt == MeshFormat::kGlb) {
       if (compression == Compression::kNone)
-        return read_gltf(static_cast<const uint8_t*>(data), size, fmt == MeshFormat::kGlb, name, "", mesh);
+        return read_gltf(static_cast<const uint8_t*>(data), size, fmt == MeshFormat::kGlb, name, "",
+                         mesh);
       std::vector<uint8_t> bytes;
       auto src = decompressing_source(memory_source(data, size), compression);
       Status s = drain(src.get(), name, &bytes);
       if (!s.ok()) return s;
       return read_gltf(bytes.data(), bytes.size(), fmt == MeshFormat::kGlb, name, "", mesh);
     }
-    return read_source(decompressing_source(memory_source(data, size), compression), fmt, name, mesh);
+    return read_source(decompressing_source(memory_source(data, size), compression), fmt, name,
+                       mesh);
   });
 }
 
-Status read_mesh_from_memory(const void* data, size_t size, MeshFormat fmt, const std::string& name, Mesh* mesh) {
+Status read_mesh_from_memory(const void* data, size_t size, MeshFormat fmt, const std::string& name,
+                             Mesh* mesh) {
   return read_mesh_from_memory(data, size, fmt, Compression::kNone, name, mesh);
 }
 
@@ -325,8 +354,9 @@ Status read_mesh(const std::string& path, Mesh* mesh) {
   FormatChoice choice;
   if (!format_from_path(path, &choice)) {
     *mesh = Mesh();
-    return Status::error(StatusCode::kUnsupported,
-                         one_line(path + ": unsupported file extension (expected " + kKnownExtensions + ")"));
+    return Status::error(
+        StatusCode::kUnsupported,
+        one_line(path + ": unsupported file extension (expected " + kKnownExtensions + ")"));
   }
   return guarded(path, mesh, [&]() -> Status {
     std::string why;
@@ -339,8 +369,10 @@ Status read_mesh(const std::string& path, Mesh* mesh) {
       Status s = drain(source.get(), path, &bytes);
       if (!s.ok()) return s;
       const size_t slash = path.find_last_of('/');
-      const std::string dir = slash == std::string::npos ? std::string(".") : path.substr(0, slash + 1);
-      return read_gltf(bytes.data(), bytes.size(), choice.format == MeshFormat::kGlb, path, dir, mesh);
+      const std::string dir =
+          slash == std::string::npos ? std::string(".") : path.substr(0, slash + 1);
+      return read_gltf(bytes.data(), bytes.size(), choice.format == MeshFormat::kGlb, path, dir,
+                       mesh);
     }
     return read_source(std::move(source), choice.format, path, mesh);
   });
@@ -357,8 +389,9 @@ Status resolve_write_format(const std::string& path, WriteFormat* format) {
   if (!known || choice.compression != Compression::kNone ||
       (choice.format != MeshFormat::kPly && choice.format != MeshFormat::kObj &&
        choice.format != MeshFormat::kStl))
-    return Status::error(StatusCode::kUnsupported,
-                         one_line(path + ": cannot write this extension (expected .ply, .obj or .stl)"));
+    return Status::error(
+        StatusCode::kUnsupported,
+        one_line(path + ": cannot write this extension (expected .ply, .obj or .stl)"));
   *format = choice.format == MeshFormat::kPly   ? WriteFormat::kPlyBinary
             : choice.format == MeshFormat::kObj ? WriteFormat::kObj
                                                 : WriteFormat::kStl;
@@ -376,30 +409,42 @@ Status write_mesh(const std::string& path, const MeshView& mesh, WriteFormat for
   using namespace qc::io;
   try {
     if (mesh.vertex_count > 0 && !mesh.positions)
-      return Status::error(StatusCode::kInvalidArgument, one_line(path + ": mesh has vertices but no positions"));
+      return Status::error(StatusCode::kInvalidArgument,
+                           one_line(path + ": mesh has vertices but no positions"));
     if (mesh.triangle_count > 0 && !mesh.indices)
-      return Status::error(StatusCode::kInvalidArgument, one_line(path + ": mesh has triangles but no indices"));
+      return Status::error(StatusCode::kInvalidArgument,
+                           one_line(path + ": mesh has triangles but no indices"));
     const size_t n = mesh.vertex_count;
     for (size_t i = 0; i < 3 * mesh.triangle_count; ++i) {
       if (mesh.indices[i] >= n)
         return Status::error(StatusCode::kInvalidArgument,
-                             one_line(path + ": triangle " + std::to_string(i / 3) + " references vertex " +
-                                      std::to_string(mesh.indices[i]) + " but the mesh has " + std::to_string(n) +
-                                      " vertices"));
+                             one_line(path + ": triangle " + std::to_string(i / 3) +
+                                      " references vertex " + std::to_string(mesh.indices[i]) +
+                                      " but the mesh has " + std::to_string(n) + " vertices"));
     }
     if (Status s = resolve_write_format(path, &format); !s.ok()) return s;
     Status s;
     switch (format) {
-      case WriteFormat::kPlyBinary: s = write_ply(path, mesh, false); break;
-      case WriteFormat::kPlyAscii: s = write_ply(path, mesh, true); break;
-      case WriteFormat::kObj: s = write_obj(path, mesh); break;
-      case WriteFormat::kStl: s = write_stl(path, mesh); break;
-      case WriteFormat::kFromExtension: break;
+      case WriteFormat::kPlyBinary:
+        s = write_ply(path, mesh, false);
+        break;
+      case WriteFormat::kPlyAscii:
+        s = write_ply(path, mesh, true);
+        break;
+      case WriteFormat::kObj:
+        s = write_obj(path, mesh);
+        break;
+      case WriteFormat::kStl:
+        s = write_stl(path, mesh);
+        break;
+      case WriteFormat::kFromExtension:
+        break;
     }
     s.message = one_line(std::move(s.message));
     return s;
   } catch (const std::bad_alloc&) {
-    return Status::error(StatusCode::kOutOfMemory, one_line(path + ": out of memory while writing"));
+    return Status::error(StatusCode::kOutOfMemory,
+                         one_line(path + ": out of memory while writing"));
   } catch (const std::exception& e) {
     return Status::error(StatusCode::kIoError, one_line(path + ": " + e.what()));
   }

@@ -58,7 +58,8 @@ Status io_error(const std::string& name, std::string_view what);
 
 // The message when data stops early: the source's own error if it failed
 // (a corrupt gzip stream), else `truncated`.
-Status truncated_error(const std::string& name, const BufferedReader& r, std::string_view truncated);
+Status truncated_error(const std::string& name, const BufferedReader& r,
+                       std::string_view truncated);
 
 // Checks what every reader promises: finite positions and attributes,
 // attribute arrays of one entry per vertex, indices in range; clamps colours

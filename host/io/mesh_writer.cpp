@@ -19,7 +19,8 @@
 #include "core/output_file.h"
 #include "io/mesh_io.h"
 
-static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "the binary writers assume a little-endian host");
+static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__,
+              "the binary writers assume a little-endian host");
 
 namespace qc::io {
 
@@ -104,9 +105,11 @@ Status write_ply(const std::string& path, const MeshView& mesh, bool ascii) {
   h += "property float x\nproperty float y\nproperty float z\n";
   if (mesh.normals) h += "property float nx\nproperty float ny\nproperty float nz\n";
   if (mesh.uvs) h += "property float u\nproperty float v\n";
-  if (mesh.colors) h += "property uchar red\nproperty uchar green\nproperty uchar blue\nproperty uchar alpha\n";
+  if (mesh.colors)
+    h += "property uchar red\nproperty uchar green\nproperty uchar blue\nproperty uchar alpha\n";
   h += "element face " + std::to_string(nt) + "\n";
-  h += wide ? "property list uchar uint vertex_indices\n" : "property list uchar int vertex_indices\n";
+  h += wide ? "property list uchar uint vertex_indices\n"
+            : "property list uchar int vertex_indices\n";
   h += "end_header\n";
   out.put(h);
 
@@ -255,7 +258,8 @@ Status write_obj(const std::string& path, const MeshView& mesh) {
 
 Status write_stl(const std::string& path, const MeshView& mesh) {
   if (mesh.triangle_count > UINT32_MAX)
-    return Status::error(StatusCode::kInvalidArgument, path + ": binary STL holds at most 4294967295 triangles");
+    return Status::error(StatusCode::kInvalidArgument,
+                         path + ": binary STL holds at most 4294967295 triangles");
   BufferedOutput out(path);
   Status s = out.open();
   if (!s.ok()) return s;

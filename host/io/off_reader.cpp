@@ -49,7 +49,8 @@ bool blank(std::string_view s) {
 
 bool looks_integer(std::string_view t) {
   for (char c : t)
-    if (c == '.' || c == 'e' || c == 'E' || c == 'n' || c == 'N' || c == 'i' || c == 'I') return false;
+    if (c == '.' || c == 'e' || c == 'E' || c == 'n' || c == 'N' || c == 'i' || c == 'I')
+      return false;
   return true;
 }
 
@@ -71,8 +72,12 @@ class OffParser {
     return false;
   }
   Status ended(std::string_view what) const {
-    if (lines_.too_long()) return parse_error(name_, "line " + std::to_string(lines_.line() + 1) + " is longer than 16 MB");
-    return truncated_error(name_, r_, "line " + std::to_string(lines_.line()) + ": unexpected end of file " + std::string(what));
+    if (lines_.too_long())
+      return parse_error(name_,
+                         "line " + std::to_string(lines_.line() + 1) + " is longer than 16 MB");
+    return truncated_error(
+        name_, r_,
+        "line " + std::to_string(lines_.line()) + ": unexpected end of file " + std::string(what));
   }
 
   const std::string& name_;
@@ -89,14 +94,20 @@ Status OffParser::parse(Mesh* mesh) {
   std::string_view kw;
   f.next(&kw);
   OffKind kind;
-  if (kw.size() > 3 && (kw.substr(kw.size() - 3) == "OFF") && (kw[0] == '4' || kw[0] == 'n' || kw.find("4") != kw.npos))
-    return Status::error(StatusCode::kUnsupported, name_ + ": " + printable(kw) + " (4D or n-dimensional OFF) is not supported");
-  if (!parse_keyword(kw, &kind)) return at("not an OFF file (expected OFF, COFF, NOFF, CNOFF or STOFF, found '" + printable(kw) + "')");
+  if (kw.size() > 3 && (kw.substr(kw.size() - 3) == "OFF") &&
+      (kw[0] == '4' || kw[0] == 'n' || kw.find("4") != kw.npos))
+    return Status::error(
+        StatusCode::kUnsupported,
+        name_ + ": " + printable(kw) + " (4D or n-dimensional OFF) is not supported");
+  if (!parse_keyword(kw, &kind))
+    return at("not an OFF file (expected OFF, COFF, NOFF, CNOFF or STOFF, found '" + printable(kw) +
+              "')");
   std::string_view tok;
   std::vector<int64_t> counts;
   while (f.next(&tok)) {
     int64_t v;
-    if (tok == "BINARY") return Status::error(StatusCode::kUnsupported, name_ + ": binary OFF is not supported");
+    if (tok == "BINARY")
+      return Status::error(StatusCode::kUnsupported, name_ + ": binary OFF is not supported");
     if (!parse_int(tok, &v)) return at(quoted(tok) + " is not a count");
     counts.push_back(v);
   }
@@ -109,17 +120,20 @@ Status OffParser::parse(Mesh* mesh) {
       counts.push_back(v);
     }
   }
-  if (counts.size() < 2 || counts.size() > 3) return at("counts line needs vertex, face and edge counts");
+  if (counts.size() < 2 || counts.size() > 3)
+    return at("counts line needs vertex, face and edge counts");
   if (counts[0] < 0 || counts[1] < 0) return at("negative count");
   const uint64_t nv = uint64_t(counts[0]), nf = uint64_t(counts[1]);
-  if (nv > uint64_t(UINT32_MAX)) return at("vertex count " + std::to_string(nv) + " is more than 4294967295");
+  if (nv > uint64_t(UINT32_MAX))
+    return at("vertex count " + std::to_string(nv) + " is more than 4294967295");
   // "0 0 0\n" and "3 0 1 2\n": the least a vertex and a face can take.
   const uint64_t remaining = r_.max_remaining();
   if (remaining != kUnknownSize) {
     const unsigned __int128 need = (unsigned __int128)nv * 6 + (unsigned __int128)nf * 8;
     if (need > (unsigned __int128)remaining + 1)
       return at("header declares " + std::to_string(nv) + " vertices and " + std::to_string(nf) +
-                " faces, which cannot fit in the " + std::to_string(remaining) + " bytes that follow");
+                " faces, which cannot fit in the " + std::to_string(remaining) +
+                " bytes that follow");
   }
 
   const size_t vcap = safe_reserve(nv, 6, remaining);
@@ -129,17 +143,22 @@ Status OffParser::parse(Mesh* mesh) {
   if (kind.tex) mesh->uvs.reserve(2 * vcap);
   const size_t fixed = 3 + (kind.normal ? 3 : 0);
   for (uint64_t i = 0; i < nv; ++i) {
-    if (!next_content(&line)) return ended("in vertex " + std::to_string(i) + " (the header declares " + std::to_string(nv) + ")");
+    if (!next_content(&line))
+      return ended("in vertex " + std::to_string(i) + " (the header declares " +
+                   std::to_string(nv) + ")");
     FieldSplitter g(line);
     float v[16];
     std::string_view toks[16];
     size_t n = 0;
     while (g.next(&tok)) {
       if (n == 16) return at("vertex " + std::to_string(i) + " has too many values");
-      if (!parse_float(tok, &v[n])) return at("vertex " + std::to_string(i) + ": '" + printable(tok) + "' is not a number");
+      if (!parse_float(tok, &v[n]))
+        return at("vertex " + std::to_string(i) + ": '" + printable(tok) + "' is not a number");
       toks[n++] = tok;
     }
-    if (n < fixed) return at("vertex " + std::to_string(i) + " has " + std::to_string(n) + " values, expected at least " + std::to_string(fixed));
+    if (n < fixed)
+      return at("vertex " + std::to_string(i) + " has " + std::to_string(n) +
+                " values, expected at least " + std::to_string(fixed));
     mesh->positions.insert(mesh->positions.end(), v, v + 3);
     if (kind.normal) mesh->normals.insert(mesh->normals.end(), v + 3, v + 6);
     size_t k = fixed;
@@ -151,8 +170,8 @@ Status OffParser::parse(Mesh* mesh) {
       for (size_t c = 0; c < nc; ++c) ints &= looks_integer(toks[k + c]);
       // CGAL and Geomview write 0..255 integers; others 0..1 floats.
       const float scale = ints ? 1.0f / 255.0f : 1.0f;
-      mesh->colors.insert(mesh->colors.end(),
-                          {v[k] * scale, v[k + 1] * scale, v[k + 2] * scale, nc == 4 ? v[k + 3] * scale : 1.0f});
+      mesh->colors.insert(mesh->colors.end(), {v[k] * scale, v[k + 1] * scale, v[k + 2] * scale,
+                                               nc == 4 ? v[k + 3] * scale : 1.0f});
       k += nc;
     }
     if (kind.tex) {
@@ -163,24 +182,34 @@ Status OffParser::parse(Mesh* mesh) {
 
   mesh->indices.reserve(3 * safe_reserve(nf, 8, r_.max_remaining()));
   for (uint64_t i = 0; i < nf; ++i) {
-    if (!next_content(&line)) return ended("in face " + std::to_string(i) + " (the header declares " + std::to_string(nf) + ")");
+    if (!next_content(&line))
+      return ended("in face " + std::to_string(i) + " (the header declares " + std::to_string(nf) +
+                   ")");
     FieldSplitter g(line);
     int64_t k;
-    if (!g.next(&tok) || !parse_int(tok, &k)) return at("face " + std::to_string(i) + ": '" + printable(tok) + "' is not a corner count");
-    if (k < 3) return at("face " + std::to_string(i) + " has " + std::to_string(k) + " corners (a face needs 3 or more)");
+    if (!g.next(&tok) || !parse_int(tok, &k))
+      return at("face " + std::to_string(i) + ": '" + printable(tok) + "' is not a corner count");
+    if (k < 3)
+      return at("face " + std::to_string(i) + " has " + std::to_string(k) +
+                " corners (a face needs 3 or more)");
     uint32_t first = 0, prev = 0;
     for (int64_t j = 0; j < k; ++j) {
       int64_t v;
       if (!g.next(&tok))
-        return at("face " + std::to_string(i) + " lists " + std::to_string(j) + " of its " + std::to_string(k) + " vertices");
-      if (!parse_int(tok, &v)) return at("face " + std::to_string(i) + ": '" + printable(tok) + "' is not a vertex index");
-      if (v < 0) return at("face " + std::to_string(i) + ": negative vertex index " + std::to_string(v));
+        return at("face " + std::to_string(i) + " lists " + std::to_string(j) + " of its " +
+                  std::to_string(k) + " vertices");
+      if (!parse_int(tok, &v))
+        return at("face " + std::to_string(i) + ": '" + printable(tok) + "' is not a vertex index");
+      if (v < 0)
+        return at("face " + std::to_string(i) + ": negative vertex index " + std::to_string(v));
       if (uint64_t(v) >= nv)
-        return at("face " + std::to_string(i) + " references vertex " + std::to_string(v) + " but the file has " +
-                  std::to_string(nv) + " vertices");
+        return at("face " + std::to_string(i) + " references vertex " + std::to_string(v) +
+                  " but the file has " + std::to_string(nv) + " vertices");
       const uint32_t cur = uint32_t(v);
-      if (j == 0) first = cur;
-      else if (j >= 2) mesh->indices.insert(mesh->indices.end(), {first, prev, cur});
+      if (j == 0)
+        first = cur;
+      else if (j >= 2)
+        mesh->indices.insert(mesh->indices.end(), {first, prev, cur});
       prev = cur;
     }
     // Anything after the corners is a face colour: ignored.

@@ -3,12 +3,12 @@
 //
 // Shaped as "open the header, then pull elements" (PlyReader) so the
 // streaming reader can pull vertex and face blocks the same way later.
+#include "io/ply_reader.h"
+
 #include <algorithm>
 #include <cstring>
 #include <string>
 #include <vector>
-
-#include "io/ply_reader.h"
 
 #include "io/mesh_io.h"
 #include "io/text_scan.h"
@@ -32,14 +32,19 @@ PlyType parse_type(std::string_view s) {
 size_t type_size(PlyType t) {
   switch (t) {
     case PlyType::kInt8:
-    case PlyType::kUint8: return 1;
+    case PlyType::kUint8:
+      return 1;
     case PlyType::kInt16:
-    case PlyType::kUint16: return 2;
+    case PlyType::kUint16:
+      return 2;
     case PlyType::kInt32:
     case PlyType::kUint32:
-    case PlyType::kFloat32: return 4;
-    case PlyType::kFloat64: return 8;
-    case PlyType::kInvalid: break;
+    case PlyType::kFloat32:
+      return 4;
+    case PlyType::kFloat64:
+      return 8;
+    case PlyType::kInvalid:
+      break;
   }
   return 0;
 }
@@ -50,7 +55,9 @@ size_t ply_type_size(PlyType t) { return type_size(t); }
 
 namespace {
 
-bool is_integer(PlyType t) { return t != PlyType::kFloat32 && t != PlyType::kFloat64 && t != PlyType::kInvalid; }
+bool is_integer(PlyType t) {
+  return t != PlyType::kFloat32 && t != PlyType::kFloat64 && t != PlyType::kInvalid;
+}
 bool is_signed(PlyType t) {
   return t == PlyType::kInt8 || t == PlyType::kInt16 || t == PlyType::kInt32;
 }
@@ -59,18 +66,23 @@ bool is_signed(PlyType t) {
 float colour_scale(PlyType t) {
   switch (t) {
     case PlyType::kInt16:
-    case PlyType::kUint16: return 1.0f / 65535.0f;
+    case PlyType::kUint16:
+      return 1.0f / 65535.0f;
     case PlyType::kFloat32:
-    case PlyType::kFloat64: return 1.0f;
-    default: return 1.0f / 255.0f;  // 8 bits, and 32-bit ints holding 0..255
+    case PlyType::kFloat64:
+      return 1.0f;
+    default:
+      return 1.0f / 255.0f;  // 8 bits, and 32-bit ints holding 0..255
   }
 }
 
 template <bool kSwap>
 inline double load_value(const uint8_t* p, PlyType t) {
   switch (t) {
-    case PlyType::kInt8: return double(int8_t(p[0]));
-    case PlyType::kUint8: return double(p[0]);
+    case PlyType::kInt8:
+      return double(int8_t(p[0]));
+    case PlyType::kUint8:
+      return double(p[0]);
     case PlyType::kInt16:
     case PlyType::kUint16: {
       uint16_t v;
@@ -98,7 +110,8 @@ inline double load_value(const uint8_t* p, PlyType t) {
       std::memcpy(&d, &v, 8);
       return d;
     }
-    case PlyType::kInvalid: break;
+    case PlyType::kInvalid:
+      break;
   }
   return 0.0;
 }
@@ -106,8 +119,10 @@ inline double load_value(const uint8_t* p, PlyType t) {
 template <bool kSwap>
 inline int64_t load_int(const uint8_t* p, PlyType t) {
   switch (t) {
-    case PlyType::kInt8: return int8_t(p[0]);
-    case PlyType::kUint8: return p[0];
+    case PlyType::kInt8:
+      return int8_t(p[0]);
+    case PlyType::kUint8:
+      return p[0];
     case PlyType::kInt16:
     case PlyType::kUint16: {
       uint16_t v;
@@ -122,7 +137,8 @@ inline int64_t load_int(const uint8_t* p, PlyType t) {
       if constexpr (kSwap) v = __builtin_bswap32(v);
       return t == PlyType::kInt32 ? int64_t(int32_t(v)) : int64_t(v);
     }
-    default: break;
+    default:
+      break;
   }
   return 0;
 }
@@ -130,10 +146,18 @@ inline int64_t load_int(const uint8_t* p, PlyType t) {
 // Where a vertex property goes: an array and a component.
 enum Target : int8_t {
   kSkip = -1,
-  kPosX = 0, kPosY, kPosZ,
-  kNrmX, kNrmY, kNrmZ,
-  kTexU, kTexV,
-  kColR, kColG, kColB, kColA,
+  kPosX = 0,
+  kPosY,
+  kPosZ,
+  kNrmX,
+  kNrmY,
+  kNrmZ,
+  kTexU,
+  kTexV,
+  kColR,
+  kColG,
+  kColB,
+  kColA,
   kTargetCount
 };
 
@@ -179,7 +203,8 @@ Status PlyReader::open() {
       return parse_error(name_, "header has no end_header line");
     }
     header_bytes += line.size() + 1;
-    if (header_bytes > kMaxHeaderBytes) return parse_error(name_, "header is longer than 1 MB without end_header");
+    if (header_bytes > kMaxHeaderBytes)
+      return parse_error(name_, "header is longer than 1 MB without end_header");
     const std::string at = "line " + std::to_string(lines.line()) + ": ";
     if (lines.line() == 1) continue;  // "ply"
     FieldSplitter f(line);
@@ -193,10 +218,14 @@ Status PlyReader::open() {
     if (kw == "format") {
       std::string_view enc, version;
       if (!f.next(&enc)) return parse_error(name_, at + "format line names no encoding");
-      if (enc == "ascii") encoding_ = PlyEncoding::kAscii;
-      else if (enc == "binary_little_endian") encoding_ = PlyEncoding::kBinaryLittle;
-      else if (enc == "binary_big_endian") encoding_ = PlyEncoding::kBinaryBig;
-      else return parse_error(name_, at + "unknown format '" + printable(enc) + "'");
+      if (enc == "ascii")
+        encoding_ = PlyEncoding::kAscii;
+      else if (enc == "binary_little_endian")
+        encoding_ = PlyEncoding::kBinaryLittle;
+      else if (enc == "binary_big_endian")
+        encoding_ = PlyEncoding::kBinaryBig;
+      else
+        return parse_error(name_, at + "unknown format '" + printable(enc) + "'");
       if (f.next(&version) && version != "1.0" && version != "1")
         return parse_error(name_, at + "unsupported PLY version '" + printable(version) + "'");
       have_format = true;
@@ -220,7 +249,8 @@ Status PlyReader::open() {
       PlyProperty prop;
       if (t1 == "list") {
         if (!f.next(&t2) || !f.next(&t3) || !f.next(&pname))
-          return parse_error(name_, at + "list property needs a count type, an item type and a name");
+          return parse_error(name_,
+                             at + "list property needs a count type, an item type and a name");
         prop.is_list = true;
         prop.count_type = parse_type(t2);
         prop.type = parse_type(t3);
@@ -229,9 +259,11 @@ Status PlyReader::open() {
         if (prop.type == PlyType::kInvalid)
           return parse_error(name_, at + "unknown property type '" + printable(t3) + "'");
         if (!is_integer(prop.count_type))
-          return parse_error(name_, at + "list count type '" + printable(t2) + "' is not an integer type");
+          return parse_error(name_,
+                             at + "list count type '" + printable(t2) + "' is not an integer type");
       } else {
-        if (!f.next(&pname)) return parse_error(name_, at + "property line needs a type and a name");
+        if (!f.next(&pname))
+          return parse_error(name_, at + "property line needs a type and a name");
         prop.type = parse_type(t1);
         if (prop.type == PlyType::kInvalid)
           return parse_error(name_, at + "unknown property type '" + printable(t1) + "'");
@@ -256,21 +288,27 @@ Status PlyReader::open() {
     uint64_t min_bytes = 0;
     const bool is_face = e.name == "face";
     for (const PlyProperty& prop : e.props) {
-      const bool index_list = is_face && prop.is_list && (prop.name == "vertex_indices" || prop.name == "vertex_index");
-      if (ascii) min_bytes += 2 * (1 + (index_list ? 3 : 0));
-      else min_bytes += prop.is_list ? type_size(prop.count_type) + (index_list ? 3 * type_size(prop.type) : 0)
-                                     : type_size(prop.type);
+      const bool index_list =
+          is_face && prop.is_list && (prop.name == "vertex_indices" || prop.name == "vertex_index");
+      if (ascii)
+        min_bytes += 2 * (1 + (index_list ? 3 : 0));
+      else
+        min_bytes += prop.is_list
+                         ? type_size(prop.count_type) + (index_list ? 3 * type_size(prop.type) : 0)
+                         : type_size(prop.type);
     }
     need += (unsigned __int128)e.count * min_bytes;
     // ascii: the last value needs no separator.
     if (need > (unsigned __int128)remaining + (ascii ? 1 : 0)) {
       const std::string what = e.name == "vertex" ? plural(e.count, "vertices")
-                               : e.name == "face"   ? plural(e.count, "faces")
-                                                    : plural(e.count, "'" + e.name + "' elements");
+                               : e.name == "face" ? plural(e.count, "faces")
+                                                  : plural(e.count, "'" + e.name + "' elements");
       const bool first = &e == &elements_.front();
-      return parse_error(name_, "header declares " + what + (first ? "" : " (after the elements before them)") +
-                                    ", which need at least " + std::to_string(uint64_t(std::min<unsigned __int128>(need, UINT64_MAX))) +
-                                    " bytes, but only " + std::to_string(remaining) + " bytes follow the header");
+      return parse_error(
+          name_, "header declares " + what + (first ? "" : " (after the elements before them)") +
+                     ", which need at least " +
+                     std::to_string(uint64_t(std::min<unsigned __int128>(need, UINT64_MAX))) +
+                     " bytes, but only " + std::to_string(remaining) + " bytes follow the header");
     }
   }
   return Status::success();
@@ -278,21 +316,24 @@ Status PlyReader::open() {
 
 Status PlyReader::ascii_end(const PlyElement& e, uint64_t i) const {
   return truncated_error(name_, r_,
-                         "line " + std::to_string(tokens_.line()) + ": unexpected end of file in " + e.name + " " +
-                             std::to_string(i) + " (the header declares " + plural(e.count, e.name) + ")");
+                         "line " + std::to_string(tokens_.line()) + ": unexpected end of file in " +
+                             e.name + " " + std::to_string(i) + " (the header declares " +
+                             plural(e.count, e.name) + ")");
 }
 
 Status PlyReader::binary_end(const PlyElement& e, uint64_t i, uint64_t start) const {
   return truncated_error(name_, r_,
-                         "truncated: " + e.name + " " + std::to_string(i) + " of " + std::to_string(e.count) +
-                             " is incomplete (file ends after " + std::to_string(r_.offset() + r_.available() - start) +
-                             " bytes of " + e.name + " data)");
+                         "truncated: " + e.name + " " + std::to_string(i) + " of " +
+                             std::to_string(e.count) + " is incomplete (file ends after " +
+                             std::to_string(r_.offset() + r_.available() - start) + " bytes of " +
+                             e.name + " data)");
 }
 
 Status PlyReader::ascii_value(const PlyElement& e, uint64_t i, PlyType t, double* out) {
   std::string_view tok;
   if (!tokens_.next(&tok)) {
-    if (tokens_.too_long()) return error_at(e.name + " " + std::to_string(i) + ": value is too long to be a number");
+    if (tokens_.too_long())
+      return error_at(e.name + " " + std::to_string(i) + ": value is too long to be a number");
     return ascii_end(e, i);
   }
   bool ok;
@@ -309,18 +350,22 @@ Status PlyReader::ascii_value(const PlyElement& e, uint64_t i, PlyType t, double
       ok = parse_double(tok, out);
     }
   }
-  if (!ok) return error_at(e.name + " " + std::to_string(i) + ": '" + printable(tok) + "' is not a number");
+  if (!ok)
+    return error_at(e.name + " " + std::to_string(i) + ": '" + printable(tok) +
+                    "' is not a number");
   return Status::success();
 }
 
 Status PlyReader::ascii_count(const PlyElement& e, uint64_t i, int64_t* out) {
   std::string_view tok;
   if (!tokens_.next(&tok)) {
-    if (tokens_.too_long()) return error_at(e.name + " " + std::to_string(i) + ": value is too long to be a number");
+    if (tokens_.too_long())
+      return error_at(e.name + " " + std::to_string(i) + ": value is too long to be a number");
     return ascii_end(e, i);
   }
   if (!parse_int(tok, out))
-    return error_at(e.name + " " + std::to_string(i) + ": '" + printable(tok) + "' is not an integer");
+    return error_at(e.name + " " + std::to_string(i) + ": '" + printable(tok) +
+                    "' is not an integer");
   return Status::success();
 }
 
@@ -354,17 +399,26 @@ struct VertexArrays {
     switch (target) {
       case kPosX:
       case kPosY:
-      case kPosZ: mesh->positions[3 * i + size_t(target - kPosX)] = v; break;
+      case kPosZ:
+        mesh->positions[3 * i + size_t(target - kPosX)] = v;
+        break;
       case kNrmX:
       case kNrmY:
-      case kNrmZ: mesh->normals[3 * i + size_t(target - kNrmX)] = v; break;
+      case kNrmZ:
+        mesh->normals[3 * i + size_t(target - kNrmX)] = v;
+        break;
       case kTexU:
-      case kTexV: mesh->uvs[2 * i + size_t(target - kTexU)] = v; break;
+      case kTexV:
+        mesh->uvs[2 * i + size_t(target - kTexU)] = v;
+        break;
       case kColR:
       case kColG:
       case kColB:
-      case kColA: mesh->colors[4 * i + size_t(target - kColR)] = v; break;
-      default: break;
+      case kColA:
+        mesh->colors[4 * i + size_t(target - kColR)] = v;
+        break;
+      default:
+        break;
     }
   }
 };
@@ -373,7 +427,8 @@ struct VertexArrays {
 
 Status PlyReader::read_vertices(const PlyElement& e, Mesh* mesh) {
   if (e.count > uint64_t(UINT32_MAX))
-    return parse_error(name_, "header declares " + plural(e.count, "vertices") + ", more than 4294967295");
+    return parse_error(name_,
+                       "header declares " + plural(e.count, "vertices") + ", more than 4294967295");
   // Which property feeds which attribute. An attribute is read only when all
   // its components are there; a list property named like one is skipped.
   std::vector<int> targets(e.props.size(), kSkip);
@@ -385,7 +440,8 @@ Status PlyReader::read_vertices(const PlyElement& e, Mesh* mesh) {
     seen[t] = true;
     targets[k] = t;
   }
-  if (!seen[kPosX] || !seen[kPosY] || !seen[kPosZ]) return parse_error(name_, "vertex element lacks x, y or z");
+  if (!seen[kPosX] || !seen[kPosY] || !seen[kPosZ])
+    return parse_error(name_, "vertex element lacks x, y or z");
   const bool has_normals = seen[kNrmX] && seen[kNrmY] && seen[kNrmZ];
   const bool has_uvs = seen[kTexU] && seen[kTexV];
   const bool has_colors = seen[kColR] && seen[kColG] && seen[kColB];
@@ -398,13 +454,16 @@ Status PlyReader::read_vertices(const PlyElement& e, Mesh* mesh) {
 
   VertexArrays va{mesh, has_normals, has_uvs, has_colors};
   uint64_t min_bytes = 0;
-  for (const PlyProperty& p : e.props) min_bytes += p.is_list ? type_size(p.count_type) : type_size(p.type);
+  for (const PlyProperty& p : e.props)
+    min_bytes += p.is_list ? type_size(p.count_type) : type_size(p.type);
   if (encoding_ == PlyEncoding::kAscii) min_bytes = 2 * e.props.size();
   va.grow_to(safe_reserve(e.count, std::max<uint64_t>(min_bytes, 1), r_.max_remaining()));
 
   Status s;
-  if (encoding_ == PlyEncoding::kBinaryLittle) s = read_vertices_binary<false>(e, targets, mesh);
-  else if (encoding_ == PlyEncoding::kBinaryBig) s = read_vertices_binary<true>(e, targets, mesh);
+  if (encoding_ == PlyEncoding::kBinaryLittle)
+    s = read_vertices_binary<false>(e, targets, mesh);
+  else if (encoding_ == PlyEncoding::kBinaryBig)
+    s = read_vertices_binary<true>(e, targets, mesh);
   else {
     for (uint64_t i = 0; i < e.count; ++i) {
       va.ensure(size_t(i), e.count);
@@ -436,7 +495,8 @@ Status PlyReader::read_vertices(const PlyElement& e, Mesh* mesh) {
 }
 
 template <bool kSwap>
-Status PlyReader::read_vertices_binary(const PlyElement& e, const std::vector<int>& targets, Mesh* mesh) {
+Status PlyReader::read_vertices_binary(const PlyElement& e, const std::vector<int>& targets,
+                                       Mesh* mesh) {
   VertexArrays va{mesh, !mesh->normals.empty(), !mesh->uvs.empty(), !mesh->colors.empty()};
   va.cap = mesh->vertex_count();
   const uint64_t start = r_.offset();
@@ -456,7 +516,8 @@ Status PlyReader::read_vertices_binary(const PlyElement& e, const std::vector<in
       continue;
     }
     if (targets[k] != kSkip)
-      fields.push_back({stride, p.type, targets[k], targets[k] >= kColR ? colour_scale(p.type) : 1.0f});
+      fields.push_back(
+          {stride, p.type, targets[k], targets[k] >= kColR ? colour_scale(p.type) : 1.0f});
     stride += type_size(p.type);
   }
 
@@ -474,7 +535,8 @@ Status PlyReader::read_vertices_binary(const PlyElement& e, const std::vector<in
     while (i < e.count) {
       if (r_.available() < stride && !r_.fill(stride)) {
         return truncated_error(name_, r_,
-                               "truncated: expected " + std::to_string(e.count * stride) + " bytes of vertex data, file ends after " +
+                               "truncated: expected " + std::to_string(e.count * stride) +
+                                   " bytes of vertex data, file ends after " +
                                    std::to_string(r_.offset() + r_.available() - start));
       }
       const uint64_t in_window = std::min<uint64_t>(r_.available() / stride, e.count - i);
@@ -486,7 +548,8 @@ Status PlyReader::read_vertices_binary(const PlyElement& e, const std::vector<in
         if (stride == 12) {
           std::memcpy(dst, p, size_t(in_window) * 12);
         } else {
-          for (uint64_t j = 0; j < in_window; ++j, p += stride) std::memcpy(dst + 3 * j, p + xyz_offset, 12);
+          for (uint64_t j = 0; j < in_window; ++j, p += stride)
+            std::memcpy(dst + 3 * j, p + xyz_offset, 12);
         }
         r_.consume(size_t(in_window * stride));
         i += in_window;
@@ -494,7 +557,8 @@ Status PlyReader::read_vertices_binary(const PlyElement& e, const std::vector<in
       }
       for (uint64_t j = 0; j < in_window; ++j, p += stride) {
         const size_t v = size_t(i + j);
-        for (const Field& f : fields) va.store(v, f.target, float(load_value<kSwap>(p + f.offset, f.type)) * f.scale);
+        for (const Field& f : fields)
+          va.store(v, f.target, float(load_value<kSwap>(p + f.offset, f.type)) * f.scale);
       }
       r_.consume(size_t(in_window * stride));
       i += in_window;
@@ -511,7 +575,8 @@ Status PlyReader::read_vertices_binary(const PlyElement& e, const std::vector<in
         if (r_.available() < cs && !r_.fill(cs)) return binary_end(e, i, start);
         const int64_t n = load_int<kSwap>(r_.data(), p.count_type);
         r_.consume(cs);
-        if (n < 0) return parse_error(name_, "vertex " + std::to_string(i) + ": negative list length");
+        if (n < 0)
+          return parse_error(name_, "vertex " + std::to_string(i) + ": negative list length");
         if (!r_.skip(uint64_t(n) * type_size(p.type))) return binary_end(e, i, start);
         continue;
       }
@@ -544,7 +609,8 @@ Status PlyReader::face_list(const PlyElement& e, size_t* out) {
     return parse_error(name_, "face element has no vertex_indices list");
   }
   if (!is_integer(e.props[list_prop].type))
-    return parse_error(name_, "face list '" + e.props[list_prop].name + "' has non-integer item type");
+    return parse_error(name_,
+                       "face list '" + e.props[list_prop].name + "' has non-integer item type");
   return Status::success();
 }
 
@@ -552,29 +618,34 @@ Status PlyReader::read_faces(const PlyElement& e, uint64_t vertex_count, Mesh* m
   size_t list_prop = SIZE_MAX;
   if (Status s = face_list(e, &list_prop); !s.ok()) return s;
   if (list_prop == SIZE_MAX) return skip_element(e);  // no faces
-  const size_t min_bytes = encoding_ == PlyEncoding::kAscii ? 8 : 1 + 3 * type_size(e.props[list_prop].type);
+  const size_t min_bytes =
+      encoding_ == PlyEncoding::kAscii ? 8 : 1 + 3 * type_size(e.props[list_prop].type);
   reserve_huge(&mesh->indices, 3 * safe_reserve(e.count, min_bytes, r_.max_remaining()));
 
   face_start_ = r_.offset();
-  if (encoding_ == PlyEncoding::kBinaryLittle) return read_faces_binary<false>(e, list_prop, vertex_count, 0, e.count, &mesh->indices);
-  if (encoding_ == PlyEncoding::kBinaryBig) return read_faces_binary<true>(e, list_prop, vertex_count, 0, e.count, &mesh->indices);
+  if (encoding_ == PlyEncoding::kBinaryLittle)
+    return read_faces_binary<false>(e, list_prop, vertex_count, 0, e.count, &mesh->indices);
+  if (encoding_ == PlyEncoding::kBinaryBig)
+    return read_faces_binary<true>(e, list_prop, vertex_count, 0, e.count, &mesh->indices);
   return read_faces_ascii(e, list_prop, vertex_count, 0, e.count, &mesh->indices);
 }
 
-Status PlyReader::read_faces_range(const PlyElement& e, uint64_t vertex_count, uint64_t first, uint64_t count,
-                                   std::vector<uint32_t>* out) {
+Status PlyReader::read_faces_range(const PlyElement& e, uint64_t vertex_count, uint64_t first,
+                                   uint64_t count, std::vector<uint32_t>* out) {
   size_t list_prop = SIZE_MAX;
   if (Status s = face_list(e, &list_prop); !s.ok()) return s;
   if (list_prop == SIZE_MAX) return skip_element(e);
   if (first == 0) face_start_ = r_.offset();
   const uint64_t end = std::min(e.count, first + count);
-  if (encoding_ == PlyEncoding::kBinaryLittle) return read_faces_binary<false>(e, list_prop, vertex_count, first, end, out);
-  if (encoding_ == PlyEncoding::kBinaryBig) return read_faces_binary<true>(e, list_prop, vertex_count, first, end, out);
+  if (encoding_ == PlyEncoding::kBinaryLittle)
+    return read_faces_binary<false>(e, list_prop, vertex_count, first, end, out);
+  if (encoding_ == PlyEncoding::kBinaryBig)
+    return read_faces_binary<true>(e, list_prop, vertex_count, first, end, out);
   return read_faces_ascii(e, list_prop, vertex_count, first, end, out);
 }
 
-Status PlyReader::read_faces_ascii(const PlyElement& e, size_t list_prop, uint64_t vertex_count, uint64_t first_face,
-                                   uint64_t end, std::vector<uint32_t>* out) {
+Status PlyReader::read_faces_ascii(const PlyElement& e, size_t list_prop, uint64_t vertex_count,
+                                   uint64_t first_face, uint64_t end, std::vector<uint32_t>* out) {
   Status s;
   for (uint64_t i = first_face; i < end; ++i) {
     for (size_t k = 0; k < e.props.size(); ++k) {
@@ -594,18 +665,24 @@ Status PlyReader::read_faces_ascii(const PlyElement& e, size_t list_prop, uint64
         }
         continue;
       }
-      if (n < 3) return error_at("face " + std::to_string(i) + " has " + std::to_string(n) + " corners (a face needs 3 or more)");
+      if (n < 3)
+        return error_at("face " + std::to_string(i) + " has " + std::to_string(n) +
+                        " corners (a face needs 3 or more)");
       uint32_t first = 0, prev = 0;
       for (int64_t j = 0; j < n; ++j) {
         int64_t v;
         if (!(s = ascii_count(e, i, &v)).ok()) return s;
-        if (v < 0) return error_at("face " + std::to_string(i) + ": negative vertex index " + std::to_string(v));
+        if (v < 0)
+          return error_at("face " + std::to_string(i) + ": negative vertex index " +
+                          std::to_string(v));
         if (uint64_t(v) >= vertex_count)
-          return error_at("face " + std::to_string(i) + " references vertex " + std::to_string(v) + " but the file has " +
-                          plural(vertex_count, "vertices"));
+          return error_at("face " + std::to_string(i) + " references vertex " + std::to_string(v) +
+                          " but the file has " + plural(vertex_count, "vertices"));
         const uint32_t cur = uint32_t(v);
-        if (j == 0) first = cur;
-        else if (j >= 2) out->insert(out->end(), {first, prev, cur});
+        if (j == 0)
+          first = cur;
+        else if (j >= 2)
+          out->insert(out->end(), {first, prev, cur});
         prev = cur;
       }
     }
@@ -614,8 +691,9 @@ Status PlyReader::read_faces_ascii(const PlyElement& e, size_t list_prop, uint64
 }
 
 template <bool kSwap>
-Status PlyReader::read_faces_binary(const PlyElement& e, size_t list_prop, uint64_t vertex_count, uint64_t first,
-                                    uint64_t end, std::vector<uint32_t>* out_indices) {
+Status PlyReader::read_faces_binary(const PlyElement& e, size_t list_prop, uint64_t vertex_count,
+                                    uint64_t first, uint64_t end,
+                                    std::vector<uint32_t>* out_indices) {
   const uint64_t start = face_start_;
   const PlyType item = e.props[list_prop].type;
   const size_t is = type_size(item);
@@ -649,10 +727,12 @@ Status PlyReader::read_faces_binary(const PlyElement& e, size_t list_prop, uint6
               if constexpr (kSwap) v[c] = __builtin_bswap32(v[c]);
               const uint64_t f = i + j;
               if (item_signed && int32_t(v[c]) < 0)
-                return parse_error(name_, "face " + std::to_string(f) + ": negative vertex index " + std::to_string(int32_t(v[c])));
+                return parse_error(name_, "face " + std::to_string(f) + ": negative vertex index " +
+                                              std::to_string(int32_t(v[c])));
               if (v[c] >= vertex_count) {
-                return parse_error(name_, "face " + std::to_string(f) + " references vertex " + std::to_string(v[c]) +
-                                              " but the file has " + plural(vertex_count, "vertices"));
+                return parse_error(name_, "face " + std::to_string(f) + " references vertex " +
+                                              std::to_string(v[c]) + " but the file has " +
+                                              plural(vertex_count, "vertices"));
               }
             }
             std::memcpy(dst, v, 12);
@@ -672,7 +752,8 @@ Status PlyReader::read_faces_binary(const PlyElement& e, size_t list_prop, uint6
 }
 
 template <bool kSwap>
-Status PlyReader::read_face(const PlyElement& e, size_t list_prop, uint64_t i, uint64_t vertex_count, uint64_t start,
+Status PlyReader::read_face(const PlyElement& e, size_t list_prop, uint64_t i,
+                            uint64_t vertex_count, uint64_t start,
                             std::vector<uint32_t>* out_indices) {
   const PlyType item = e.props[list_prop].type;
   const size_t is = type_size(item);
@@ -695,7 +776,8 @@ Status PlyReader::read_face(const PlyElement& e, size_t list_prop, uint64_t i, u
         continue;
       }
       if (n < 3)
-        return parse_error(name_, "face " + std::to_string(i) + " has " + std::to_string(n) + " corners (a face needs 3 or more)");
+        return parse_error(name_, "face " + std::to_string(i) + " has " + std::to_string(n) +
+                                      " corners (a face needs 3 or more)");
       uint32_t first = 0, prev = 0;
       // Lists are read a window at a time: a huge claimed length cannot
       // make the window grow beyond what the file holds.
@@ -707,13 +789,17 @@ Status PlyReader::read_face(const PlyElement& e, size_t list_prop, uint64_t i, u
         for (int64_t m = 0; m < here; ++m, q += is, ++j) {
           const int64_t v = load_int<kSwap>(q, item);
           if (item_signed && v < 0)
-            return parse_error(name_, "face " + std::to_string(i) + ": negative vertex index " + std::to_string(v));
+            return parse_error(name_, "face " + std::to_string(i) + ": negative vertex index " +
+                                          std::to_string(v));
           if (uint64_t(v) >= vertex_count)
-            return parse_error(name_, "face " + std::to_string(i) + " references vertex " + std::to_string(v) +
-                                          " but the file has " + plural(vertex_count, "vertices"));
+            return parse_error(name_, "face " + std::to_string(i) + " references vertex " +
+                                          std::to_string(v) + " but the file has " +
+                                          plural(vertex_count, "vertices"));
           const uint32_t cur = uint32_t(v);
-          if (j == 0) first = cur;
-          else if (j >= 2) out.insert(out.end(), {first, prev, cur});
+          if (j == 0)
+            first = cur;
+          else if (j >= 2)
+            out.insert(out.end(), {first, prev, cur});
           prev = cur;
         }
         r_.consume(size_t(here) * is);
@@ -756,8 +842,9 @@ Status PlyReader::skip_binary(const PlyElement& e) {
   if (fixed) {
     if (!r_.skip(e.count * stride))
       return truncated_error(name_, r_,
-                             "truncated: expected " + std::to_string(e.count * stride) + " bytes of " + e.name +
-                                 " data, file ends after " + std::to_string(r_.offset() - start));
+                             "truncated: expected " + std::to_string(e.count * stride) +
+                                 " bytes of " + e.name + " data, file ends after " +
+                                 std::to_string(r_.offset() - start));
     return Status::success();
   }
   for (uint64_t i = 0; i < e.count; ++i) {
@@ -770,7 +857,8 @@ Status PlyReader::skip_binary(const PlyElement& e) {
       if (r_.available() < cs && !r_.fill(cs)) return binary_end(e, i, start);
       const int64_t n = load_int<kSwap>(r_.data(), p.count_type);
       r_.consume(cs);
-      if (n < 0) return parse_error(name_, e.name + " " + std::to_string(i) + ": negative list length");
+      if (n < 0)
+        return parse_error(name_, e.name + " " + std::to_string(i) + ": negative list length");
       if (!r_.skip(uint64_t(n) * type_size(p.type))) return binary_end(e, i, start);
     }
   }
@@ -789,9 +877,12 @@ Status read_ply(ByteSource* source, const std::string& name, Mesh* mesh) {
   }
   if (!vertex) return parse_error(name, "header has no vertex element");
   for (const PlyElement& e : reader.elements()) {
-    if (&e == vertex) s = reader.read_vertices(e, mesh);
-    else if (&e == face) s = reader.read_faces(e, vertex->count, mesh);
-    else s = reader.skip_element(e);
+    if (&e == vertex)
+      s = reader.read_vertices(e, mesh);
+    else if (&e == face)
+      s = reader.read_faces(e, vertex->count, mesh);
+    else
+      s = reader.skip_element(e);
     if (!s.ok()) return s;
   }
   return Status::success();

@@ -14,7 +14,17 @@
 
 namespace qc::io {
 
-enum class PlyType : uint8_t { kInvalid, kInt8, kUint8, kInt16, kUint16, kInt32, kUint32, kFloat32, kFloat64 };
+enum class PlyType : uint8_t {
+  kInvalid,
+  kInt8,
+  kUint8,
+  kInt16,
+  kUint16,
+  kInt32,
+  kUint32,
+  kFloat32,
+  kFloat64
+};
 enum class PlyEncoding { kAscii, kBinaryLittle, kBinaryBig };
 
 struct PlyProperty {
@@ -52,13 +62,15 @@ class PlyReader {
   // in the source (the faces before `first` already read): fan-triangulated
   // and appended to `out`, with the same checks and messages (face numbers
   // are the file's) as read_faces.
-  Status read_faces_range(const PlyElement& e, uint64_t vertex_count, uint64_t first, uint64_t count,
-                          std::vector<uint32_t>* out);
+  Status read_faces_range(const PlyElement& e, uint64_t vertex_count, uint64_t first,
+                          uint64_t count, std::vector<uint32_t>* out);
   Status skip_element(const PlyElement& e);
 
  private:
   Status error_at(std::string_view what) const {
-    if (encoding_ == PlyEncoding::kAscii) return parse_error(name_, "line " + std::to_string(tokens_.line()) + ": " + std::string(what));
+    if (encoding_ == PlyEncoding::kAscii)
+      return parse_error(name_,
+                         "line " + std::to_string(tokens_.line()) + ": " + std::string(what));
     return parse_error(name_, what);
   }
   Status ascii_end(const PlyElement& e, uint64_t i) const;
@@ -72,13 +84,13 @@ class PlyReader {
   template <bool kSwap>
   Status read_vertices_binary(const PlyElement& e, const std::vector<int>& targets, Mesh* mesh);
   template <bool kSwap>
-  Status read_faces_binary(const PlyElement& e, size_t list_prop, uint64_t vertex_count, uint64_t first,
-                           uint64_t end, std::vector<uint32_t>* out);
-  Status read_faces_ascii(const PlyElement& e, size_t list_prop, uint64_t vertex_count, uint64_t first,
-                          uint64_t end, std::vector<uint32_t>* out);
+  Status read_faces_binary(const PlyElement& e, size_t list_prop, uint64_t vertex_count,
+                           uint64_t first, uint64_t end, std::vector<uint32_t>* out);
+  Status read_faces_ascii(const PlyElement& e, size_t list_prop, uint64_t vertex_count,
+                          uint64_t first, uint64_t end, std::vector<uint32_t>* out);
   template <bool kSwap>
-  Status read_face(const PlyElement& e, size_t list_prop, uint64_t i, uint64_t vertex_count, uint64_t start,
-                   std::vector<uint32_t>* out);
+  Status read_face(const PlyElement& e, size_t list_prop, uint64_t i, uint64_t vertex_count,
+                   uint64_t start, std::vector<uint32_t>* out);
   template <bool kSwap>
   Status skip_binary(const PlyElement& e);
 

@@ -19,7 +19,9 @@ namespace qc::io {
 inline constexpr size_t kMaxTokenBytes = size_t(1) << 16;
 inline constexpr size_t kMaxLineBytes = size_t(16) << 20;
 
-inline bool is_space(uint8_t c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\v' || c == '\f'; }
+inline bool is_space(uint8_t c) {
+  return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\v' || c == '\f';
+}
 
 inline bool iequals(std::string_view a, std::string_view b) {
   if (a.size() != b.size()) return false;

@@ -18,7 +18,8 @@ namespace {
 thread_local std::string g_last_embree_error;
 
 void on_embree_error(void*, RTCError code, const char* message) {
-  g_last_embree_error = "Embree error " + std::to_string(int(code)) + ": " + (message ? message : "");
+  g_last_embree_error =
+      "Embree error " + std::to_string(int(code)) + ": " + (message ? message : "");
 }
 }  // namespace
 
@@ -40,8 +41,9 @@ class EmbreeDevice {
     g_last_embree_error.clear();
     d->handle = rtcNewDevice("verbose=0");
     if (!d->handle) {
-      *error = "cannot create an Embree device: " +
-               (g_last_embree_error.empty() ? std::string("rtcNewDevice failed") : g_last_embree_error);
+      *error =
+          "cannot create an Embree device: " +
+          (g_last_embree_error.empty() ? std::string("rtcNewDevice failed") : g_last_embree_error);
       return nullptr;
     }
     rtcSetDeviceErrorFunction(d->handle, on_embree_error, nullptr);
@@ -54,8 +56,8 @@ class EmbreeDevice {
 
 struct EmbreeScene::Impl {
   RTCScene scene = nullptr;
-  const float* positions = nullptr;    // Embree's vertex buffer: x y z per vertex
-  const uint32_t* indices = nullptr;   // Embree's index buffer: 3 per scene primitive
+  const float* positions = nullptr;   // Embree's vertex buffer: x y z per vertex
+  const uint32_t* indices = nullptr;  // Embree's index buffer: 3 per scene primitive
   ~Impl() {
     if (scene) rtcReleaseScene(scene);
   }
@@ -108,9 +110,9 @@ Status EmbreeScene::build(const MeshView& mesh, std::unique_ptr<EmbreeScene>* ou
   RTCDevice device = s->device_->handle;
   g_last_embree_error.clear();
   auto embree_failed = [&](const char* what) {
-    return Status::error(StatusCode::kBackendError,
-                         std::string(what) + ": " +
-                             (g_last_embree_error.empty() ? "failed" : g_last_embree_error));
+    return Status::error(
+        StatusCode::kBackendError,
+        std::string(what) + ": " + (g_last_embree_error.empty() ? "failed" : g_last_embree_error));
   };
   s->impl_->scene = rtcNewScene(device);
   if (!s->impl_->scene) return embree_failed("rtcNewScene");
@@ -127,9 +129,8 @@ Status EmbreeScene::build(const MeshView& mesh, std::unique_ptr<EmbreeScene>* ou
   auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0,
                                                          RTC_FORMAT_FLOAT3, 3 * sizeof(float),
                                                          std::max<size_t>(mesh.vertex_count, 1)));
-  auto* ib = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0,
-                                                            RTC_FORMAT_UINT3, 3 * sizeof(uint32_t),
-                                                            s->original_.size()));
+  auto* ib = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(
+      geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), s->original_.size()));
   if (!vb || !ib) {
     rtcReleaseGeometry(geom);
     return embree_failed("rtcSetNewGeometryBuffer");
@@ -166,7 +167,9 @@ namespace {
 // degenerate triangle, so no division is by zero.
 void closest_on_triangle(const double p[3], const double a[3], const double b[3], const double c[3],
                          double q[3]) {
-  auto dot = [](const double* x, const double* y) { return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]; };
+  auto dot = [](const double* x, const double* y) {
+    return x[0] * y[0] + x[1] * y[1] + x[2] * y[2];
+  };
   double ab[3], ac[3], ap[3];
   for (int k = 0; k < 3; ++k) {
     ab[k] = b[k] - a[k];
@@ -254,13 +257,15 @@ bool closest_point_callback(RTCPointQueryFunctionArguments* args) {
 
 bool EmbreeScene::closest_point(const float p[3], float bound, Closest* out) const {
   if (original_.empty()) return false;
-  QueryState st{impl_.get(), {p[0], p[1], p[2]}, std::numeric_limits<double>::infinity(), {0, 0, 0}, 0};
+  QueryState st{
+      impl_.get(), {p[0], p[1], p[2]}, std::numeric_limits<double>::infinity(), {0, 0, 0}, 0};
   // The bound is widened so that rounding cannot exclude the winner: 1e-4
   // relative for Embree's float sphere-box tests, and slack_ (above float
   // rounding of a coordinate) since a bound measured to a float-rounded
   // closest point may undercut the true distance by that much. If it still
   // finds nothing, search unbounded.
-  float radius = std::isfinite(bound) ? bound * 1.0001f + slack_ : std::numeric_limits<float>::infinity();
+  float radius =
+      std::isfinite(bound) ? bound * 1.0001f + slack_ : std::numeric_limits<float>::infinity();
   for (int attempt = 0; attempt < 2; ++attempt) {
     RTCPointQuery query;
     query.x = p[0];

@@ -42,10 +42,10 @@ class EmbreeScene {
   bool closest_point(const float p[3], float bound, Closest* out) const;
 
   struct Hit {
-    float t = 0.0f;                // ray parameter of the hit (dir need not be unit length)
-    uint32_t triangle = 0;         // index of the triangle in the input mesh
-    float u = 0.0f, v = 0.0f;      // barycentrics of corners 1 and 2 (corner 0 has 1-u-v)
-    float normal[3] = {0, 0, 0};   // geometric normal, unnormalised, corner order (0,1,2) CCW
+    float t = 0.0f;               // ray parameter of the hit (dir need not be unit length)
+    uint32_t triangle = 0;        // index of the triangle in the input mesh
+    float u = 0.0f, v = 0.0f;     // barycentrics of corners 1 and 2 (corner 0 has 1-u-v)
+    float normal[3] = {0, 0, 0};  // geometric normal, unnormalised, corner order (0,1,2) CCW
   };
   // The first hit of the ray org + t dir, t in [0, inf). False on a miss.
   bool intersect(const float org[3], const float dir[3], Hit* out) const;

@@ -5,8 +5,6 @@
 // its own partial sums, which are reduced in chunk order. Sample positions
 // come from a hash of (seed, direction, item, sample), so the report is
 // bit-identical on any number of threads.
-#include "measure/sample_plan.h"
-
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -18,13 +16,16 @@
 
 #include "core/radix_sort.h"
 #include "measure/embree_scene.h"
+#include "measure/sample_plan.h"
 
 namespace qc {
 
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+double since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
 
 constexpr double kEdgeShare = 0.2;  // of the non-vertex samples; the rest go on faces
 // Per direction: the face distances are kept for the percentiles (4 bytes
@@ -44,7 +45,8 @@ uint64_t splitmix64(uint64_t x) {
 
 // Two uniforms in [0, 1) for sample k of item `item` in stream `stream`.
 void uniforms(uint64_t seed, uint64_t stream, uint64_t item, uint64_t k, double* u1, double* u2) {
-  const uint64_t h = splitmix64(splitmix64(splitmix64(seed ^ (stream * 0xD1B54A32D192ED03ull)) + item) + k);
+  const uint64_t h =
+      splitmix64(splitmix64(splitmix64(seed ^ (stream * 0xD1B54A32D192ED03ull)) + item) + k);
   *u1 = double(h >> 32) * 0x1p-32;
   *u2 = double(h & 0xFFFFFFFFull) * 0x1p-32;
 }
@@ -72,7 +74,8 @@ std::vector<uint64_t> stratified_offsets(const std::vector<double>& weights, uin
   double running = 0.0;
   for (size_t i = 0; i < weights.size(); ++i) {
     running += weights[i];
-    offset[i + 1] = total > 0 ? std::min<uint64_t>(n, uint64_t(std::floor(double(n) * (running / total)))) : 0;
+    offset[i + 1] =
+        total > 0 ? std::min<uint64_t>(n, uint64_t(std::floor(double(n) * (running / total)))) : 0;
     offset[i + 1] = std::max(offset[i + 1], offset[i]);
   }
   if (total > 0) offset.back() = n;
@@ -129,7 +132,8 @@ Status plan_samples(const MeshView& m, uint64_t n, uint32_t vertex_stride, Sampl
   }
   plan->edge_offset = stratified_offsets(w, n_edge);
   w.resize(m.triangle_count);
-  for (size_t t = 0; t < m.triangle_count; ++t) w[t] = triangle_area(m.positions, m.indices + 3 * t);
+  for (size_t t = 0; t < m.triangle_count; ++t)
+    w[t] = triangle_area(m.positions, m.indices + 3 * t);
   plan->face_offset = stratified_offsets(w, n - n_edge);
   return Status::success();
 }
@@ -149,7 +153,7 @@ struct Partial {
 
 struct Task {
   int direction;
-  int kind;           // 0 vertices, 1 edge samples, 2 face samples
+  int kind;             // 0 vertices, 1 edge samples, 2 face samples
   uint64_t begin, end;  // entries of plan->vertices, or global sample indices
 };
 
@@ -218,7 +222,8 @@ void run_task(const Task& task, uint64_t seed, std::vector<Direction>& dirs, Par
       while (offset[f + 1] <= i) ++f;
       const uint64_t k = i - offset[f];
       const uint32_t* tri = m.indices + 3 * f;
-      const float *a = P + 3 * size_t(tri[0]), *b = P + 3 * size_t(tri[1]), *c = P + 3 * size_t(tri[2]);
+      const float *a = P + 3 * size_t(tri[0]), *b = P + 3 * size_t(tri[1]),
+                  *c = P + 3 * size_t(tri[2]);
       double u1, u2;
       uniforms(seed, 2 * d.stream + 1, f, k, &u1, &u2);
       // Uniform by area: (1 - sqrt u1, sqrt u1 (1 - u2), sqrt u1 u2).
@@ -274,15 +279,16 @@ void bounding_diagonal(const MeshView& m, double* diag) {
 void error_color(double t, float rgb[3]) {
   // Viridis at nine evenly spaced stops (matplotlib's table), linearly
   // interpolated.
-  static const float kStops[9][3] = {
-      {0x44, 0x01, 0x54}, {0x47, 0x2d, 0x7b}, {0x3b, 0x52, 0x8b}, {0x2c, 0x72, 0x8e}, {0x21, 0x91, 0x8c},
-      {0x28, 0xae, 0x80}, {0x5e, 0xc9, 0x62}, {0xad, 0xdc, 0x30}, {0xfd, 0xe7, 0x25}};
+  static const float kStops[9][3] = {{0x44, 0x01, 0x54}, {0x47, 0x2d, 0x7b}, {0x3b, 0x52, 0x8b},
+                                     {0x2c, 0x72, 0x8e}, {0x21, 0x91, 0x8c}, {0x28, 0xae, 0x80},
+                                     {0x5e, 0xc9, 0x62}, {0xad, 0xdc, 0x30}, {0xfd, 0xe7, 0x25}};
   if (!(t > 0.0)) t = 0.0;  // NaN too
   if (t > 1.0) t = 1.0;
   const double x = t * 8.0;
   const int i = std::min(7, int(x));
   const double f = x - i;
-  for (int k = 0; k < 3; ++k) rgb[k] = float((kStops[i][k] * (1.0 - f) + kStops[i + 1][k] * f) / 255.0);
+  for (int k = 0; k < 3; ++k)
+    rgb[k] = float((kStops[i][k] * (1.0 - f) + kStops[i + 1][k] * f) / 255.0);
 }
 
 Status measure_distance(const MeshView& a, const MeshView& b, const MeasureOptions& options,
@@ -291,8 +297,10 @@ Status measure_distance(const MeshView& a, const MeshView& b, const MeasureOptio
   if (!report) return Status::error(StatusCode::kInvalidArgument, "measure: report is null");
   // Each scene is built once and queried by every thread.
   std::unique_ptr<EmbreeScene> scene_a, scene_b;
-  if (Status s = EmbreeScene::build(a, &scene_a); !s.ok()) return Status::error(s.code, "A: " + s.message);
-  if (Status s = EmbreeScene::build(b, &scene_b); !s.ok()) return Status::error(s.code, "B: " + s.message);
+  if (Status s = EmbreeScene::build(a, &scene_a); !s.ok())
+    return Status::error(s.code, "A: " + s.message);
+  if (Status s = EmbreeScene::build(b, &scene_b); !s.ok())
+    return Status::error(s.code, "B: " + s.message);
   const double scene_s = since(t0);
   Status s = detail::measure_with_scenes(a, *scene_a, b, *scene_b, options, report);
   report->scene_seconds = scene_s;
@@ -311,9 +319,10 @@ struct detail::SamplePlanCache::Data {
 detail::SamplePlanCache::SamplePlanCache() = default;
 detail::SamplePlanCache::~SamplePlanCache() = default;
 
-Status detail::measure_with_scenes(const MeshView& a, const EmbreeScene& scene_a_ref, const MeshView& b,
-                                   const EmbreeScene& scene_b_ref, const MeasureOptions& options,
-                                   MeasureReport* report, SamplePlanCache* cache_a) {
+Status detail::measure_with_scenes(const MeshView& a, const EmbreeScene& scene_a_ref,
+                                   const MeshView& b, const EmbreeScene& scene_b_ref,
+                                   const MeasureOptions& options, MeasureReport* report,
+                                   SamplePlanCache* cache_a) {
   const auto t0 = Clock::now();
   if (!report) return Status::error(StatusCode::kInvalidArgument, "measure: report is null");
   *report = MeasureReport{};
@@ -331,7 +340,8 @@ Status detail::measure_with_scenes(const MeshView& a, const EmbreeScene& scene_a
     return Status::error(StatusCode::kInvalidArgument, "B: mesh has no triangles with area");
 
   const auto t1 = Clock::now();
-  const double n_real = options.samples_per_face * double(std::max(a.triangle_count, b.triangle_count));
+  const double n_real =
+      options.samples_per_face * double(std::max(a.triangle_count, b.triangle_count));
   if (n_real > double(kMaxSamples))
     return Status::error(StatusCode::kInvalidArgument,
                          "measure: " + std::to_string(uint64_t(n_real)) +
@@ -343,8 +353,9 @@ Status detail::measure_with_scenes(const MeshView& a, const EmbreeScene& scene_a
   SamplePlan* plan_a_ptr = &own_plan_a;
   if (cache_a) {
     auto& d = cache_a->data;
-    if (!d || d->positions != a.positions || d->indices != a.indices || d->vertex_count != a.vertex_count ||
-        d->triangle_count != a.triangle_count || d->n != n || d->stride != options.vertex_stride) {
+    if (!d || d->positions != a.positions || d->indices != a.indices ||
+        d->vertex_count != a.vertex_count || d->triangle_count != a.triangle_count || d->n != n ||
+        d->stride != options.vertex_stride) {
       d = std::make_unique<SamplePlanCache::Data>();
       if (Status s = plan_samples(a, n, options.vertex_stride, &d->plan); !s.ok()) {
         d.reset();
@@ -362,15 +373,18 @@ Status detail::measure_with_scenes(const MeshView& a, const EmbreeScene& scene_a
     return Status::error(s.code, "A: " + s.message);
   }
   const SamplePlan& plan_a = *plan_a_ptr;
-  if (Status s = plan_samples(b, n, options.vertex_stride, &plan_b); !s.ok()) return Status::error(s.code, "B: " + s.message);
+  if (Status s = plan_samples(b, n, options.vertex_stride, &plan_b); !s.ok())
+    return Status::error(s.code, "B: " + s.message);
 
   // Face distances of both directions in one array, so the pooled
   // percentiles need no copy.
   const uint64_t fa = plan_a.face_samples(), fb = plan_b.face_samples();
   std::vector<float> face_dist(fa + fb);
   std::vector<Direction> dirs(2);
-  dirs[0] = Direction{&plan_a, scene_b, 0, std::vector<float>(plan_a.vertices.size()), face_dist.data()};
-  dirs[1] = Direction{&plan_b, scene_a, 1, std::vector<float>(plan_b.vertices.size()), face_dist.data() + fa};
+  dirs[0] =
+      Direction{&plan_a, scene_b, 0, std::vector<float>(plan_a.vertices.size()), face_dist.data()};
+  dirs[1] = Direction{&plan_b, scene_a, 1, std::vector<float>(plan_b.vertices.size()),
+                      face_dist.data() + fa};
 
   std::vector<Task> tasks;
   for (int d = 0; d < 2; ++d) {
@@ -383,11 +397,13 @@ Status detail::measure_with_scenes(const MeshView& a, const EmbreeScene& scene_a
       tasks.push_back({d, 2, i, std::min(p.face_samples(), i + kSampleChunk)});
   }
   std::vector<Partial> partial(tasks.size());
-  unsigned threads = options.threads ? options.threads : std::max(1u, std::thread::hardware_concurrency());
+  unsigned threads =
+      options.threads ? options.threads : std::max(1u, std::thread::hardware_concurrency());
   threads = unsigned(std::min<size_t>(threads, tasks.size()));
   std::atomic<size_t> next{0};
   auto worker = [&] {
-    for (size_t i; (i = next.fetch_add(1)) < tasks.size();) run_task(tasks[i], options.seed, dirs, &partial[i]);
+    for (size_t i; (i = next.fetch_add(1)) < tasks.size();)
+      run_task(tasks[i], options.seed, dirs, &partial[i]);
   };
   std::vector<std::thread> pool;
   for (unsigned i = 1; i < threads; ++i) pool.emplace_back(worker);
@@ -429,7 +445,8 @@ Status detail::measure_with_scenes(const MeshView& a, const EmbreeScene& scene_a
       const float* dist = dirs[size_t(d)].face_dist;
       ElementDistances& e = report->elements[d];
       e.vertex.assign(p.mesh.vertex_count, std::numeric_limits<float>::quiet_NaN());
-      for (size_t i = 0; i < p.vertices.size(); ++i) e.vertex[p.vertices[i]] = dirs[size_t(d)].vertex_dist[i];
+      for (size_t i = 0; i < p.vertices.size(); ++i)
+        e.vertex[p.vertices[i]] = dirs[size_t(d)].vertex_dist[i];
       e.face_max.assign(p.mesh.triangle_count, 0.0f);
       e.face_sum.assign(p.mesh.triangle_count, 0.0f);
       for (size_t f = 0; f < p.mesh.triangle_count; ++f)

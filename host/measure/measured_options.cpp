@@ -22,9 +22,11 @@ class EmbreeCandidateMeasure final : public CandidateMeasure {
     *measured = false;
     *report = MeasureReport{};
     std::unique_ptr<EmbreeScene> scene;
-    if (candidate.triangle_count == 0 || !EmbreeScene::build(candidate, &scene).ok() || scene->scene_triangles() == 0)
+    if (candidate.triangle_count == 0 || !EmbreeScene::build(candidate, &scene).ok() ||
+        scene->scene_triangles() == 0)
       return Status::success();
-    if (Status s = detail::measure_with_scenes(input_, *input_scene_, candidate, *scene, options, report, &plan_);
+    if (Status s = detail::measure_with_scenes(input_, *input_scene_, candidate, *scene, options,
+                                               report, &plan_);
         !s.ok())
       return s;
     *measured = true;

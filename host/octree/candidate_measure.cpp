@@ -12,10 +12,11 @@ CandidateMeasureFactory candidate_measure_factory() { return g_factory; }
 void install_candidate_measure_factory(CandidateMeasureFactory factory) { g_factory = factory; }
 
 Status measurement_unavailable(const char* option) {
-  return Status::error(StatusCode::kUnsupported,
-                       std::string(option) +
-                           " measures its candidates, and this program links no measurement library "
-                           "(link quadcell_measure, which needs Embree)");
+  return Status::error(
+      StatusCode::kUnsupported,
+      std::string(option) +
+          " measures its candidates, and this program links no measurement library "
+          "(link quadcell_measure, which needs Embree)");
 }
 
 }  // namespace qc

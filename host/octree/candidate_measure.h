@@ -19,13 +19,14 @@ class CandidateMeasure {
   // gives them (with options.element_distances, elements[0] on the input and
   // elements[1] on the candidate). *measured is false, and the report left
   // empty, when the candidate has no triangle that adds surface.
-  virtual Status measure(const MeshView& candidate, const MeasureOptions& options, MeasureReport* report,
-                         bool* measured) = 0;
+  virtual Status measure(const MeshView& candidate, const MeasureOptions& options,
+                         MeasureReport* report, bool* measured) = 0;
 };
 
 // Builds the measure of `input`, which must outlive it; null with *status
 // on failure.
-using CandidateMeasureFactory = std::unique_ptr<CandidateMeasure> (*)(const MeshView& input, Status* status);
+using CandidateMeasureFactory = std::unique_ptr<CandidateMeasure> (*)(const MeshView& input,
+                                                                      Status* status);
 
 // The installed factory; null when no measurement library is linked in.
 CandidateMeasureFactory candidate_measure_factory();

@@ -84,8 +84,9 @@ size_t Octree::memory_bytes() const {
 
 namespace {
 
-Status build_octree_exact(Clusterer& clusterer, ComputeBackend& backend, const SimplifyOptions& options,
-                          uint32_t depth, Octree* tree, StageTimes* times, float base) {
+Status build_octree_exact(Clusterer& clusterer, ComputeBackend& backend,
+                          const SimplifyOptions& options, uint32_t depth, Octree* tree,
+                          StageTimes* times, float base) {
   // The finest level: the ordinary stages at base x 2^depth cells per axis.
   // This is the only pass over the triangles.
   ClusterRun leaf;
@@ -128,14 +129,15 @@ Status build_octree_exact(Clusterer& clusterer, ComputeBackend& backend, const S
       child.parent[i] = uint32_t(level_cells.keys.size() - 1);
       add_quadric(level_cells.quadrics.back(), child_quadrics[i]);
     }
-    peak_cells = std::max<uint64_t>(peak_cells, child_quadrics.size() + level_cells.quadrics.size());
+    peak_cells =
+        std::max<uint64_t>(peak_cells, child_quadrics.size() + level_cells.quadrics.size());
     for (uint32_t& c : level_cells.vertex_cell)
       if (c != QC_NO_CELL) c = child.parent[c];
     backend.cells_changed(level_cells);
     // Each level is solved by the backend like any grid: same quadrics,
     // same solve, so level L is exactly the uniform grid of base x 2^L cells.
-    const GridSpec g = make_grid(clusterer.bounds(), parent.resolution, clusterer.mesh().vertex_count,
-                                 options.weight);
+    const GridSpec g = make_grid(clusterer.bounds(), parent.resolution,
+                                 clusterer.mesh().vertex_count, options.weight);
     if (Status s = backend.solve_representatives(clusterer.vertices(), g, options.representative,
                                                  &level_cells);
         !s.ok())
@@ -187,15 +189,17 @@ Status build_octree_probabilistic(Clusterer& clusterer, ComputeBackend& backend,
                                   StageTimes* times, float base) {
   const uint32_t writes = options.octree_writes;
   if (writes < 1 || writes > depth)
-    return Status::error(StatusCode::kInvalidArgument,
-                         "octree writes per vertex must be in 1.." + std::to_string(depth) + " (the depth)");
+    return Status::error(StatusCode::kInvalidArgument, "octree writes per vertex must be in 1.." +
+                                                           std::to_string(depth) + " (the depth)");
   const uint64_t capacity = options.octree_capacity;
   if (capacity != 0 && ((capacity & (capacity - 1)) != 0 || capacity > (uint64_t(1) << 32)))
-    return Status::error(StatusCode::kInvalidArgument,
-                         "octree capacity must be a power of two up to 2^32 slots, not " + std::to_string(capacity));
+    return Status::error(
+        StatusCode::kInvalidArgument,
+        "octree capacity must be a power of two up to 2^32 slots, not " + std::to_string(capacity));
   const auto t_start = std::chrono::steady_clock::now();
   ClusterRun leaf;
-  if (Status s = clusterer.run(std::ldexp(base, int(depth)), Need::kCells, &leaf); !s.ok()) return s;
+  if (Status s = clusterer.run(std::ldexp(base, int(depth)), Need::kCells, &leaf); !s.ok())
+    return s;
   *tree = Octree{};
   tree->depth = depth;
   tree->base = base;
@@ -213,7 +217,8 @@ Status build_octree_probabilistic(Clusterer& clusterer, ComputeBackend& backend,
   // (L - 1 - start(v)) mod depth, which must be < writes. One sweep per
   // level, climbing vertex -> cell as the exact build does.
   std::vector<uint8_t> start(nv);
-  for (size_t v = 0; v < nv; ++v) start[v] = uint8_t(probabilistic_level(uint32_t(v), 0, depth) - 1);
+  for (size_t v = 0; v < nv; ++v)
+    start[v] = uint8_t(probabilistic_level(uint32_t(v), 0, depth) - 1);
   std::vector<std::vector<uint8_t>> written(depth + 1);
   std::vector<uint32_t> vc(vertex_leaf);
   uint64_t written_cells = 0;
@@ -234,7 +239,8 @@ Status build_octree_probabilistic(Clusterer& clusterer, ComputeBackend& backend,
     used.reserve(written_cells);
     for (uint32_t lev = 1; lev <= depth; ++lev)
       for (size_t c = 0; c < written[lev].size(); ++c)
-        if (written[lev][c]) used.push_back(probabilistic_slot(lev, tree->levels[lev].keys[c], slots));
+        if (written[lev][c])
+          used.push_back(probabilistic_slot(lev, tree->levels[lev].keys[c], slots));
     std::sort(used.begin(), used.end());
     uint64_t collided = 0;
     for (size_t i = 0; i < used.size();) {
@@ -300,13 +306,17 @@ Status build_octree_probabilistic(Clusterer& clusterer, ComputeBackend& backend,
     } else {
       for (size_t c = 0; c < n; ++c)
         if (written[size_t(lev)][c])
-          lc.quadrics[c] = table.cells.quadrics[probabilistic_slot(uint32_t(lev), l.keys[c], slots)];
+          lc.quadrics[c] =
+              table.cells.quadrics[probabilistic_slot(uint32_t(lev), l.keys[c], slots)];
     }
     backend.cells_changed(lc);
-    GridSpec g = make_grid(clusterer.bounds(), l.resolution, clusterer.mesh().vertex_count, options.weight);
+    GridSpec g =
+        make_grid(clusterer.bounds(), l.resolution, clusterer.mesh().vertex_count, options.weight);
     g.quadric_shift = table.grid.quadric_shift;
     g.params.quadric_factor = table.grid.params.quadric_factor;
-    if (Status s = backend.solve_representatives(clusterer.vertices(), g, options.representative, &lc); !s.ok())
+    if (Status s =
+            backend.solve_representatives(clusterer.vertices(), g, options.representative, &lc);
+        !s.ok())
       return s;
     l.representatives = lc.representatives;
     l.errors = lc.errors;
@@ -331,10 +341,12 @@ Status build_octree_probabilistic(Clusterer& clusterer, ComputeBackend& backend,
   tree->info.slots = slots;
   tree->info.written_cells = written_cells;
   tree->info.unsampled_cells = unsampled;
-  tree->info.build_bytes = slots * (sizeof(QcCellQuadric) + sizeof(uint64_t)) + peak_cells * sizeof(QcCellQuadric);
+  tree->info.build_bytes =
+      slots * (sizeof(QcCellQuadric) + sizeof(uint64_t)) + peak_cells * sizeof(QcCellQuadric);
   if (times) {
     *times = clusterer.times();
-    times->solve_representatives += std::chrono::duration<double>(std::chrono::steady_clock::now() - t_solve).count();
+    times->solve_representatives +=
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t_solve).count();
     (void)t_start;
   }
   return Status::success();
@@ -345,8 +357,9 @@ Status build_octree_probabilistic(Clusterer& clusterer, ComputeBackend& backend,
 Status build_octree(Clusterer& clusterer, ComputeBackend& backend, const SimplifyOptions& options,
                     uint32_t depth, Octree* tree, StageTimes* times, float base) {
   if (!(base >= 1.0f) || !(std::ldexp(double(base), int(depth)) <= double(QC_MAX_GRID)))
-    return Status::error(StatusCode::kInvalidArgument,
-                         "octree base resolution must be at least 1 with base x 2^depth at most 2^21");
+    return Status::error(
+        StatusCode::kInvalidArgument,
+        "octree base resolution must be at least 1 with base x 2^depth at most 2^21");
   if (options.octree_build == OctreeBuild::kProbabilistic)
     return build_octree_probabilistic(clusterer, backend, options, depth, tree, times, base);
   return build_octree_exact(clusterer, backend, options, depth, tree, times, base);
@@ -371,7 +384,8 @@ namespace {
 // preference (their quadric error is zero), so a fixed pseudo-random one is
 // as good as any and keeps cuts reproducible on every backend.
 double floor_error(const OctreeLevel& l, size_t c) {
-  const double spread = 1.0 + double(mix64(l.keys[c] ^ (uint64_t(l.resolution) << 40)) >> 11) * 0x1p-53;
+  const double spread =
+      1.0 + double(mix64(l.keys[c] ^ (uint64_t(l.resolution) << 40)) >> 11) * 0x1p-53;
   return kCutErrorFloor / double(l.resolution) * spread;
 }
 
@@ -426,8 +440,9 @@ void level_cut(const Octree& tree, uint32_t level, OctreeCut* cut) {
     cut->chosen[lev].assign(tree.levels[lev].keys.size(), lev == level ? 1 : 0);
 }
 
-void cut_clusters(const Octree& tree, const OctreeCut& cut, CellTable* clusters, uint32_t* levels_used_min,
-                  uint32_t* levels_used_max, std::vector<uint64_t>* cluster_nodes) {
+void cut_clusters(const Octree& tree, const OctreeCut& cut, CellTable* clusters,
+                  uint32_t* levels_used_min, uint32_t* levels_used_max,
+                  std::vector<uint64_t>* cluster_nodes) {
   // owner[c] names the chosen cell covering c as (level, index), top-down.
   const uint32_t depth = tree.depth;
   std::vector<uint8_t> owner_level_prev, owner_level;
@@ -467,7 +482,8 @@ void cut_clusters(const Octree& tree, const OctreeCut& cut, CellTable* clusters,
       const OctreeLevel& l = tree.levels[lev];
       if (cluster_nodes) cluster_nodes->push_back(uint64_t(lev) << 32 | idx);
       clusters->keys.push_back(l.keys[idx] << (3 * (depth - lev)));
-      for (int a = 0; a < 3; ++a) clusters->representatives.push_back(l.representatives[3 * idx + a]);
+      for (int a = 0; a < 3; ++a)
+        clusters->representatives.push_back(l.representatives[3 * idx + a]);
       clusters->errors.push_back(l.errors[idx]);
       lo = std::min<uint32_t>(lo, lev);
       hi = std::max<uint32_t>(hi, lev);
@@ -502,7 +518,8 @@ void level_cells(const Octree& tree, uint32_t level, CellTable* cells) {
     for (uint32_t& c : up) c = tree.levels[lev].parent[c];
   cells->vertex_cell.resize(tree.vertex_leaf.size());
   for (size_t v = 0; v < tree.vertex_leaf.size(); ++v)
-    cells->vertex_cell[v] = tree.vertex_leaf[v] == QC_NO_CELL ? QC_NO_CELL : up[tree.vertex_leaf[v]];
+    cells->vertex_cell[v] =
+        tree.vertex_leaf[v] == QC_NO_CELL ? QC_NO_CELL : up[tree.vertex_leaf[v]];
 }
 
 }  // namespace qc

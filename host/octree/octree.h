@@ -23,31 +23,31 @@
 namespace qc {
 
 struct OctreeLevel {
-  float resolution = 1;              // base x 2^level cells per axis
-  std::vector<uint64_t> keys;        // ascending
-  std::vector<uint32_t> parent;      // per cell: index of its parent in the level above (coarser)
+  float resolution = 1;                // base x 2^level cells per axis
+  std::vector<uint64_t> keys;          // ascending
+  std::vector<uint32_t> parent;        // per cell: index of its parent in the level above (coarser)
   std::vector<float> representatives;  // x y z per cell, model units
-  std::vector<double> errors;        // per cell, normalised units (longest extent = 1)
-  std::vector<float> centres;        // x y z per cell, model units (for view-dependent cuts)
+  std::vector<double> errors;          // per cell, normalised units (longest extent = 1)
+  std::vector<float> centres;          // x y z per cell, model units (for view-dependent cuts)
 };
 
 // What a build did, for SimplifyStats (see the octree_* fields there).
 struct OctreeBuildInfo {
   bool probabilistic = false;
-  uint32_t writes = 0;          // levels each vertex wrote (probabilistic)
-  uint64_t slots = 0;           // hash slots (probabilistic)
-  uint64_t written_cells = 0;   // (level, cell) pairs some vertex wrote
-  uint64_t collided_cells = 0;  // written cells sharing their slot with another written cell
-  uint64_t unsampled_cells = 0; // cells of levels 1..depth no vertex wrote
-  uint64_t build_bytes = 0;     // largest transient quadric storage during the build
+  uint32_t writes = 0;           // levels each vertex wrote (probabilistic)
+  uint64_t slots = 0;            // hash slots (probabilistic)
+  uint64_t written_cells = 0;    // (level, cell) pairs some vertex wrote
+  uint64_t collided_cells = 0;   // written cells sharing their slot with another written cell
+  uint64_t unsampled_cells = 0;  // cells of levels 1..depth no vertex wrote
+  uint64_t build_bytes = 0;      // largest transient quadric storage during the build
 };
 
 struct Octree {
-  uint32_t depth = 0;                // finest level
-  float base = 1;                    // level 0's resolution: level L has base x 2^L cells per axis
-  uint32_t uniform_level = 0;        // the level equal to the uniform grid of the count target (0: none)
-  std::vector<OctreeLevel> levels;   // index = level, 0 (one root cell) .. depth
-  std::vector<uint32_t> vertex_leaf; // per input vertex: cell at the finest level, or QC_NO_CELL
+  uint32_t depth = 0;          // finest level
+  float base = 1;              // level 0's resolution: level L has base x 2^L cells per axis
+  uint32_t uniform_level = 0;  // the level equal to the uniform grid of the count target (0: none)
+  std::vector<OctreeLevel> levels;    // index = level, 0 (one root cell) .. depth
+  std::vector<uint32_t> vertex_leaf;  // per input vertex: cell at the finest level, or QC_NO_CELL
   GridSpec leaf_grid;
   OctreeBuildInfo info;
   size_t memory_bytes() const;
@@ -73,18 +73,18 @@ void octree_build_stats(const Octree& tree, SimplifyStats* stats);
 
 // Where the threshold is allowed to grow with distance from a focus point.
 struct CutPolicy {
-  double error = 0;         // relative to the bbox diagonal
+  double error = 0;  // relative to the bbox diagonal
   bool has_focus = false;
   float focus[3] = {0, 0, 0};
-  double falloff = 0.25;    // distance (fraction of the diagonal) where the threshold is `error`
+  double falloff = 0.25;  // distance (fraction of the diagonal) where the threshold is `error`
 };
 
 // The cut compares max(error, kCutErrorFloor x cell edge x a per-cell
-// factor in [1, 2)), normalised units. Cells whose quadric error is exactly zero (one vertex, or coplanar
-// triangles: half the cells of levels 6-10 on a marching-tetrahedra blob)
-// would otherwise merge at every positive threshold, so no positive
-// threshold reached the counts between that and the finest level (1M blob:
-// 429k vs 848k). The floor is far below useful thresholds (1e-5 of a cell).
+// factor in [1, 2)), normalised units. Cells whose quadric error is exactly zero (one vertex, or
+// coplanar triangles: half the cells of levels 6-10 on a marching-tetrahedra blob) would otherwise
+// merge at every positive threshold, so no positive threshold reached the counts between that and
+// the finest level (1M blob: 429k vs 848k). The floor is far below useful thresholds (1e-5 of a
+// cell).
 constexpr double kCutErrorFloor = 1e-5;
 
 // A cut as flags: chosen[level][cell]. Exactly one cell is chosen on the
@@ -98,8 +98,9 @@ void threshold_cut(const Octree& tree, const CutPolicy& policy, double diagonal,
 void level_cut(const Octree& tree, uint32_t level, OctreeCut* cut);
 // One cluster per chosen cell, as cut_octree below; cluster_nodes (when
 // given) gets each cluster's cell as level << 32 | index.
-void cut_clusters(const Octree& tree, const OctreeCut& cut, CellTable* clusters, uint32_t* levels_used_min,
-                  uint32_t* levels_used_max, std::vector<uint64_t>* cluster_nodes = nullptr);
+void cut_clusters(const Octree& tree, const OctreeCut& cut, CellTable* clusters,
+                  uint32_t* levels_used_min, uint32_t* levels_used_max,
+                  std::vector<uint64_t>* cluster_nodes = nullptr);
 
 // One cluster per chosen cell, in Morton order of the chosen cells: fills
 // cells.vertex_cell (vertex -> cluster), cells.representatives and

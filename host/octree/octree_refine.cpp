@@ -5,7 +5,6 @@
 #include <limits>
 #include <memory>
 
-
 namespace qc {
 namespace {
 
@@ -28,7 +27,9 @@ struct Score {
 // tie-break. Without one: Pareto, no worse on either and better on one.
 struct Judge {
   double ref_mean = 0, ref_max = 0;
-  double objective(const Score& s) const { return reference_objective(s.mean, s.max, ref_mean, ref_max); }
+  double objective(const Score& s) const {
+    return reference_objective(s.mean, s.max, ref_mean, ref_max);
+  }
   double worst(const Score& s) const { return std::max(s.mean / ref_mean, s.max / ref_max); }
   bool has_reference() const { return ref_mean > 0 && ref_max > 0; }
   bool better(const Score& s, const Score& o) const {
@@ -49,7 +50,8 @@ struct Kept {
 void offer(const Judge& judge, const OctreeCut& cut, const Score& sc, Kept* safe, Kept* lowest) {
   if (!judge.has_reference()) return;
   const double w = judge.worst(sc);
-  if (w < 1.0 - kReferenceMargin && (!safe->any || judge.objective(sc) < judge.objective(safe->score)))
+  if (w < 1.0 - kReferenceMargin &&
+      (!safe->any || judge.objective(sc) < judge.objective(safe->score)))
     *safe = Kept{cut, sc, true};
   if (!lowest->any || w < judge.worst(lowest->score) ||
       (w == judge.worst(lowest->score) && judge.objective(sc) < judge.objective(lowest->score)))
@@ -106,7 +108,8 @@ class Refiner {
     out.indices = cm.indices;
     out.positions.resize(3 * cm.vertex_cells.size());
     for (size_t v = 0; v < cm.vertex_cells.size(); ++v)
-      for (int a = 0; a < 3; ++a) out.positions[3 * v + a] = run_->cells.representatives[3 * cm.vertex_cells[v] + a];
+      for (int a = 0; a < 3; ++a)
+        out.positions[3 * v + a] = run_->cells.representatives[3 * cm.vertex_cells[v] + a];
     const size_t nc = run_->cells.cell_count();
     bad_.assign(nc, 0.0f);
     sum_.assign(nc, 0.0f);
@@ -138,7 +141,8 @@ class Refiner {
     for (size_t v = 0; v < cm.vertex_cells.size(); ++v)
       if (!std::isnan(eb.vertex[v])) add(cm.vertex_cells[v], eb.vertex[v], 0.0f);
     for (size_t t = 0; t < out.triangle_count(); ++t)
-      for (int k = 0; k < 3; ++k) add(cm.vertex_cells[out.indices[3 * t + k]], eb.face_max[t], eb.face_sum[t]);
+      for (int k = 0; k < 3; ++k)
+        add(cm.vertex_cells[out.indices[3 * t + k]], eb.face_max[t], eb.face_sum[t]);
     return Status::success();
   }
 
@@ -161,12 +165,14 @@ class Refiner {
   void split(OctreeCut* cut, uint64_t node) const {
     const uint32_t l = node_level(node), c = node_index(node);
     cut->chosen[l][c] = 0;
-    for (uint32_t k = first_child_[l][c]; k < first_child_[l][c + 1]; ++k) cut->chosen[l + 1][k] = 1;
+    for (uint32_t k = first_child_[l][c]; k < first_child_[l][c + 1]; ++k)
+      cut->chosen[l + 1][k] = 1;
   }
   void merge(OctreeCut* cut, uint64_t node) const {
     const uint32_t l = node_level(node), c = node_index(node);
     cut->chosen[l][c] = 1;
-    for (uint32_t k = first_child_[l][c]; k < first_child_[l][c + 1]; ++k) cut->chosen[l + 1][k] = 0;
+    for (uint32_t k = first_child_[l][c]; k < first_child_[l][c + 1]; ++k)
+      cut->chosen[l + 1][k] = 0;
   }
 
   // Cells whose children are all chosen, cheapest merge first: the larger
@@ -228,8 +234,7 @@ class Refiner {
   // merges (count too high) or splits (too low) a prefix of the ranked
   // candidates, the prefix length found by bisection on the exact count.
   // Cells split this round (keep_split) are not merged back.
-  Status fit(OctreeCut* cut, const NodeErrors& ne, const OctreeCut* keep_split,
-             uint64_t* count) {
+  Status fit(OctreeCut* cut, const NodeErrors& ne, const OctreeCut* keep_split, uint64_t* count) {
     if (Status s = evaluate(*cut, count); !s.ok()) return s;
     auto dist = [&](uint64_t f) { return f > o_.target ? f - o_.target : o_.target - f; };
     for (int pass = 0; pass < 12 && dist(*count) > 0; ++pass) {
@@ -254,7 +259,10 @@ class Refiner {
         if (dist(f) < dist(best_count)) best_count = f, best_cut = trial;
         if (f == o_.target) break;
         const bool past = too_many ? f < o_.target : f > o_.target;
-        if (past) b = m - 1; else a = m;
+        if (past)
+          b = m - 1;
+        else
+          a = m;
       }
       if (best_count == *count) break;  // no progress
       const bool crossed = too_many ? best_count < o_.target : best_count > o_.target;
@@ -288,7 +296,7 @@ class Refiner {
   uint32_t measurements_ = 0, evaluations_ = 0;
   std::vector<float> bad_, sum_;  // per cluster of run_, model units
   std::vector<uint64_t> nodes_;   // per cluster of run_: its cell
-  uint64_t tol_ = 0;  // counts within this of the target meet it
+  uint64_t tol_ = 0;              // counts within this of the target meet it
 
  private:
   Clusterer& cl_;
@@ -312,7 +320,8 @@ double reference_rank(double mean, double max, double ref_mean, double ref_max) 
   const double worst = std::max(mean / ref_mean, max / ref_max);
   // Objectives of results below the reference are under 1.1; minus 10, they
   // all come before any worse ratio (>= 0).
-  return worst < 1.0 - kReferenceMargin ? reference_objective(mean, max, ref_mean, ref_max) - 10.0 : worst;
+  return worst < 1.0 - kReferenceMargin ? reference_objective(mean, max, ref_mean, ref_max) - 10.0
+                                        : worst;
 }
 
 Status refine_octree_cut(Clusterer& clusterer, const Octree& tree, const RefineOptions& options,
@@ -330,8 +339,8 @@ Status refine_octree_cut(Clusterer& clusterer, const Octree& tree, const RefineO
   // budget as well.
   const double n_max = double(std::max<uint64_t>(in.triangle_count, options.target));
   const double spf = std::min(options.samples_per_face, double(options.sample_budget) / n_max);
-  const uint32_t stride =
-      uint32_t(std::max<uint64_t>(1, (in.vertex_count + options.sample_budget - 1) / options.sample_budget));
+  const uint32_t stride = uint32_t(
+      std::max<uint64_t>(1, (in.vertex_count + options.sample_budget - 1) / options.sample_budget));
   info->samples_per_face = spf;
   const uint64_t target = options.target;
   auto dist = [&](uint64_t f) { return f > target ? f - target : target - f; };
@@ -406,9 +415,11 @@ Status refine_octree_cut(Clusterer& clusterer, const Octree& tree, const RefineO
         if (node_level(best_nodes[i]) < tree.depth) order.push_back(i);
       std::sort(order.begin(), order.end(),
                 [&](uint32_t a, uint32_t b) { return key[a] != key[b] ? key[a] > key[b] : a < b; });
-      for (size_t k = std::max<size_t>(1, order.size() / 32); k > 0 && !accepted; k = k > 1 ? std::max<size_t>(1, k / 8) : 0) {
+      for (size_t k = std::max<size_t>(1, order.size() / 32); k > 0 && !accepted;
+           k = k > 1 ? std::max<size_t>(1, k / 8) : 0) {
         OctreeCut cand = best;
-        for (uint32_t l = 0; l <= tree.depth; ++l) split_set.chosen[l].assign(tree.levels[l].keys.size(), 0);
+        for (uint32_t l = 0; l <= tree.depth; ++l)
+          split_set.chosen[l].assign(tree.levels[l].keys.size(), 0);
         for (size_t i = 0; i < std::min(k, order.size()); ++i) {
           const uint64_t n = best_nodes[order[i]];
           r.split(&cand, n);

@@ -5,20 +5,20 @@
 // part whose triangles all collapse (no cell sees any error, the part
 // vanishes), two sheets sharing a cell, a corner cut off. So a count-target
 // cut is improved with the measure itself (Metro-style sampling through
-// octree/candidate_measure.h, which the measurement library provides): each round measures the current output, splits the
-// cells where the largest distances were found, merges the sibling groups
-// whose measured and quadric errors are the smallest to hold the count, and
-// keeps the new cut only when neither the mean nor the max two-sided error
-// got worse and one of them got better. Every candidate's count is exact
-// (the ordinary remap/dedupe stages count it); the input is never re-read.
+// octree/candidate_measure.h, which the measurement library provides): each round measures the
+// current output, splits the cells where the largest distances were found, merges the sibling
+// groups whose measured and quadric errors are the smallest to hold the count, and keeps the new
+// cut only when neither the mean nor the max two-sided error got worse and one of them got better.
+// Every candidate's count is exact (the ordinary remap/dedupe stages count it); the input is never
+// re-read.
 #pragma once
 
 #include <cstdint>
 #include <memory>
 
-#include "pipeline/clusterer.h"
-#include "octree/octree.h"
 #include "octree/candidate_measure.h"
+#include "octree/octree.h"
+#include "pipeline/clusterer.h"
 
 namespace qc {
 
@@ -36,9 +36,9 @@ double reference_objective(double mean, double max, double ref_mean, double ref_
 double reference_rank(double mean, double max, double ref_mean, double ref_max);
 
 struct RefineOptions {
-  uint64_t target = 0;        // output triangles
-  double tolerance = 0.01;    // relative, on the count
-  uint32_t rounds = 8;        // measured rounds (0: only fit the count)
+  uint64_t target = 0;      // output triangles
+  double tolerance = 0.01;  // relative, on the count
+  uint32_t rounds = 8;      // measured rounds (0: only fit the count)
   // Face samples per triangle of the larger mesh for each measurement
   // (`quadcell measure` uses 10; fewer keep the rounds cheap), and the most
   // face samples and vertices per direction (a large input's are thinned).
@@ -55,7 +55,7 @@ struct RefineOptions {
 
 struct RefineInfo {
   uint32_t measurements = 0;
-  uint32_t accepted = 0;       // rounds whose cut was kept
+  uint32_t accepted = 0;                 // rounds whose cut was kept
   double start_mean = 0, start_max = 0;  // relative to the input's diagonal
   double mean = 0, max = 0;
   double samples_per_face = 0;

@@ -36,12 +36,13 @@ Status choose_octree_cut(Clusterer& clusterer, const Octree& tree, const Simplif
   }
   uint64_t target = o.target_triangles;
   if (target == 0)
-    target = std::max<uint64_t>(1, uint64_t(std::llround(o.ratio * double(clusterer.mesh().triangle_count))));
+    target = std::max<uint64_t>(
+        1, uint64_t(std::llround(o.ratio * double(clusterer.mesh().triangle_count))));
   CountSearch cs;
   cs.target = target;
   cs.tolerance = std::min(o.target_tolerance, 0.01);
   cs.max_evaluations = 40;
-  cs.min_n = 1.0;    // threshold 1 x diagonal: everything in the root
+  cs.min_n = 1.0;  // threshold 1 x diagonal: everything in the root
   // The finest cut: a threshold below every coarser cell's compared error
   // (floored, see kCutErrorFloor), with the focus warp's 1/8 and a margin,
   // is the finest level. Past it the count no longer grows, so a target
@@ -52,17 +53,20 @@ Status choose_octree_cut(Clusterer& clusterer, const Octree& tree, const Simplif
     const double floor = kCutErrorFloor / double(tree.levels[lev].resolution);
     for (double e : tree.levels[lev].errors) min_error = std::min(min_error, std::max(e, floor));
   }
-  const double min_relative = diag > 0 && std::isfinite(min_error) ? min_error * extent / diag : 0.0;
+  const double min_relative =
+      diag > 0 && std::isfinite(min_error) ? min_error * extent / diag : 0.0;
   cs.max_n = min_relative > 0 ? std::min(1e12, 16.0 / min_relative) : 1e12;
   // Start where a uniform grid would be: error about a tenth of a cell.
   const double area = extent > 0 ? b.area_sum_model / (extent * extent) : 0.0;
   const double grid_guess = std::sqrt(double(target) / (2.0 * std::max(area, 1e-12)));
-  if (Status s = search_count(grid_guess * 10.0, &cs, [&](double n, uint64_t* f) { return cut_and_count(1.0 / n, f); });
+  if (Status s = search_count(grid_guess * 10.0, &cs,
+                              [&](double n, uint64_t* f) { return cut_and_count(1.0 / n, f); });
       !s.ok())
     return s;
   r->evaluations = uint32_t(cs.evaluations);
   uint64_t f;
-  if (Status s = cut_and_count(1.0 / cs.best, &f); !s.ok()) return s;  // leave the best cut in `run`
+  if (Status s = cut_and_count(1.0 / cs.best, &f); !s.ok())
+    return s;  // leave the best cut in `run`
   if (!cs.met()) {
     r->met = false;
     r->note = "target of " + std::to_string(target) + " triangles not reachable within " +
@@ -85,7 +89,7 @@ OctreeFrame octree_frame(double resolution, uint32_t max_depth) {
   const double finest = std::ldexp(1.0, int(max_depth));
   if (!(resolution >= 1.0) || resolution > finest) return f;
   int k = 0;
-  std::frexp(resolution, &k);  // n = f x 2^k, f in [0.5, 1)
+  std::frexp(resolution, &k);                            // n = f x 2^k, f in [0.5, 1)
   const float b = float(std::ldexp(resolution, 1 - k));  // in [1, 2)
   uint32_t d = uint32_t(k - 1);
   while (d < 21 && std::ldexp(double(b), int(d) + 1) <= finest) ++d;

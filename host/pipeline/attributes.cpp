@@ -51,9 +51,12 @@ void average_attributes(const MeshView& input, const CellTable& cells, const Com
     if (o == QC_NO_CELL) continue;
     double vals[kMax];
     int n = 0;
-    if (input.normals) for (int k = 0; k < 3; ++k) vals[n++] = input.normals[3 * v + k];
-    if (input.uvs) for (int k = 0; k < 2; ++k) vals[n++] = input.uvs[2 * v + k];
-    if (input.colors) for (int k = 0; k < 4; ++k) vals[n++] = input.colors[4 * v + k];
+    if (input.normals)
+      for (int k = 0; k < 3; ++k) vals[n++] = input.normals[3 * v + k];
+    if (input.uvs)
+      for (int k = 0; k < 2; ++k) vals[n++] = input.uvs[2 * v + k];
+    if (input.colors)
+      for (int k = 0; k < 4; ++k) vals[n++] = input.colors[4 * v + k];
     for (int k = 0; k < n; ++k) {
       wsum[o * kMax + k] += weight[v] * vals[k];
       psum[o * kMax + k] += vals[k];

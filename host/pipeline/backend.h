@@ -22,29 +22,29 @@ namespace qc {
 // only, sorted by Morton key, so memory follows the surface, not the grid.
 struct CellTable {
   // bin_vertices
-  std::vector<uint32_t> vertex_cell;       // per input vertex: cell index, or QC_NO_CELL
-  std::vector<uint64_t> keys;              // per cell: Morton key, ascending
+  std::vector<uint32_t> vertex_cell;  // per input vertex: cell index, or QC_NO_CELL
+  std::vector<uint64_t> keys;         // per cell: Morton key, ascending
   // accumulate_quadrics (called once per triangle chunk; it adds)
-  std::vector<QcCellQuadric> quadrics;     // per cell
+  std::vector<QcCellQuadric> quadrics;  // per cell
   // solve_representatives
-  std::vector<QcCellSums> position_sums;   // per cell: fixed-point sum of normalised positions
-  std::vector<float> representatives;      // per cell: x y z, model units
-  std::vector<double> errors;              // per cell: RMS plane distance, normalised units
+  std::vector<QcCellSums> position_sums;  // per cell: fixed-point sum of normalised positions
+  std::vector<float> representatives;     // per cell: x y z, model units
+  std::vector<double> errors;             // per cell: RMS plane distance, normalised units
 
   size_t cell_count() const { return keys.size(); }
 };
 
 // Triangles as cell triples, in input order.
 struct TriangleCells {
-  std::vector<uint32_t> cells;       // 3 per surviving triangle
-  uint64_t dropped_degenerate = 0;   // fewer than 3 distinct cells
+  std::vector<uint32_t> cells;      // 3 per surviving triangle
+  uint64_t dropped_degenerate = 0;  // fewer than 3 distinct cells
 };
 
 // The compacted output: triangles over output vertices, and which cell each
 // output vertex is.
 struct CompactMesh {
-  std::vector<uint32_t> indices;      // 3 per output triangle, into output vertices
-  std::vector<uint32_t> vertex_cells; // per output vertex: its cell, ascending
+  std::vector<uint32_t> indices;       // 3 per output triangle, into output vertices
+  std::vector<uint32_t> vertex_cells;  // per output vertex: its cell, ascending
   uint64_t dropped_duplicate = 0;
   uint64_t dropped_opposite = 0;
 };

@@ -80,7 +80,8 @@ Status Clusterer::solve(ClusterRun* run) {
   if (!run->accumulated)
     if (Status s = accumulate(run, false); !s.ok()) return s;
   const auto t0 = Clock::now();
-  Status s = backend_.solve_representatives(vertices(), run->grid, options_.representative, &run->cells);
+  Status s =
+      backend_.solve_representatives(vertices(), run->grid, options_.representative, &run->cells);
   times_.solve_representatives += seconds_since(t0);
   run->solved = s.ok();
   return s;
@@ -120,14 +121,17 @@ Status Clusterer::run(float resolution, Need need, ClusterRun* run) {
   // streamed file is read once for both, and some backends run both in one.
   const bool fused = backend_.accumulates_while_filtering();
   if (need == Need::kTopologyWithSums && !fused && !chunks_) need = Need::kTopology;
-  const bool sums = need == Need::kTopologyWithSums || need == Need::kQuadrics || need == Need::kAll;
-  const bool topology = need == Need::kTopology || need == Need::kTopologyWithSums || need == Need::kAll;
+  const bool sums =
+      need == Need::kTopologyWithSums || need == Need::kQuadrics || need == Need::kAll;
+  const bool topology =
+      need == Need::kTopology || need == Need::kTopologyWithSums || need == Need::kAll;
   // One pass for both where a second would cost: streaming (every pass reads
   // the file) or a backend that accumulates while it filters (the passes
   // read the same indices and vertex cells). They are independent: one
   // writes quadrics, the other reads only the vertex cells, and the results
   // are those of the two loops.
-  if (sums && topology && (chunks_ || fused) && !run->accumulated && !run->solved && !run->filtered) {
+  if (sums && topology && (chunks_ || fused) && !run->accumulated && !run->solved &&
+      !run->filtered) {
     if (Status s = accumulate_pass(run, false, true); !s.ok()) return s;
     if (Status s = dedupe(run); !s.ok()) return s;
   }

@@ -5,8 +5,8 @@
 
 #include <functional>
 
-#include "pipeline/backend.h"
 #include "core/grid.h"
+#include "pipeline/backend.h"
 
 namespace qc {
 

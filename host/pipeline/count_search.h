@@ -24,9 +24,9 @@ struct CountSearch {
   int max_evaluations = 24;
   double min_n = 1.0, max_n = double(QC_MAX_GRID);  // range of the searched variable
   // filled in:
-  double best = 0;          // resolution with the count closest to the target
+  double best = 0;  // resolution with the count closest to the target
   uint64_t best_count = 0;
-  double lo = 0, hi = 0;    // finest resolution known under the target, coarsest known over
+  double lo = 0, hi = 0;  // finest resolution known under the target, coarsest known over
   uint64_t f_lo = 0, f_hi = 0;
   int evaluations = 0;
   bool met() const {
@@ -72,7 +72,8 @@ Status search_count(double start, CountSearch* cs, Count&& count) {
       if (hi <= lo * (1.0 + 1e-6)) break;
       const double x0 = std::log(lo), x1 = std::log(hi);
       const double y0 = std::log(std::max(double(cs->f_lo), 1.0)), y1 = std::log(double(cs->f_hi));
-      double x = y1 > y0 ? x0 + (std::log(double(target)) - y0) * (x1 - x0) / (y1 - y0) : 0.5 * (x0 + x1);
+      double x =
+          y1 > y0 ? x0 + (std::log(double(target)) - y0) * (x1 - x0) / (y1 - y0) : 0.5 * (x0 + x1);
       // Stay inside the bracket, away from its ends, so it keeps shrinking.
       const double margin = 0.1 * (x1 - x0);
       next = std::exp(std::clamp(x, x0 + margin, x1 - margin));
@@ -85,7 +86,9 @@ Status search_count(double start, CountSearch* cs, Count&& count) {
       if (n >= kMax) break;
       stretch = last_direction > 0 ? stretch * 2.0 : 1.0;
       last_direction = 1;
-      next = std::min(kMax, f > 0 ? n * std::pow(std::sqrt(double(target) / double(f)) * 1.02, stretch) : n * 4.0);
+      next =
+          std::min(kMax, f > 0 ? n * std::pow(std::sqrt(double(target) / double(f)) * 1.02, stretch)
+                               : n * 4.0);
     }
     n = next;
   }

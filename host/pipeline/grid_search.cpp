@@ -1,13 +1,13 @@
 #include "pipeline/grid_search.h"
 
-#include "core/parallel.h"
-#include "pipeline/count_search.h"
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
 #include <memory>
+
+#include "core/parallel.h"
+#include "pipeline/count_search.h"
 
 namespace qc {
 namespace {
@@ -36,7 +36,10 @@ std::string resolution_text(float r) {
 class SampledCount {
  public:
   SampledCount(const MeshView& mesh, const MeshBounds& bounds, size_t stride, unsigned threads)
-      : mesh_(mesh), stride_(stride), threads_(threads), n_((mesh.triangle_count + stride - 1) / stride) {
+      : mesh_(mesh),
+        stride_(stride),
+        threads_(threads),
+        n_((mesh.triangle_count + stride - 1) / stride) {
     const GridSpec g = make_grid(bounds, 1.0f, mesh.vertex_count, Weight::kArea);
     params_ = g.params;
     // A flat copy only while it stays small (36 B a sampled triangle).
@@ -86,9 +89,12 @@ class SampledCount {
     const size_t n = n_;
     uint32_t k = 0;  // a block holds at most kBlock triangles
     for (size_t i = begin; i < end; ++i) {
-      const int32_t x0 = cell(u[i], r, lx), y0 = cell(u[n + i], r, ly), z0 = cell(u[2 * n + i], r, lz);
-      const int32_t x1 = cell(u[3 * n + i], r, lx), y1 = cell(u[4 * n + i], r, ly), z1 = cell(u[5 * n + i], r, lz);
-      const int32_t x2 = cell(u[6 * n + i], r, lx), y2 = cell(u[7 * n + i], r, ly), z2 = cell(u[8 * n + i], r, lz);
+      const int32_t x0 = cell(u[i], r, lx), y0 = cell(u[n + i], r, ly),
+                    z0 = cell(u[2 * n + i], r, lz);
+      const int32_t x1 = cell(u[3 * n + i], r, lx), y1 = cell(u[4 * n + i], r, ly),
+                    z1 = cell(u[5 * n + i], r, lz);
+      const int32_t x2 = cell(u[6 * n + i], r, lx), y2 = cell(u[7 * n + i], r, ly),
+                    z2 = cell(u[8 * n + i], r, lz);
       const int32_t same01 = (x0 == x1) & (y0 == y1) & (z0 == z1);
       const int32_t same12 = (x1 == x2) & (y1 == y2) & (z1 == z2);
       const int32_t same02 = (x0 == x2) & (y0 == y2) & (z0 == z2);
@@ -121,7 +127,8 @@ class SampledCount {
 
 uint64_t target_count(const SimplifyOptions& o, uint64_t triangles) {
   if (o.target_triangles > 0) return o.target_triangles;
-  if (o.ratio > 0.0) return std::max<uint64_t>(1, uint64_t(std::llround(o.ratio * double(triangles))));
+  if (o.ratio > 0.0)
+    return std::max<uint64_t>(1, uint64_t(std::llround(o.ratio * double(triangles))));
   return 0;
 }
 
@@ -178,13 +185,15 @@ Status search_triangles(Clusterer& clusterer, const SimplifyOptions& o, uint64_t
   cs.tolerance = o.target_tolerance;
   // From a sampled estimate the first exact grid is nearly always kept.
   bool first = final_pass_follows && estimated;
-  if (Status s = search_count(start, &cs, [&](double n, uint64_t* f) {
-        const Need need = first ? Need::kTopologyWithSums : Need::kTopology;
-        first = false;
-        if (Status st = clusterer.run(float(n), need, run); !st.ok()) return st;
-        *f = run->output_triangles();
-        return Status::success();
-      });
+  if (Status s = search_count(start, &cs,
+                              [&](double n, uint64_t* f) {
+                                const Need need = first ? Need::kTopologyWithSums : Need::kTopology;
+                                first = false;
+                                if (Status st = clusterer.run(float(n), need, run); !st.ok())
+                                  return st;
+                                *f = run->output_triangles();
+                                return Status::success();
+                              });
       !s.ok())
     return s;
   r->evaluations = uint32_t(cs.evaluations);
@@ -193,11 +202,12 @@ Status search_triangles(Clusterer& clusterer, const SimplifyOptions& o, uint64_t
     r->met = false;
     r->note = "target of " + std::to_string(target) + " triangles not reachable within " +
               std::to_string(int(std::round(o.target_tolerance * 100))) + "%: closest is " +
-              std::to_string(cs.best_count) + " triangles at grid " + resolution_text(r->resolution);
+              std::to_string(cs.best_count) + " triangles at grid " +
+              resolution_text(r->resolution);
     if (cs.lo > 0 && cs.hi > 0)
       r->note += " (between grids " + resolution_text(float(cs.lo)) + " and " +
-                 resolution_text(float(cs.hi)) + " the count jumps from " + std::to_string(cs.f_lo) +
-                 " to " + std::to_string(cs.f_hi) + ")";
+                 resolution_text(float(cs.hi)) + " the count jumps from " +
+                 std::to_string(cs.f_lo) + " to " + std::to_string(cs.f_hi) + ")";
     else if (r->resolution <= 1.0f)
       r->note += ", the coarsest grid";
     else

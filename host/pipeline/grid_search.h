@@ -11,7 +11,7 @@
 namespace qc {
 
 struct SearchResult {
-  float resolution = 0;  // cells along the longest axis
+  float resolution = 0;      // cells along the longest axis
   uint32_t evaluations = 0;  // grids tried
   bool met = true;
   std::string note;  // when not met: what was reached instead

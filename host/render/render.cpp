@@ -1,6 +1,6 @@
 #include <quadcell/render.h>
-
 #include <stb/stb_image_write.h>  // Debian's libstb: compiled library, header declarations only
+#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
@@ -10,7 +10,6 @@
 #include <limits>
 #include <memory>
 #include <thread>
-#include <unistd.h>
 
 #include "measure/embree_scene.h"
 #include "measure/sample_plan.h"
@@ -31,14 +30,18 @@ V3 operator+(V3 a, V3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
 V3 operator-(V3 a, V3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
 V3 operator*(double s, V3 a) { return {s * a.x, s * a.y, s * a.z}; }
 double dot(V3 a, V3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-V3 cross(V3 a, V3 b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
+V3 cross(V3 a, V3 b) {
+  return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
 double length(V3 a) { return std::sqrt(dot(a, a)); }
 V3 normalize(V3 a) {
   const double l = length(a);
   return l > 0 ? (1.0 / l) * a : V3{0, 0, 0};
 }
 
-double srgb_to_linear(double c) { return c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4); }
+double srgb_to_linear(double c) {
+  return c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4);
+}
 uint8_t linear_to_srgb8(double c) {
   c = std::clamp(c, 0.0, 1.0);
   const double s = c <= 0.0031308 ? 12.92 * c : 1.055 * std::pow(c, 1.0 / 2.4) - 0.055;
@@ -115,8 +118,8 @@ struct ErrorColouring {
   double scale_top = 1.0;              // distance mapped to the top of the scale
 };
 
-constexpr double kClay[3] = {0.80, 0.76, 0.70};     // sRGB base colour
-constexpr double kWire[3] = {0.13, 0.14, 0.18};     // sRGB wireframe colour
+constexpr double kClay[3] = {0.80, 0.76, 0.70};  // sRGB base colour
+constexpr double kWire[3] = {0.13, 0.14, 0.18};  // sRGB wireframe colour
 constexpr double kWireOpacity = 0.85;
 
 // Renders one panel into `image` at offset (x0, y0), width x height pixels.
@@ -216,14 +219,16 @@ void render_panel(const MeshView& mesh, const EmbreeScene& scene, const RenderOp
 
 Status check_render_options(const RenderOptions& o) {
   if (o.width < 1 || o.height < 1 || o.width > 16384 || o.height > 16384)
-    return Status::error(StatusCode::kInvalidArgument, "image size must be 1 .. 16384 pixels per side");
+    return Status::error(StatusCode::kInvalidArgument,
+                         "image size must be 1 .. 16384 pixels per side");
   if (!(o.camera.fov_y_degrees > 0.0 && o.camera.fov_y_degrees < 180.0))
     return Status::error(StatusCode::kInvalidArgument, "field of view must be in (0, 180) degrees");
   const V3 f = v3(o.camera.target) - v3(o.camera.eye);
   if (!(length(f) > 0) || !std::isfinite(length(f)))
     return Status::error(StatusCode::kInvalidArgument, "camera eye and target must differ");
   if (!(length(cross(f, v3(o.camera.up))) > 1e-12 * length(f) * length(v3(o.camera.up))))
-    return Status::error(StatusCode::kInvalidArgument, "camera up must not be parallel to the view direction");
+    return Status::error(StatusCode::kInvalidArgument,
+                         "camera up must not be parallel to the view direction");
   return Status::success();
 }
 
@@ -267,7 +272,8 @@ void fill_rect(Image* im, int x0, int y0, int w, int h, const uint8_t rgb[3]) {
 void Image::resize(int w, int h, const uint8_t fill[3]) {
   width = w, height = h;
   rgb.resize(3 * size_t(w) * size_t(h));
-  for (size_t i = 0; i < rgb.size(); i += 3) rgb[i] = fill[0], rgb[i + 1] = fill[1], rgb[i + 2] = fill[2];
+  for (size_t i = 0; i < rgb.size(); i += 3)
+    rgb[i] = fill[0], rgb[i + 1] = fill[1], rgb[i + 2] = fill[2];
 }
 
 Status write_png(const std::string& path, const Image& image) {
@@ -278,19 +284,22 @@ Status write_png(const std::string& path, const Image& image) {
   const auto append = [](void* context, void* data, int size) {
     static_cast<std::string*>(context)->append(static_cast<const char*>(data), size_t(size));
   };
-  if (!stbi_write_png_to_func(append, &bytes, image.width, image.height, 3, image.rgb.data(), 3 * image.width))
+  if (!stbi_write_png_to_func(append, &bytes, image.width, image.height, 3, image.rgb.data(),
+                              3 * image.width))
     return Status::error(StatusCode::kIoError, path + ": cannot encode the PNG");
   return write_file(path, bytes);
 }
 
-int draw_text(Image* image, int x, int y, const std::string& text, int scale, const uint8_t rgb[3]) {
+int draw_text(Image* image, int x, int y, const std::string& text, int scale,
+              const uint8_t rgb[3]) {
   int cx = x;
   for (unsigned char ch : text) {
     if (ch < font5x7::kFirst || ch > font5x7::kLast) ch = '?';
     const uint8_t* g = font5x7::kGlyphs[ch - font5x7::kFirst];
     for (int col = 0; col < font5x7::kWidth; ++col)
       for (int row = 0; row < font5x7::kHeight; ++row)
-        if (g[col] >> row & 1) fill_rect(image, cx + col * scale, y + row * scale, scale, scale, rgb);
+        if (g[col] >> row & 1)
+          fill_rect(image, cx + col * scale, y + row * scale, scale, scale, rgb);
     cx += (font5x7::kWidth + 1) * scale;
   }
   return cx - x;
@@ -304,10 +313,18 @@ Camera frame_camera(const std::vector<MeshView>& meshes, View view, int width, i
   cam.fov_y_degrees = fov_y_degrees;
   V3 back, upv{0, 1, 0};
   switch (view) {
-    case View::kFront: back = {0, 0, 1}; break;
-    case View::kSide: back = {1, 0, 0}; break;
-    case View::kTop: back = {0, 1, 0}, upv = {0, 0, -1}; break;
-    case View::kIso: back = normalize(V3{1, 0.8, 1}); break;
+    case View::kFront:
+      back = {0, 0, 1};
+      break;
+    case View::kSide:
+      back = {1, 0, 0};
+      break;
+    case View::kTop:
+      back = {0, 1, 0}, upv = {0, 0, -1};
+      break;
+    case View::kIso:
+      back = normalize(V3{1, 0.8, 1});
+      break;
   }
   const V3 right = normalize(cross((-1.0) * back, upv)), up = cross(right, (-1.0) * back);
   cam.up[0] = upv.x, cam.up[1] = upv.y, cam.up[2] = upv.z;
@@ -331,7 +348,8 @@ Camera frame_camera(const std::vector<MeshView>& meshes, View view, int width, i
       hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
     }
   } else {
-    for (int c = 0; c < 8; ++c) points.push_back({c & 1 ? 1.0 : -1.0, c & 2 ? 1.0 : -1.0, c & 4 ? 1.0 : -1.0});
+    for (int c = 0; c < 8; ++c)
+      points.push_back({c & 1 ? 1.0 : -1.0, c & 2 ? 1.0 : -1.0, c & 4 ? 1.0 : -1.0});
   }
   const V3 centre = 0.5 * (lo + hi);
   const double diag = std::max(length(hi - lo), 1e-30);
@@ -352,7 +370,9 @@ Camera frame_camera(const std::vector<MeshView>& meshes, View view, int width, i
   for (int iter = 0; iter < 3; ++iter) {
     double xlo = 1e300, xhi = -1e300, ylo = 1e300, yhi = -1e300;
     if (iter == 0) {
-      for (const V3& q : local) xlo = std::min(xlo, q.x), xhi = std::max(xhi, q.x), ylo = std::min(ylo, q.y), yhi = std::max(yhi, q.y);
+      for (const V3& q : local)
+        xlo = std::min(xlo, q.x), xhi = std::max(xhi, q.x), ylo = std::min(ylo, q.y),
+        yhi = std::max(yhi, q.y);
       ox = 0.5 * (xlo + xhi), oy = 0.5 * (ylo + yhi);
     } else {
       // Screen extents (as tangents) at the current distance; re-aim by the
@@ -360,7 +380,8 @@ Camera frame_camera(const std::vector<MeshView>& meshes, View view, int width, i
       for (const V3& q : local) {
         const double z = dist - q.z;
         const double sx = (q.x - ox) / z, sy = (q.y - oy) / z;
-        xlo = std::min(xlo, sx), xhi = std::max(xhi, sx), ylo = std::min(ylo, sy), yhi = std::max(yhi, sy);
+        xlo = std::min(xlo, sx), xhi = std::max(xhi, sx), ylo = std::min(ylo, sy),
+        yhi = std::max(yhi, sy);
       }
       ox += 0.5 * (xlo + xhi) * dist;
       oy += 0.5 * (ylo + yhi) * dist;
@@ -393,16 +414,20 @@ Status render_mesh(const MeshView& mesh, const RenderOptions& options, Image* im
   return Status::success();
 }
 
-Status render_compare(const MeshView& a, const MeshView& b, const CompareOptions& options, Image* image,
-                      MeasureReport* report) {
+Status render_compare(const MeshView& a, const MeshView& b, const CompareOptions& options,
+                      Image* image, MeasureReport* report) {
   if (!image || !report) return Status::error(StatusCode::kInvalidArgument, "compare: null output");
   RenderOptions ro = options.render;
-  if (options.frame) ro.camera = frame_camera({a, b}, options.view, ro.width, ro.height, ro.camera.fov_y_degrees);
+  if (options.frame)
+    ro.camera = frame_camera({a, b}, options.view, ro.width, ro.height, ro.camera.fov_y_degrees);
   if (Status s = check_render_options(ro); !s.ok()) return s;
   std::unique_ptr<EmbreeScene> scene_a, scene_b;
-  if (Status s = EmbreeScene::build(a, &scene_a); !s.ok()) return Status::error(s.code, "A: " + s.message);
-  if (Status s = EmbreeScene::build(b, &scene_b); !s.ok()) return Status::error(s.code, "B: " + s.message);
-  if (Status s = detail::measure_with_scenes(a, *scene_a, b, *scene_b, options.measure, report); !s.ok())
+  if (Status s = EmbreeScene::build(a, &scene_a); !s.ok())
+    return Status::error(s.code, "A: " + s.message);
+  if (Status s = EmbreeScene::build(b, &scene_b); !s.ok())
+    return Status::error(s.code, "B: " + s.message);
+  if (Status s = detail::measure_with_scenes(a, *scene_a, b, *scene_b, options.measure, report);
+      !s.ok())
     return s;
 
   const int W = ro.width, H = ro.height;
@@ -417,7 +442,7 @@ Status render_compare(const MeshView& a, const MeshView& b, const CompareOptions
   render_panel(b, *scene_b, ro, nullptr, image, W, header);
   ErrorColouring colouring;
   colouring.other = scene_a.get();
-  const double top = report->b_to_a.p99 > 0 ? report->b_to_a.p99
+  const double top = report->b_to_a.p99 > 0   ? report->b_to_a.p99
                      : report->b_to_a.max > 0 ? report->b_to_a.max
                                               : std::max(report->diagonal * 1e-6, 1e-30);
   colouring.scale_top = top;
@@ -457,20 +482,21 @@ Status render_compare(const MeshView& a, const MeshView& b, const CompareOptions
   const std::pair<const char*, const DistanceStats*> rows[3] = {
       {"A -> B", &report->a_to_b}, {"B -> A", &report->b_to_a}, {"both", &report->combined}};
   for (const auto& [name, s] : rows) {
-    std::snprintf(line, sizeof line, "%-7s %9s %9s %9s %9s", name, format_pct(report->relative(s->max)).c_str(),
-                  format_pct(report->relative(s->mean)).c_str(), format_pct(report->relative(s->rms)).c_str(),
-                  format_pct(report->relative(s->p99)).c_str());
+    std::snprintf(
+        line, sizeof line, "%-7s %9s %9s %9s %9s", name,
+        format_pct(report->relative(s->max)).c_str(), format_pct(report->relative(s->mean)).c_str(),
+        format_pct(report->relative(s->rms)).c_str(), format_pct(report->relative(s->p99)).c_str());
     draw_text(image, pad, y, fit_text(line, 2 * W - 2 * pad, ts), ts, ink);
     y += lh;
   }
 
   // How it was measured, under B.
   y = header + H + pad;
-  const std::string notes[4] = {
-      format_count(report->combined.samples()) + " samples, " + format_count(report->a_to_b.samples()) + " on A",
-      "max: over all samples (vertices,",
-      "edges, faces); mean, rms, p99: over",
-      "area-weighted face samples"};
+  const std::string notes[4] = {format_count(report->combined.samples()) + " samples, " +
+                                    format_count(report->a_to_b.samples()) + " on A",
+                                "max: over all samples (vertices,",
+                                "edges, faces); mean, rms, p99: over",
+                                "area-weighted face samples"};
   for (const std::string& n : notes) {
     draw_text(image, W + pad, y, fit_text(n, tw, ts), ts, soft);
     y += lh;
@@ -495,7 +521,8 @@ Status render_compare(const MeshView& a, const MeshView& b, const CompareOptions
     std::string label = format_pct(report->relative(top * k / 4.0));
     if (k == 4) label = ">" + label;
     const int lw = int(label.size()) * 6 * ts - ts;
-    draw_text(image, std::clamp(tx - lw / 2, 2 * W + 2, 3 * W - lw - 2), y + 3 * ts, label, ts, soft);
+    draw_text(image, std::clamp(tx - lw / 2, 2 * W + 2, 3 * W - lw - 2), y + 3 * ts, label, ts,
+              soft);
   }
   return Status::success();
 }

@@ -6,22 +6,23 @@
 //
 // Every backend implements the five stages (pipeline/backend.h); this file
 // decides nothing about how they run, only what runs when.
+#include "simplify/simplify.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <string>
 
-#include "pipeline/attributes.h"
-#include "pipeline/backend.h"
+#include "backends/registry.h"
 #include "core/grid.h"
 #include "core/timing.h"
-#include "pipeline/clusterer.h"
-#include "simplify/simplify.h"
-#include "pipeline/grid_search.h"
 #include "octree/octree.h"
 #include "octree/octree_refine.h"
 #include "octree/octree_search.h"
-#include "backends/registry.h"
+#include "pipeline/attributes.h"
+#include "pipeline/backend.h"
+#include "pipeline/clusterer.h"
+#include "pipeline/grid_search.h"
 
 namespace qc {
 namespace {
@@ -97,7 +98,9 @@ Status prepare(const MeshView& input, const SimplifyOptions& options, Prepared* 
   const MeshBounds& bounds = p->bounds;
   if (bounds.bad_triangle != SIZE_MAX) {
     const uint32_t* t = input.indices + 3 * bounds.bad_triangle;
-    const uint32_t bad = t[0] >= input.vertex_count ? t[0] : t[1] >= input.vertex_count ? t[1] : t[2];
+    const uint32_t bad = t[0] >= input.vertex_count   ? t[0]
+                         : t[1] >= input.vertex_count ? t[1]
+                                                      : t[2];
     return Status::error(StatusCode::kInvalidArgument,
                          "triangle " + std::to_string(bounds.bad_triangle) + " references vertex " +
                              std::to_string(bad) + " but the mesh has " +
@@ -106,8 +109,9 @@ Status prepare(const MeshView& input, const SimplifyOptions& options, Prepared* 
   if (!std::isfinite(bounds.weight_sum_model) || !std::isfinite(bounds.box.diagonal())) {
     const size_t v = first_non_finite(input);
     return Status::error(StatusCode::kInvalidArgument,
-                         v != SIZE_MAX ? "vertex " + std::to_string(v) + " has a non-finite coordinate"
-                                       : std::string("mesh is too large to measure in float"));
+                         v != SIZE_MAX
+                             ? "vertex " + std::to_string(v) + " has a non-finite coordinate"
+                             : std::string("mesh is too large to measure in float"));
   }
   for (int a = 0; a < 3; ++a) {
     stats->bbox_min[a] = bounds.box.min[a];
@@ -140,7 +144,8 @@ void assemble(const MeshView& input, const SimplifyOptions& options, const Clust
     for (int a = 0; a < 3; ++a) output->positions[3 * o + a] = run.cells.representatives[3 * c + a];
     max_error = std::max(max_error, run.cells.errors[c]);
   }
-  if (options.keep_attributes) average_attributes(input, run.cells, compact, output, vertex_weights);
+  if (options.keep_attributes)
+    average_attributes(input, run.cells, compact, output, vertex_weights);
   stats->stage_times.push_back({"output", seconds_since(t0)});
 
   for (int a = 0; a < 3; ++a) stats->grid[a] = run.grid.params.dims[a];
@@ -176,24 +181,27 @@ void judge_refined_count(const RefineOptions& refine, FrameResult* r) {
   const uint64_t f = r->run.output_triangles(), target = refine.target;
   r->chosen.met = double(f > target ? f - target : target - f) <= refine.tolerance * double(target);
   r->chosen.note = r->chosen.met ? std::string()
-                                 : "target of " + std::to_string(target) + " triangles not reachable within " +
+                                 : "target of " + std::to_string(target) +
+                                       " triangles not reachable within " +
                                        std::to_string(int(std::round(refine.tolerance * 100))) +
                                        "% by this octree (depth " + std::to_string(r->tree.depth) +
                                        "): closest is " + std::to_string(f) + " triangles";
 }
 
-Status octree_in_frame(Clusterer& clusterer, ComputeBackend& backend, const SimplifyOptions& options,
-                       const OctreeFrame& frame, const RefineOptions* refine, RefineShared* shared,
-                       FrameResult* r) {
+Status octree_in_frame(Clusterer& clusterer, ComputeBackend& backend,
+                       const SimplifyOptions& options, const OctreeFrame& frame,
+                       const RefineOptions* refine, RefineShared* shared, FrameResult* r) {
   auto t0 = Clock::now();
-  if (Status s = build_octree(clusterer, backend, options, frame.depth, &r->tree, &r->build_times, frame.base);
+  if (Status s = build_octree(clusterer, backend, options, frame.depth, &r->tree, &r->build_times,
+                              frame.base);
       !s.ok())
     return s;
   r->tree.uniform_level = frame.uniform_level;
   r->build_seconds = seconds_since(t0);
   clusterer.reset_times();
   t0 = Clock::now();
-  if (Status s = choose_octree_cut(clusterer, r->tree, options, &r->run, &r->chosen, &r->policy); !s.ok())
+  if (Status s = choose_octree_cut(clusterer, r->tree, options, &r->run, &r->chosen, &r->policy);
+      !s.ok())
     return s;
   r->cut_seconds = seconds_since(t0);
   if (!refine) return Status::success();
@@ -205,7 +213,8 @@ Status octree_in_frame(Clusterer& clusterer, ComputeBackend& backend, const Simp
     starts.emplace_back();
     level_cut(r->tree, frame.uniform_level, &starts.back());
   }
-  if (Status s = refine_octree_cut(clusterer, r->tree, *refine, std::move(starts), &r->run, &r->refine, shared);
+  if (Status s = refine_octree_cut(clusterer, r->tree, *refine, std::move(starts), &r->run,
+                                   &r->refine, shared);
       !s.ok())
     return s;
   judge_refined_count(*refine, r);
@@ -242,18 +251,20 @@ void frame_shift(uint32_t j, uint32_t frames, double fraction[3]) {
 // cell (frame_shift; each its own build). Where a cell boundary falls
 // decides a coarse result's error as much as the cut does; the frame whose
 // result beats the uniform grid's measured error by the most is kept.
-Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend, const SimplifyOptions& options,
-                       Octree* tree, ClusterRun* run, SimplifyStats* stats) {
+Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend,
+                       const SimplifyOptions& options, Octree* tree, ClusterRun* run,
+                       SimplifyStats* stats) {
   auto t0 = Clock::now();
   const uint64_t target = target_count(options, clusterer.mesh().triangle_count);
   // The refinement measures, so it needs the triangles in memory; the
   // probabilistic build's cells are samples (some unsampled, of unknown
   // error), so it keeps the paper's threshold cut.
-  const bool refine = target > 0 && options.octree_refine > 0 && !clusterer.chunks() && !options.has_focus &&
-                      options.octree_build == OctreeBuild::kExact &&
+  const bool refine = target > 0 && options.octree_refine > 0 && !clusterer.chunks() &&
+                      !options.has_focus && options.octree_build == OctreeBuild::kExact &&
                       clusterer.mesh().triangle_count <= kOctreeRefineUpTo;
   if (refine && !candidate_measure_factory())
-    return measurement_unavailable("the octree's cut refinement (octree_refine, on by default for a count target)");
+    return measurement_unavailable(
+        "the octree's cut refinement (octree_refine, on by default for a count target)");
   float resolution = 0;
   if (refine)
     if (Status s = uniform_resolution(clusterer, options, &resolution); !s.ok()) return s;
@@ -263,7 +274,7 @@ Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend, const Simp
   ro.tolerance = std::min(options.target_tolerance, 0.01);
   ro.rounds = 0;  // frames are compared on their fitted starts; the rounds run in the best
   const uint64_t input_triangles = clusterer.mesh().triangle_count;
-  const uint32_t frames_asked = options.octree_frames            ? options.octree_frames
+  const uint32_t frames_asked = options.octree_frames                      ? options.octree_frames
                                 : input_triangles <= kOctreeManyFramesUpTo ? kOctreeManyFrames
                                 : input_triangles <= kOctreeFramesUpTo     ? 3
                                                                            : 1;
@@ -281,9 +292,11 @@ Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend, const Simp
     if (j == 0) {
       // Without the refinement, the power-of-two frame of max_depth: the
       // one a LOD chain cuts, so a single run equals that chain's level.
-      const OctreeFrame frame =
-          refine ? octree_frame(resolution, options.max_depth) : OctreeFrame{options.max_depth, 1.0f, 0};
-      if (Status s = octree_in_frame(clusterer, backend, options, frame, refine ? &ro : nullptr, &shared, r.get()); !s.ok())
+      const OctreeFrame frame = refine ? octree_frame(resolution, options.max_depth)
+                                       : OctreeFrame{options.max_depth, 1.0f, 0};
+      if (Status s = octree_in_frame(clusterer, backend, options, frame, refine ? &ro : nullptr,
+                                     &shared, r.get());
+          !s.ok())
         return s;
       ref_mean = r->refine.reference_mean;
       ref_max = r->refine.reference_max;
@@ -292,7 +305,8 @@ Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend, const Simp
       double fraction[3];
       frame_shift(j, frames, fraction);
       for (int a = 0; a < 3; ++a)
-        shifted[j].box.min[a] = float(double(bounds.box.min[a]) - extent / double(resolution) * fraction[a]);
+        shifted[j].box.min[a] =
+            float(double(bounds.box.min[a]) - extent / double(resolution) * fraction[a]);
       // The shifted frame's own uniform grid for the target (its count
       // differs from the unshifted grid's): so its level needs no fitting.
       Clusterer cj(clusterer.mesh(), options, backend, shifted[j]);
@@ -300,7 +314,8 @@ Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend, const Simp
       if (Status s = uniform_resolution(cj, options, &rj); !s.ok()) return s;
       const OctreeFrame frame = octree_frame(rj, options.max_depth);
       if (frame.uniform_level == 0) continue;
-      if (Status s = octree_in_frame(cj, backend, options, frame, &ro, &shared, r.get()); !s.ok()) return s;
+      if (Status s = octree_in_frame(cj, backend, options, frame, &ro, &shared, r.get()); !s.ok())
+        return s;
     }
     measurements += r->refine.measurements;
     results[j] = std::move(r);
@@ -330,7 +345,8 @@ Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend, const Simp
       rounds.reference_mean = ref_mean;
       rounds.reference_max = ref_max;
       const RefineInfo first = r.refine;
-      if (Status s = refine_octree_cut(cb, r.tree, rounds, {first.cut}, &r.run, &r.refine, &shared); !s.ok())
+      if (Status s = refine_octree_cut(cb, r.tree, rounds, {first.cut}, &r.run, &r.refine, &shared);
+          !s.ok())
         return s;
       r.refine.start_mean = first.start_mean;
       r.refine.start_max = first.start_max;
@@ -384,9 +400,9 @@ Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend, const Simp
 
 Status check_simplify_options(const SimplifyOptions& options) { return check_options(options); }
 
-Status simplify_prepared(const MeshView& input, const SimplifyOptions& options, ComputeBackend& backend,
-                         const MeshBounds& bounds, TriangleChunks* chunks, const double* vertex_weights,
-                         Mesh* output, SimplifyStats* stats_io) {
+Status simplify_prepared(const MeshView& input, const SimplifyOptions& options,
+                         ComputeBackend& backend, const MeshBounds& bounds, TriangleChunks* chunks,
+                         const double* vertex_weights, Mesh* output, SimplifyStats* stats_io) {
   SimplifyStats& stats = *stats_io;
   *output = Mesh{};
   if (input.triangle_count > 0) {
@@ -399,7 +415,9 @@ Status simplify_prepared(const MeshView& input, const SimplifyOptions& options, 
     } else {
       auto t0 = Clock::now();
       SearchResult chosen;
-      if (Status s = choose_resolution(clusterer, options, &run, &chosen, /*final_pass_follows=*/true); !s.ok())
+      if (Status s =
+              choose_resolution(clusterer, options, &run, &chosen, /*final_pass_follows=*/true);
+          !s.ok())
         return s;
       stats.grid_searches = chosen.evaluations;
       stats.target_met = chosen.met;
@@ -407,7 +425,8 @@ Status simplify_prepared(const MeshView& input, const SimplifyOptions& options, 
       // Stage times below are the final pass's. An accumulation the search's
       // kept grid already made (Need::kTopologyWithSums: it holds only that
       // evaluation) is the final pass's work, and is reported as such.
-      const double kept_accumulation = run.accumulated ? clusterer.times().accumulate_quadrics : 0.0;
+      const double kept_accumulation =
+          run.accumulated ? clusterer.times().accumulate_quadrics : 0.0;
       clusterer.reset_times();
       stats.stage_times.push_back({"choose_grid", seconds_since(t0) - kept_accumulation});
       // The chosen grid, finished: any stage the search did not run.
@@ -447,7 +466,8 @@ class InMemoryChunks final : public TriangleChunks {
     if (stride != sample_stride_) {
       sample_indices_.clear();
       for (size_t t = 0; t < mesh_.triangle_count; t += stride)
-        sample_indices_.insert(sample_indices_.end(), mesh_.indices + 3 * t, mesh_.indices + 3 * t + 3);
+        sample_indices_.insert(sample_indices_.end(), mesh_.indices + 3 * t,
+                               mesh_.indices + 3 * t + 3);
       sample_view_ = mesh_;
       sample_view_.indices = sample_indices_.data();
       sample_view_.triangle_count = sample_indices_.size() / 3;
@@ -476,8 +496,9 @@ Status simplify(const MeshView& input, const SimplifyOptions& options, Mesh* out
   const uint64_t per_call = prep.backend->max_triangles_per_call();
   if (input.triangle_count > per_call) {
     if (per_call == 0)
-      return Status::error(StatusCode::kOutOfMemory, std::string(prep.backend->name()) +
-                                                         ": the device's largest buffer holds no triangles");
+      return Status::error(
+          StatusCode::kOutOfMemory,
+          std::string(prep.backend->name()) + ": the device's largest buffer holds no triangles");
     // The stages see only chunks; the vertices stay whole.
     const size_t chunk = size_t(std::min<uint64_t>(per_call, options.chunk_triangles));
     InMemoryChunks chunks(input, chunk);
@@ -488,14 +509,15 @@ Status simplify(const MeshView& input, const SimplifyOptions& options, Mesh* out
       weights.assign(input.vertex_count, 0.0);
       add_vertex_weights(input, 0, input.triangle_count, weights.data());
     }
-    stats.stream.input_mode = "in memory, in chunks of " + std::to_string(chunk) + " triangles (the " +
-                       prep.backend->name() + " device's largest buffer holds " + std::to_string(per_call) + ")";
+    stats.stream.input_mode = "in memory, in chunks of " + std::to_string(chunk) +
+                              " triangles (the " + prep.backend->name() +
+                              " device's largest buffer holds " + std::to_string(per_call) + ")";
     if (Status s = simplify_prepared(vertices, options, *prep.backend, prep.bounds, &chunks,
                                      weights.empty() ? nullptr : weights.data(), output, &stats);
         !s.ok())
       return s;
-  } else if (Status s = simplify_prepared(input, options, *prep.backend, prep.bounds, nullptr, nullptr, output,
-                                          &stats);
+  } else if (Status s = simplify_prepared(input, options, *prep.backend, prep.bounds, nullptr,
+                                          nullptr, output, &stats);
              !s.ok()) {
     return s;
   }
@@ -527,7 +549,8 @@ Status simplify_lods(const MeshView& input, const SimplifyOptions& options_in,
     auto t0 = Clock::now();
     Octree tree;
     StageTimes build_times;
-    if (Status s = build_octree(clusterer, *prep.backend, options, options.max_depth, &tree, &build_times);
+    if (Status s =
+            build_octree(clusterer, *prep.backend, options, options.max_depth, &tree, &build_times);
         !s.ok())
       return s;
     const double build_s = seconds_since(t0);
@@ -539,7 +562,8 @@ Status simplify_lods(const MeshView& input, const SimplifyOptions& options_in,
       ClusterRun run;
       SearchResult chosen;
       CutPolicy policy;
-      if (Status s = choose_octree_cut(clusterer, tree, level, &run, &chosen, &policy); !s.ok()) return s;
+      if (Status s = choose_octree_cut(clusterer, tree, level, &run, &chosen, &policy); !s.ok())
+        return s;
       run.grid = tree.leaf_grid;
       SimplifyStats& st = stats[i];
       // The build is shared: the first level carries its cost.

@@ -13,9 +13,9 @@ namespace qc {
 // the stages, assemble the output. `chunks` null: triangles from `input`.
 // `vertex_weights` (per vertex, the area of its triangles) when attributes
 // are carried and `input` has no indices; null computes them from input.
-Status simplify_prepared(const MeshView& input, const SimplifyOptions& options, ComputeBackend& backend,
-                         const MeshBounds& bounds, TriangleChunks* chunks, const double* vertex_weights,
-                         Mesh* output, SimplifyStats* stats);
+Status simplify_prepared(const MeshView& input, const SimplifyOptions& options,
+                         ComputeBackend& backend, const MeshBounds& bounds, TriangleChunks* chunks,
+                         const double* vertex_weights, Mesh* output, SimplifyStats* stats);
 // The option checks qc::simplify starts with.
 Status check_simplify_options(const SimplifyOptions& options);
 

@@ -12,21 +12,21 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
+#include <cstdio>
 #include <functional>
 #include <mutex>
-#include <thread>
-#include <cmath>
-#include <cstdio>
 #include <string>
+#include <thread>
 
-#include "pipeline/attributes.h"
 #include "backends/registry.h"
-#include "pipeline/clusterer.h"
-#include "simplify/simplify.h"
 #include "core/grid.h"
-#include "pipeline/grid_search.h"
 #include "core/parallel.h"
+#include "pipeline/attributes.h"
+#include "pipeline/clusterer.h"
+#include "pipeline/grid_search.h"
+#include "simplify/simplify.h"
 #include "stream/triangle_stream.h"
 
 namespace qc {
@@ -34,21 +34,29 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
 
 std::string human_bytes(double b) {
   char buf[32];
-  if (b >= 1e9) std::snprintf(buf, sizeof buf, "%.2f GB", b / 1e9);
-  else if (b >= 1e6) std::snprintf(buf, sizeof buf, "%.1f MB", b / 1e6);
-  else std::snprintf(buf, sizeof buf, "%.0f kB", b / 1e3);
+  if (b >= 1e9)
+    std::snprintf(buf, sizeof buf, "%.2f GB", b / 1e9);
+  else if (b >= 1e6)
+    std::snprintf(buf, sizeof buf, "%.1f MB", b / 1e6);
+  else
+    std::snprintf(buf, sizeof buf, "%.0f kB", b / 1e3);
   return buf;
 }
 
 std::string human_count(double n) {
   char buf[32];
-  if (n >= 1e6) std::snprintf(buf, sizeof buf, "%.1fM", n / 1e6);
-  else if (n >= 1e3) std::snprintf(buf, sizeof buf, "%.1fk", n / 1e3);
-  else std::snprintf(buf, sizeof buf, "%.0f", n);
+  if (n >= 1e6)
+    std::snprintf(buf, sizeof buf, "%.1fM", n / 1e6);
+  else if (n >= 1e3)
+    std::snprintf(buf, sizeof buf, "%.1fk", n / 1e3);
+  else
+    std::snprintf(buf, sizeof buf, "%.0f", n);
   return buf;
 }
 
@@ -70,8 +78,10 @@ class Progress {
     last_ = now;
     const double t = std::chrono::duration<double>(now - t0_).count();
     double frac = -1;
-    if (p.bytes_total > 0) frac = double(p.bytes) / double(p.bytes_total);
-    else if (p.triangles_total > 0) frac = double(p.triangles) / double(p.triangles_total);
+    if (p.bytes_total > 0)
+      frac = double(p.bytes) / double(p.bytes_total);
+    else if (p.triangles_total > 0)
+      frac = double(p.triangles) / double(p.triangles_total);
     char bar[24];
     const int fill = frac >= 0 ? int(std::clamp(frac, 0.0, 1.0) * 20) : 0;
     for (int i = 0; i < 20; ++i) bar[i] = i < fill ? '#' : (frac >= 0 ? '.' : '?');
@@ -114,7 +124,8 @@ struct ChunkBuffers {
   // Room for a whole chunk up front (no regrowth), where the chunk's size is
   // known to be needed: capped by the triangles the header announces.
   void reserve(size_t chunk, uint64_t known_triangles) {
-    const size_t n = 3 * size_t(known_triangles > 0 ? std::min<uint64_t>(chunk, known_triangles) : 0);
+    const size_t n =
+        3 * size_t(known_triangles > 0 ? std::min<uint64_t>(chunk, known_triangles) : 0);
     for (std::vector<uint32_t>& v : indices) v.reserve(n);
   }
 };
@@ -237,14 +248,17 @@ class StreamChunks final : public TriangleChunks {
     if (!s.ok()) return s;
     peak_bytes_ = std::max(peak_bytes_, pass.peak_bytes());
     if (done != mesh_.triangle_count)
-      return Status::error(StatusCode::kIoError, "the input changed while it was read (a pass gave " +
-                                                     std::to_string(done) + " triangles, the first " +
-                                                     std::to_string(mesh_.triangle_count) + ")");
+      return Status::error(StatusCode::kIoError,
+                           "the input changed while it was read (a pass gave " +
+                               std::to_string(done) + " triangles, the first " +
+                               std::to_string(mesh_.triangle_count) + ")");
     // What the stages did not use of this pass: reading, waiting for it.
     read_seconds_ += seconds_since(t0) - pass.consume_seconds();
     return Status::success();
   }
-  const MeshView* sample(size_t stride) override { return stride == sample_stride_ && stride > 0 ? &sample_view_ : nullptr; }
+  const MeshView* sample(size_t stride) override {
+    return stride == sample_stride_ && stride > 0 ? &sample_view_ : nullptr;
+  }
 
   void set_sample(size_t stride, const std::vector<uint32_t>& indices) {
     sample_stride_ = stride;
@@ -273,8 +287,8 @@ class StreamChunks final : public TriangleChunks {
 
 bool can_stream(const std::string& path) { return stream::can_stream(path); }
 
-Status simplify_stream(const std::string& path, const SimplifyOptions& options, const StreamOptions& so,
-                       Mesh* output, SimplifyStats* stats_out) {
+Status simplify_stream(const std::string& path, const SimplifyOptions& options,
+                       const StreamOptions& so, Mesh* output, SimplifyStats* stats_out) {
   const auto t_start = Clock::now();
   if (!output) return Status::error(StatusCode::kInvalidArgument, "no output mesh given");
   if (Status s = check_simplify_options(options); !s.ok()) return s;
@@ -282,8 +296,10 @@ Status simplify_stream(const std::string& path, const SimplifyOptions& options, 
     return Status::error(StatusCode::kInvalidArgument, "chunk size must be at least 1 triangle");
   if (so.have_bounds)
     for (int a = 0; a < 3; ++a)
-      if (!(so.bounds_min[a] <= so.bounds_max[a]) || !std::isfinite(so.bounds_min[a]) || !std::isfinite(so.bounds_max[a]))
-        return Status::error(StatusCode::kInvalidArgument, "bounds must be finite with min <= max on every axis");
+      if (!(so.bounds_min[a] <= so.bounds_max[a]) || !std::isfinite(so.bounds_min[a]) ||
+          !std::isfinite(so.bounds_max[a]))
+        return Status::error(StatusCode::kInvalidArgument,
+                             "bounds must be finite with min <= max on every axis");
   *output = Mesh{};
   SimplifyStats stats;
   stats.backend = backend_name(options.backend);
@@ -294,7 +310,8 @@ Status simplify_stream(const std::string& path, const SimplifyOptions& options, 
   // for quads: a chunk may go past its size to keep a polygon's fan whole.
   size_t chunk_triangles = so.chunk_triangles;
   if (const uint64_t per_call = backend->max_triangles_per_call(); per_call != UINT64_MAX)
-    chunk_triangles = size_t(std::max<uint64_t>(1, std::min<uint64_t>(chunk_triangles, per_call / 2)));
+    chunk_triangles =
+        size_t(std::max<uint64_t>(1, std::min<uint64_t>(chunk_triangles, per_call / 2)));
 
   std::unique_ptr<stream::TriangleStream> in = stream::make_triangle_stream(path, &status);
   if (!in) return status;
@@ -306,7 +323,8 @@ Status simplify_stream(const std::string& path, const SimplifyOptions& options, 
   if (Status s = in->open(); !s.ok()) return s;
   if (!options.keep_attributes) in->drop_attributes();
   const size_t nv = in->vertex_count();
-  if (nv >= QC_NO_CELL) return Status::error(StatusCode::kInvalidArgument, "more than 2^32-1 vertices");
+  if (nv >= QC_NO_CELL)
+    return Status::error(StatusCode::kInvalidArgument, "more than 2^32-1 vertices");
   stats.stage_times.push_back({"read_vertices", seconds_since(t0)});
 
   const Mesh& attr = in->attributes();
@@ -316,7 +334,8 @@ Status simplify_stream(const std::string& path, const SimplifyOptions& options, 
   input.normals = attr.has_normals() ? attr.normals.data() : nullptr;
   input.uvs = attr.has_uvs() ? attr.uvs.data() : nullptr;
   input.colors = attr.has_colors() ? attr.colors.data() : nullptr;
-  const bool weights_needed = options.keep_attributes && (input.normals || input.uvs || input.colors);
+  const bool weights_needed =
+      options.keep_attributes && (input.normals || input.uvs || input.colors);
 
   // Pass 1: what compute_bounds finds, chunk by chunk in triangle order (so
   // the double sums are the in-core ones bit for bit), and the count
@@ -324,7 +343,8 @@ Status simplify_stream(const std::string& path, const SimplifyOptions& options, 
   t0 = Clock::now();
   const uint64_t known = in->triangle_count();
   const bool searching = options.grid == 0 && !options.octree && target_count(options, known) > 0;
-  const size_t stride = searching && known > 0 ? count_sample_stride(known, target_count(options, known)) : 0;
+  const size_t stride =
+      searching && known > 0 ? count_sample_stride(known, target_count(options, known)) : 0;
   std::vector<uint32_t> sample;
   std::vector<double> vertex_weights(weights_needed ? nv : 0, 0.0);
   BoundsPass bp;
@@ -344,8 +364,9 @@ Status simplify_stream(const std::string& path, const SimplifyOptions& options, 
           const uint32_t* tri = chunk.data() + 3 * (t - done);
           const uint32_t v = tri[0] >= nv ? tri[0] : tri[1] >= nv ? tri[1] : tri[2];
           return Status::error(StatusCode::kInvalidArgument,
-                               "triangle " + std::to_string(t) + " references vertex " + std::to_string(v) +
-                                   " but the mesh has " + std::to_string(nv) + " vertices");
+                               "triangle " + std::to_string(t) + " references vertex " +
+                                   std::to_string(v) + " but the mesh has " + std::to_string(nv) +
+                                   " vertices");
         }
         if (weights_needed) add_vertex_weights(view, 0, n, vertex_weights.data());
         if (stride > 0) {
@@ -366,10 +387,13 @@ Status simplify_stream(const std::string& path, const SimplifyOptions& options, 
     return Status::error(StatusCode::kInvalidArgument, "mesh is too large to measure in float");
   if (so.have_bounds) {
     for (int a = 0; a < 3; ++a)
-      if (bounds.referenced_vertices > 0 && (bounds.box.min[a] < so.bounds_min[a] || bounds.box.max[a] > so.bounds_max[a]))
+      if (bounds.referenced_vertices > 0 &&
+          (bounds.box.min[a] < so.bounds_min[a] || bounds.box.max[a] > so.bounds_max[a]))
         return Status::error(StatusCode::kInvalidArgument,
-                             "the mesh reaches outside --bounds on axis " + std::string(1, "xyz"[a]) + " (" +
-                                 std::to_string(bounds.box.min[a]) + " .. " + std::to_string(bounds.box.max[a]) + ")");
+                             "the mesh reaches outside --bounds on axis " +
+                                 std::string(1, "xyz"[a]) + " (" +
+                                 std::to_string(bounds.box.min[a]) + " .. " +
+                                 std::to_string(bounds.box.max[a]) + ")");
     for (int a = 0; a < 3; ++a) {
       bounds.box.min[a] = so.bounds_min[a];
       bounds.box.max[a] = so.bounds_max[a];
@@ -386,10 +410,12 @@ Status simplify_stream(const std::string& path, const SimplifyOptions& options, 
   StreamChunks chunks(*in, input, chunk_triangles, buffers, progress);
   // Polygons fan into more triangles than the header's faces: the sample
   // was taken at the wrong stride, so the search starts without it.
-  if (stride > 0 && stride == count_sample_stride(done, target_count(options, done))) chunks.set_sample(stride, sample);
+  if (stride > 0 && stride == count_sample_stride(done, target_count(options, done)))
+    chunks.set_sample(stride, sample);
 
-  if (Status s = simplify_prepared(input, options, *backend, bounds, &chunks,
-                                   weights_needed ? vertex_weights.data() : nullptr, output, &stats);
+  if (Status s =
+          simplify_prepared(input, options, *backend, bounds, &chunks,
+                            weights_needed ? vertex_weights.data() : nullptr, output, &stats);
       !s.ok()) {
     *output = Mesh{};
     return s;
@@ -398,7 +424,8 @@ Status simplify_stream(const std::string& path, const SimplifyOptions& options, 
   stats.stream.input_passes = 1 + chunks.passes();
   stats.stream.input_file_reads = in->input_reads();
   stats.stream.peak_chunk_bytes = std::max(peak_chunk, chunks.peak_bytes());
-  stats.stream.staged_vertex_bytes = in->staged_bytes() + vertex_weights.capacity() * sizeof(double);
+  stats.stream.staged_vertex_bytes =
+      in->staged_bytes() + vertex_weights.capacity() * sizeof(double);
   stats.stream.input_mode = in->description();
   stats.total_seconds = seconds_since(t_start);
   if (stats_out) *stats_out = stats;

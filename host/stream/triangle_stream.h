@@ -31,9 +31,9 @@
 namespace qc::stream {
 
 struct StreamPosition {
-  uint64_t bytes = 0;        // bytes of the input (or of the spool) read in this pass
-  uint64_t bytes_total = 0;  // 0 when unknown (standard input, compressed)
-  uint64_t triangles = 0;    // triangles handed out in this pass
+  uint64_t bytes = 0;            // bytes of the input (or of the spool) read in this pass
+  uint64_t bytes_total = 0;      // 0 when unknown (standard input, compressed)
+  uint64_t triangles = 0;        // triangles handed out in this pass
   uint64_t triangles_total = 0;  // 0 when unknown
 };
 

@@ -1,8 +1,8 @@
 // Stage 2: each triangle's plane quadric, in fixed point, added to the cells
 // of its three corners. Integer sums make the result independent of order,
 // chunking, thread count and backend.
-#include "core/quadric.h"
 #include "core/parallel.h"
+#include "core/quadric.h"
 #include "cpu/stages.h"
 
 namespace qc::cpu {
@@ -50,7 +50,8 @@ uint64_t accumulate_quadrics(const MeshView& mesh, size_t first, size_t count, c
   auto shared = [quadrics](uint32_t c) { return quadrics[c].q; };
   const size_t blocks = (count + kTriangleBlock - 1) / kTriangleBlock;
   const unsigned threads = workers ? workers->threads : 1;
-  if (threads <= 1 || blocks <= 1) return accumulate_range(mesh, first, first + count, g, vertex_cell, shared);
+  if (threads <= 1 || blocks <= 1)
+    return accumulate_range(mesh, first, first + count, g, vertex_cell, shared);
 
   // Worker 0 adds straight into the table; the others into their own cells,
   // added in after the loop (integer sums: the same bits in any order).
@@ -62,7 +63,8 @@ uint64_t accumulate_quadrics(const MeshView& mesh, size_t first, size_t count, c
       local.counter += accumulate_range(mesh, t0, t1, g, vertex_cell, shared);
     } else {
       LocalCells<QcCellQuadric>& mine = local.quadrics;
-      local.counter += accumulate_range(mesh, t0, t1, g, vertex_cell, [&mine](uint32_t c) { return mine.at(c).q; });
+      local.counter += accumulate_range(mesh, t0, t1, g, vertex_cell,
+                                        [&mine](uint32_t c) { return mine.at(c).q; });
     }
   });
   uint64_t zero_area = 0;

@@ -66,7 +66,8 @@ void reserve_huge(std::vector<uint32_t>* v, size_t n) {
   const size_t huge = size_t(2) << 20;
   const uintptr_t lo = (reinterpret_cast<uintptr_t>(v->data()) + huge - 1) / huge * huge;
   const uintptr_t hi = (reinterpret_cast<uintptr_t>(v->data() + n)) / huge * huge;
-  if (hi > lo) ::madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);  // a hint: failure is harmless
+  if (hi > lo)
+    ::madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);  // a hint: failure is harmless
 }
 
 }  // namespace
@@ -79,7 +80,8 @@ void bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSp
   cells->vertex_cell.resize(nv);
   uint32_t* vertex_cell = cells->vertex_cell.data();
   const size_t blocks = (nv + kVertexBlock - 1) / kVertexBlock;
-  const unsigned threads = unsigned(std::clamp<size_t>(workers ? workers->threads : 1, 1, std::max<size_t>(blocks, 1)));
+  const unsigned threads =
+      unsigned(std::clamp<size_t>(workers ? workers->threads : 1, 1, std::max<size_t>(blocks, 1)));
 
   // Pass 1: provisional ids, per worker in first-seen order. Scan-ordered
   // meshes put consecutive vertices in the same cell, so the last key
@@ -117,7 +119,8 @@ void bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSp
     keys.swap(sets[0].keys());
   } else {
     keys.reserve(offset[threads]);
-    for (unsigned w = 0; w < threads; ++w) keys.insert(keys.end(), sets[w].keys().begin(), sets[w].keys().end());
+    for (unsigned w = 0; w < threads; ++w)
+      keys.insert(keys.end(), sets[w].keys().begin(), sets[w].keys().end());
   }
   sets.clear();
   const size_t n = keys.size();

@@ -25,8 +25,8 @@ uint64_t remap_range(const MeshView& mesh, size_t t0, size_t t1, const uint32_t*
 
 }  // namespace
 
-void remap_filter_triangles(const MeshView& mesh, size_t first, size_t count, const CellTable& cells,
-                            TriangleCells* out, Workers* workers) {
+void remap_filter_triangles(const MeshView& mesh, size_t first, size_t count,
+                            const CellTable& cells, TriangleCells* out, Workers* workers) {
   const uint32_t* vertex_cell = cells.vertex_cell.data();
   const size_t blocks = (count + kTriangleBlock - 1) / kTriangleBlock;
   const unsigned threads = workers ? workers->threads : 1;
@@ -48,7 +48,8 @@ void remap_filter_triangles(const MeshView& mesh, size_t first, size_t count, co
   for (size_t b = 0; b < blocks; ++b) {
     const Workers::Span& s = workers->block_at[b];
     const std::vector<uint32_t>& src = workers->local[s.worker].triangles;
-    out->cells.insert(out->cells.end(), src.begin() + std::ptrdiff_t(s.begin), src.begin() + std::ptrdiff_t(s.end));
+    out->cells.insert(out->cells.end(), src.begin() + std::ptrdiff_t(s.begin),
+                      src.begin() + std::ptrdiff_t(s.end));
   }
   for (unsigned w = 0; w < threads; ++w) {
     out->dropped_degenerate += workers->local[w].counter;

@@ -89,7 +89,8 @@ void solve_representatives(const MeshView& mesh, const GridSpec& grid, Represent
     std::vector<double> best(nc, std::numeric_limits<double>::infinity());
     std::vector<uint32_t> best_vertex(nc, QC_NO_CELL);
     std::vector<QuadricD> q(nc);
-    for (size_t c = 0; c < nc; ++c) q[c] = quadric_from_fixed(cells->quadrics[c], grid.quadric_shift);
+    for (size_t c = 0; c < nc; ++c)
+      q[c] = quadric_from_fixed(cells->quadrics[c], grid.quadric_shift);
     for (size_t v = 0; v < mesh.vertex_count; ++v) {
       const uint32_t c = cells->vertex_cell[v];
       if (c == QC_NO_CELL) continue;
@@ -105,8 +106,7 @@ void solve_representatives(const MeshView& mesh, const GridSpec& grid, Represent
     for (size_t c = 0; c < nc; ++c) {
       const float* p = mesh.positions + 3 * size_t(best_vertex[c]);
       for (int a = 0; a < 3; ++a) cells->representatives[3 * c + a] = p[a];
-      cells->errors[c] =
-          q[c].w > 0.0 && best[c] > 0.0 ? std::sqrt(best[c] / q[c].w) : 0.0;
+      cells->errors[c] = q[c].w > 0.0 && best[c] > 0.0 ? std::sqrt(best[c] / q[c].w) : 0.0;
     }
     return;
   }

@@ -6,8 +6,8 @@
 // results bit for bit (core/parallel.h says how).
 #pragma once
 
-#include "pipeline/backend.h"
 #include "core/parallel.h"
+#include "pipeline/backend.h"
 
 namespace qc::cpu {
 
@@ -31,8 +31,8 @@ struct Workers {
     unsigned worker = 0;
     size_t begin = 0, end = 0;
   };
-  std::vector<Local> local;   // per worker
-  std::vector<Span> block_at; // per block of the current call: where its output went
+  std::vector<Local> local;    // per worker
+  std::vector<Span> block_at;  // per block of the current call: where its output went
 
   void prepare(unsigned n, size_t cell_count) {
     if (local.size() < n) local.resize(n);
@@ -45,8 +45,8 @@ struct Workers {
 
 void bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSpec& grid,
                   CellTable* cells, Workers* workers = nullptr);
-uint64_t accumulate_quadrics(const MeshView& mesh, size_t first, size_t count,
-                             const GridSpec& grid, CellTable* cells, Workers* workers = nullptr);
+uint64_t accumulate_quadrics(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
+                             CellTable* cells, Workers* workers = nullptr);
 void solve_representatives(const MeshView& mesh, const GridSpec& grid, Representative mode,
                            CellTable* cells, Workers* workers = nullptr);
 void remap_filter_triangles(const MeshView& mesh, size_t first, size_t count,

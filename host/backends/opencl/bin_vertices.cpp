@@ -7,8 +7,8 @@
 #include <algorithm>
 #include <numeric>
 
-#include "core/radix_sort.h"
 #include "backends/device_sizing.h"
+#include "core/radix_sort.h"
 #include "opencl/stages.h"
 
 namespace qc::ocl {
@@ -128,8 +128,8 @@ Status BinVerticesStage::run(const MeshView& mesh, const uint64_t* referenced, c
                                 kVertexBlock, slot_rank_.mem.get());
         !s.ok())
       return s;
-    if (Status s = q_->enqueue(assign_cells_.get(), (w.count + kVertexBlock - 1) / kVertexBlock,
-                               kRange);
+    if (Status s =
+            q_->enqueue(assign_cells_.get(), (w.count + kVertexBlock - 1) / kVertexBlock, kRange);
         !s.ok())
       return s;
     if (Status s = q_->read(map->mem.get(), 0, w.count * 4, cells->vertex_cell.data() + w.first);

@@ -11,8 +11,8 @@
 #include <map>
 #include <sstream>
 
-#include "opencl/embedded_files.h"
 #include "backends/device_sizing.h"
+#include "opencl/embedded_files.h"
 
 namespace qc::ocl {
 namespace {

@@ -6,7 +6,6 @@
 
 #define CL_TARGET_OPENCL_VERSION 120
 #include <CL/cl.h>
-
 #include <quadcell/quadcell.h>
 
 #include <cstdint>
@@ -91,7 +90,7 @@ const std::string* embedded_file(const std::string& name);
 Status resolve_includes(const std::string& file_name, const std::string& source, std::string* out);
 
 struct BuildTiming {
-  double seconds = 0;   // create + build
+  double seconds = 0;  // create + build
   bool from_cache = false;
 };
 

@@ -171,7 +171,8 @@ Status DedupeCompactStage::run(const TriangleCells& triangles, size_t cell_count
   out->dropped_duplicate = res[QC_DD_DUPLICATE];
   out->dropped_opposite = res[QC_DD_OPPOSITE];
   Status result = Status::success();
-  if (kept > n || used > cell_count || uint64_t(kept) + res[QC_DD_DUPLICATE] + res[QC_DD_OPPOSITE] != n)
+  if (kept > n || used > cell_count ||
+      uint64_t(kept) + res[QC_DD_DUPLICATE] + res[QC_DD_OPPOSITE] != n)
     result =
         Status::error(StatusCode::kBackendError, "opencl: dedupe_compact counts are inconsistent");
   else {

@@ -10,9 +10,9 @@
 #include <cstdint>
 #include <vector>
 
-#include "pipeline/backend.h"
 #include "backends/resident_cells.h"
 #include "opencl/device_queue.h"
+#include "pipeline/backend.h"
 
 namespace qc::ocl {
 

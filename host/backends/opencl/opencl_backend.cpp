@@ -11,7 +11,6 @@
 // reused across the grid search's runs and, through the idle backends,
 // across simplify() calls.
 #include "opencl/opencl_backend.h"
-#include "backends/registry.h"
 
 #include <algorithm>
 #include <cstddef>
@@ -23,6 +22,7 @@
 
 #include "backends/forwarding_backend.h"
 #include "backends/idle_pool.h"
+#include "backends/registry.h"
 #include "opencl/cl_runtime.h"
 #include "opencl/device_queue.h"
 #include "opencl/mesh_buffers.h"
@@ -137,7 +137,8 @@ class Backend final : public OpenClBackend {
           if (!survivors) return accumulate_.add(mesh, first, count, grid, cells, nullptr);
           if (count > 0 && cells->cell_count() > 0 && accumulate_.filters_in_open_tables())
             return accumulate_.add(mesh, first, count, grid, cells, survivors);
-          if (Status st = accumulate_.add(mesh, first, count, grid, cells, nullptr); !st.ok()) return st;
+          if (Status st = accumulate_.add(mesh, first, count, grid, cells, nullptr); !st.ok())
+            return st;
           return remap_.run(mesh, first, count, *cells, survivors);
         });
         !s.ok())

@@ -90,9 +90,10 @@ Status RemapFilterTrianglesStage::run(const MeshView& mesh, size_t first, size_t
     const cl_uint blocks = cl_uint((b.count + kTriBlock - 1) / kTriBlock);
     if (Status s = q_->ensure(survivors_.block_counts(), blocks * 4); !s.ok()) return s;
     if (Status s = q_->ensure(survivors_.scratch(), size_t(b.count) * 12); !s.ok()) return s;
-    if (Status s = q_->set_args(
-            write_block_survivors_.get(), b.indices, b.tri_begin, b.count, kTriBlock, b.vbase, b.soup,
-            b.vertex_cell, survivors_.block_counts()->mem.get(), survivors_.scratch()->mem.get());
+    if (Status s =
+            q_->set_args(write_block_survivors_.get(), b.indices, b.tri_begin, b.count, kTriBlock,
+                         b.vbase, b.soup, b.vertex_cell, survivors_.block_counts()->mem.get(),
+                         survivors_.scratch()->mem.get());
         !s.ok())
       return s;
     if (Status s = q_->enqueue(write_block_survivors_.get(), blocks, kRange); !s.ok()) return s;

@@ -91,13 +91,13 @@ Status SolveRepresentativesStage::run(const MeshView& mesh, const GridSpec& grid
     if (Status s = q_->fill(&best_bits_, &ones64, 8, nc * 8); !s.ok()) return s;
     if (Status s = q_->fill(&best_vertex_, &ones32, 4, nc * 4); !s.ok()) return s;
     for (const Window& w : windows) {
-      if (Status s = q_->set_args(vertex_min_error_.get(), w.positions, w.vertex_cell, cl_ulong(w.count),
-                                  kVertexBlock, g, quadrics->mem.get(), quadric_unit,
-                                  best_bits_.mem.get());
+      if (Status s = q_->set_args(vertex_min_error_.get(), w.positions, w.vertex_cell,
+                                  cl_ulong(w.count), kVertexBlock, g, quadrics->mem.get(),
+                                  quadric_unit, best_bits_.mem.get());
           !s.ok())
         return s;
-      if (Status s =
-              q_->enqueue(vertex_min_error_.get(), (w.count + kVertexBlock - 1) / kVertexBlock, kRange);
+      if (Status s = q_->enqueue(vertex_min_error_.get(),
+                                 (w.count + kVertexBlock - 1) / kVertexBlock, kRange);
           !s.ok())
         return s;
     }

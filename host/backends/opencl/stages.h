@@ -20,10 +20,10 @@
 #include <cstdint>
 #include <vector>
 
-#include "pipeline/backend.h"
 #include "opencl/device_queue.h"
 #include "opencl/mesh_buffers.h"
 #include "opencl/opencl_backend.h"
+#include "pipeline/backend.h"
 
 namespace qc::ocl {
 

@@ -45,8 +45,9 @@ Status AccumulateQuadrics::chunk(const MeshView& mesh, size_t first, size_t coun
   const size_t nc = cells->cell_count();
   if (count == 0 || nc == 0) return Status::success();
   if (!open_ || cells_ != nc)
-    return Status::error(StatusCode::kInvalidArgument, std::string("vulkan: ") + dev_.stage() +
-                                                           ": no accumulation open for these cells");
+    return Status::error(
+        StatusCode::kInvalidArgument,
+        std::string("vulkan: ") + dev_.stage() + ": no accumulation open for these cells");
   if (Status s = dev_.bind_mesh(mesh); !s.ok()) return s;
   if (Status s = shared_.resident_cells(&dev_, *cells); !s.ok()) return s;
   if (Status s = dev_.ensure(&shared_.counters, 16); !s.ok()) return s;
@@ -61,7 +62,8 @@ Status AccumulateQuadrics::chunk(const MeshView& mesh, size_t first, size_t coun
   pc.buf[QC_BUF_ACC_VERTEX_CELL] = shared_.vcell.address;
   pc.buf[QC_BUF_ACC_QUADRICS] = shared_.quadrics.address;
   pc.buf[QC_BUF_ACC_COUNTERS] = shared_.counters.address;
-  pc.buf[QC_BUF_ACC_RUN_COUNTS] = shared_.flags.address;  // filtering: survivors per run, then their offsets
+  pc.buf[QC_BUF_ACC_RUN_COUNTS] =
+      shared_.flags.address;  // filtering: survivors per run, then their offsets
   pc.buf[QC_BUF_ACC_SCRATCH] = remap_.run_survivors().address;
   pc.arg = uint32_t(first);
   if (Status s = dev_.begin(); !s.ok()) return s;

@@ -24,9 +24,9 @@
 #include <utility>
 #include <vector>
 
-#include "pipeline/backend.h"
-#include "backends/resident_cells.h"
 #include "backends/device_sizing.h"
+#include "backends/resident_cells.h"
+#include "pipeline/backend.h"
 #include "vulkan/vk_push.h"
 #include "vulkan/vk_runtime.h"
 

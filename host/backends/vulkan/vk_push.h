@@ -48,43 +48,66 @@
 enum { QC_BUF_POSITIONS = 0 };
 /* bin_vertices.comp */
 enum {
-  QC_BUF_BIN_SORTED_KEYS = 0, QC_BUF_BIN_REFERENCED = 1, QC_BUF_BIN_TABLE = 2, QC_BUF_BIN_KEY_LIST = 3,
-  QC_BUF_BIN_COUNTERS = 4, QC_BUF_BIN_SLOT_RANK = 5, QC_BUF_BIN_VERTEX_CELL = 6
+  QC_BUF_BIN_SORTED_KEYS = 0,
+  QC_BUF_BIN_REFERENCED = 1,
+  QC_BUF_BIN_TABLE = 2,
+  QC_BUF_BIN_KEY_LIST = 3,
+  QC_BUF_BIN_COUNTERS = 4,
+  QC_BUF_BIN_SLOT_RANK = 5,
+  QC_BUF_BIN_VERTEX_CELL = 6
 };
 /* accumulate_quadrics.comp (run counts and scratch: the filtering pass) */
 enum {
-  QC_BUF_ACC_INDICES = 1, QC_BUF_ACC_VERTEX_CELL = 2, QC_BUF_ACC_QUADRICS = 3, QC_BUF_ACC_COUNTERS = 4,
-  QC_BUF_ACC_RUN_COUNTS = 5, QC_BUF_ACC_SCRATCH = 6
+  QC_BUF_ACC_INDICES = 1,
+  QC_BUF_ACC_VERTEX_CELL = 2,
+  QC_BUF_ACC_QUADRICS = 3,
+  QC_BUF_ACC_COUNTERS = 4,
+  QC_BUF_ACC_RUN_COUNTS = 5,
+  QC_BUF_ACC_SCRATCH = 6
 };
 /* solve_representatives.comp (vertex_write writes the errors to slot 3,
  * the sums' slot, which it does not read) */
 enum {
-  QC_BUF_SOLVE_REPRESENTATIVES = 1, QC_BUF_SOLVE_VERTEX_CELL = 2, QC_BUF_SOLVE_SUMS = 3,
-  QC_BUF_SOLVE_QUADRICS = 4, QC_BUF_SOLVE_KEYS = 5, QC_BUF_SOLVE_ERRORS = 6, QC_BUF_SOLVE_BEST_KEY = 5,
-  QC_BUF_SOLVE_BEST_VERTEX = 6, QC_BUF_SOLVE_VERTEX_ERRORS = 3
+  QC_BUF_SOLVE_REPRESENTATIVES = 1,
+  QC_BUF_SOLVE_VERTEX_CELL = 2,
+  QC_BUF_SOLVE_SUMS = 3,
+  QC_BUF_SOLVE_QUADRICS = 4,
+  QC_BUF_SOLVE_KEYS = 5,
+  QC_BUF_SOLVE_ERRORS = 6,
+  QC_BUF_SOLVE_BEST_KEY = 5,
+  QC_BUF_SOLVE_BEST_VERTEX = 6,
+  QC_BUF_SOLVE_VERTEX_ERRORS = 3
 };
 /* remap_filter_triangles.comp */
 enum {
-  QC_BUF_REMAP_INDICES = 1, QC_BUF_REMAP_VERTEX_CELL = 2, QC_BUF_REMAP_RUN_COUNTS = 3, QC_BUF_REMAP_SCRATCH = 4,
+  QC_BUF_REMAP_INDICES = 1,
+  QC_BUF_REMAP_VERTEX_CELL = 2,
+  QC_BUF_REMAP_RUN_COUNTS = 3,
+  QC_BUF_REMAP_SCRATCH = 4,
   QC_BUF_REMAP_OUT_CELLS = 5
 };
 /* dedupe_compact.comp (slot 4: output indices in write, output vertex
  * cells in cells; slot 6 holds a value, not an address) */
 enum {
-  QC_BUF_DEDUPE_TRIS = 0, QC_BUF_DEDUPE_TABLE = 1, QC_BUF_DEDUPE_KEEP = 2, QC_BUF_DEDUPE_USED = 3,
-  QC_BUF_DEDUPE_OUT_INDICES = 4, QC_BUF_DEDUPE_OUT_CELLS = 4, QC_BUF_DEDUPE_COUNTERS = 5,
+  QC_BUF_DEDUPE_TRIS = 0,
+  QC_BUF_DEDUPE_TABLE = 1,
+  QC_BUF_DEDUPE_KEEP = 2,
+  QC_BUF_DEDUPE_USED = 3,
+  QC_BUF_DEDUPE_OUT_INDICES = 4,
+  QC_BUF_DEDUPE_OUT_CELLS = 4,
+  QC_BUF_DEDUPE_COUNTERS = 5,
   QC_BUF_DEDUPE_DROP_OPPOSITE = 6
 };
 /* scan.comp */
 enum { QC_BUF_SCAN_VALUES = 0, QC_BUF_SCAN_RUN_SUMS = 1 };
 
 typedef struct QcVkPush {
-  QcGridParams grid;          /* the stage's grid (bin, accumulate, solve) */
-  qc_u64 buf[QC_VK_BUFFERS];  /* buffer device addresses, per pass */
-  float box_max[3];           /* mesh bounding box top (solve clamps to it) */
-  qc_u32 arg;                 /* pass argument: hash mask, flags, first triangle ... */
-  qc_u32 base;                /* first element of this dispatch (host splits at 65535 groups) */
-  qc_u32 count;               /* elements in the whole pass */
+  QcGridParams grid;         /* the stage's grid (bin, accumulate, solve) */
+  qc_u64 buf[QC_VK_BUFFERS]; /* buffer device addresses, per pass */
+  float box_max[3];          /* mesh bounding box top (solve clamps to it) */
+  qc_u32 arg;                /* pass argument: hash mask, flags, first triangle ... */
+  qc_u32 base;               /* first element of this dispatch (host splits at 65535 groups) */
+  qc_u32 count;              /* elements in the whole pass */
 } QcVkPush;
 
 #endif /* QUADCELL_VK_PUSH_H */

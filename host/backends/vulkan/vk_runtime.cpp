@@ -33,7 +33,9 @@ QC_VK_INSTANCE_FUNCS(QC_VK_DEFINE)
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
 
 PFN_vkGetInstanceProcAddr get_instance_proc = nullptr;
 std::atomic<uint64_t> g_messages{0};
@@ -49,20 +51,26 @@ Status load_loader(double* seconds) {
     void* lib = dlopen("libvulkan.so.1", RTLD_NOW | RTLD_LOCAL);
     if (!lib) lib = dlopen("libvulkan.so", RTLD_NOW | RTLD_LOCAL);
     if (!lib) {
-      status = Status::error(StatusCode::kBackendError,
-                             "vulkan: no Vulkan loader (libvulkan.so.1) on this machine; install libvulkan1 "
-                             "and a driver (mesa-vulkan-drivers)");
+      status = Status::error(
+          StatusCode::kBackendError,
+          "vulkan: no Vulkan loader (libvulkan.so.1) on this machine; install libvulkan1 "
+          "and a driver (mesa-vulkan-drivers)");
       return;
     }
-    get_instance_proc = reinterpret_cast<PFN_vkGetInstanceProcAddr>(dlsym(lib, "vkGetInstanceProcAddr"));
+    get_instance_proc =
+        reinterpret_cast<PFN_vkGetInstanceProcAddr>(dlsym(lib, "vkGetInstanceProcAddr"));
     if (!get_instance_proc) {
-      status = Status::error(StatusCode::kBackendError, "vulkan: the loader has no vkGetInstanceProcAddr");
+      status = Status::error(StatusCode::kBackendError,
+                             "vulkan: the loader has no vkGetInstanceProcAddr");
       return;
     }
-#define QC_VK_LOAD(name) name = reinterpret_cast<PFN_##name>(get_instance_proc(VK_NULL_HANDLE, #name));
+#define QC_VK_LOAD(name) \
+  name = reinterpret_cast<PFN_##name>(get_instance_proc(VK_NULL_HANDLE, #name));
     QC_VK_GLOBAL_FUNCS(QC_VK_LOAD)
 #undef QC_VK_LOAD
-    if (!vkCreateInstance) status = Status::error(StatusCode::kBackendError, "vulkan: the loader has no vkCreateInstance");
+    if (!vkCreateInstance)
+      status =
+          Status::error(StatusCode::kBackendError, "vulkan: the loader has no vkCreateInstance");
     took = seconds_since(t0);
   });
   if (seconds) *seconds = took;
@@ -70,11 +78,12 @@ Status load_loader(double* seconds) {
 }
 
 VKAPI_ATTR VkBool32 VKAPI_CALL on_message(VkDebugUtilsMessageSeverityFlagBitsEXT severity,
-                                          VkDebugUtilsMessageTypeFlagsEXT, const VkDebugUtilsMessengerCallbackDataEXT* data,
-                                          void*) {
+                                          VkDebugUtilsMessageTypeFlagsEXT,
+                                          const VkDebugUtilsMessengerCallbackDataEXT* data, void*) {
   if (severity >= VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT) {
     ++g_messages;
-    std::fprintf(stderr, "quadcell: vulkan validation: %s\n", data && data->pMessage ? data->pMessage : "(no text)");
+    std::fprintf(stderr, "quadcell: vulkan validation: %s\n",
+                 data && data->pMessage ? data->pMessage : "(no text)");
   }
   return VK_FALSE;
 }
@@ -88,6 +97,8 @@ bool env_on(const char* name) {
 
 const char* result_name(VkResult r) {
   switch (r) {
+    // A table, laid out by hand.
+    // clang-format off
 #define C(x) case x: return #x;
     C(VK_SUCCESS) C(VK_NOT_READY) C(VK_TIMEOUT) C(VK_INCOMPLETE) C(VK_ERROR_OUT_OF_HOST_MEMORY)
     C(VK_ERROR_OUT_OF_DEVICE_MEMORY) C(VK_ERROR_INITIALIZATION_FAILED) C(VK_ERROR_DEVICE_LOST)
@@ -96,6 +107,7 @@ const char* result_name(VkResult r) {
     C(VK_ERROR_FORMAT_NOT_SUPPORTED) C(VK_ERROR_INVALID_EXTERNAL_HANDLE) C(VK_ERROR_OUT_OF_POOL_MEMORY)
 #undef C
     default: return "VK_ERROR_UNKNOWN";
+    // clang-format on
   }
 }
 
@@ -110,15 +122,25 @@ uint64_t validation_messages() { return g_messages.load(); }
 bool validation_enabled() { return g_validation; }
 
 const char* pipe_name(Pipe p) {
-  static const char* const names[] = {
-      "bin_vertices/insert_keys", "bin_vertices/rank_keys", "bin_vertices/assign_cells",
-      "accumulate_quadrics", "accumulate_quadrics/filtering", "solve_representatives/position_sums",
-      "solve_representatives/solve_cells", "solve_representatives/vertex_min_error", "solve_representatives/vertex_pick",
-      "solve_representatives/vertex_write", "remap_filter_triangles/write_block_survivors",
-      "remap_filter_triangles/gather_survivors",
-      "remap_filter_triangles/gather_filtered",
-      "dedupe_compact/insert", "dedupe_compact/classify", "dedupe_compact/write", "dedupe_compact/cells",
-      "scan/reduce", "scan/blocks"};
+  static const char* const names[] = {"bin_vertices/insert_keys",
+                                      "bin_vertices/rank_keys",
+                                      "bin_vertices/assign_cells",
+                                      "accumulate_quadrics",
+                                      "accumulate_quadrics/filtering",
+                                      "solve_representatives/position_sums",
+                                      "solve_representatives/solve_cells",
+                                      "solve_representatives/vertex_min_error",
+                                      "solve_representatives/vertex_pick",
+                                      "solve_representatives/vertex_write",
+                                      "remap_filter_triangles/write_block_survivors",
+                                      "remap_filter_triangles/gather_survivors",
+                                      "remap_filter_triangles/gather_filtered",
+                                      "dedupe_compact/insert",
+                                      "dedupe_compact/classify",
+                                      "dedupe_compact/write",
+                                      "dedupe_compact/cells",
+                                      "scan/reduce",
+                                      "scan/blocks"};
   static_assert(sizeof(names) / sizeof(names[0]) == size_t(Pipe::kCount));
   return names[size_t(p)];
 }
@@ -162,9 +184,10 @@ struct Instance {
         return std::strcmp(p.layerName, "VK_LAYER_KHRONOS_validation") == 0;
       });
       if (!found)
-        return Status::error(StatusCode::kBackendError,
-                             "vulkan: QUADCELL_VK_VALIDATION is set but VK_LAYER_KHRONOS_validation is not "
-                             "installed (vulkan-validationlayers)");
+        return Status::error(
+            StatusCode::kBackendError,
+            "vulkan: QUADCELL_VK_VALIDATION is set but VK_LAYER_KHRONOS_validation is not "
+            "installed (vulkan-validationlayers)");
       layers.push_back("VK_LAYER_KHRONOS_validation");
       extensions.push_back(VK_EXT_DEBUG_UTILS_EXTENSION_NAME);
     }
@@ -173,8 +196,10 @@ struct Instance {
     app.pEngineName = "quadcell";
     app.apiVersion = VK_API_VERSION_1_2;
     VkDebugUtilsMessengerCreateInfoEXT dbg{VK_STRUCTURE_TYPE_DEBUG_UTILS_MESSENGER_CREATE_INFO_EXT};
-    dbg.messageSeverity = VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT | VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT;
-    dbg.messageType = VK_DEBUG_UTILS_MESSAGE_TYPE_GENERAL_BIT_EXT | VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT |
+    dbg.messageSeverity = VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT |
+                          VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT;
+    dbg.messageType = VK_DEBUG_UTILS_MESSAGE_TYPE_GENERAL_BIT_EXT |
+                      VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT |
                       VK_DEBUG_UTILS_MESSAGE_TYPE_PERFORMANCE_BIT_EXT;
     dbg.pfnUserCallback = on_message;
     VkInstanceCreateInfo ci{VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO};
@@ -187,14 +212,16 @@ struct Instance {
     if (VkResult r = vkCreateInstance(&ci, nullptr, &instance); r != VK_SUCCESS) {
       instance = VK_NULL_HANDLE;
       if (r == VK_ERROR_INCOMPATIBLE_DRIVER)
-        return Status::error(StatusCode::kBackendError, "vulkan: no Vulkan driver (ICD) found; install mesa-vulkan-drivers");
+        return Status::error(StatusCode::kBackendError,
+                             "vulkan: no Vulkan driver (ICD) found; install mesa-vulkan-drivers");
       return vk_error("vkCreateInstance", r);
     }
 #define QC_VK_LOAD(name) name = reinterpret_cast<PFN_##name>(get_instance_proc(instance, #name));
     QC_VK_INSTANCE_FUNCS(QC_VK_LOAD)
 #undef QC_VK_LOAD
     if (g_validation && vkCreateDebugUtilsMessengerEXT) {
-      if (VkResult r = vkCreateDebugUtilsMessengerEXT(instance, &dbg, nullptr, &messenger); r != VK_SUCCESS)
+      if (VkResult r = vkCreateDebugUtilsMessengerEXT(instance, &dbg, nullptr, &messenger);
+          r != VK_SUCCESS)
         return vk_error("vkCreateDebugUtilsMessengerEXT", r);
     }
     seconds = seconds_since(t0);
@@ -206,17 +233,23 @@ namespace {
 
 const char* type_name(VkPhysicalDeviceType t) {
   switch (t) {
-    case VK_PHYSICAL_DEVICE_TYPE_INTEGRATED_GPU: return "integrated GPU";
-    case VK_PHYSICAL_DEVICE_TYPE_DISCRETE_GPU: return "discrete GPU";
-    case VK_PHYSICAL_DEVICE_TYPE_VIRTUAL_GPU: return "virtual GPU";
-    case VK_PHYSICAL_DEVICE_TYPE_CPU: return "CPU";
-    default: return "other";
+    case VK_PHYSICAL_DEVICE_TYPE_INTEGRATED_GPU:
+      return "integrated GPU";
+    case VK_PHYSICAL_DEVICE_TYPE_DISCRETE_GPU:
+      return "discrete GPU";
+    case VK_PHYSICAL_DEVICE_TYPE_VIRTUAL_GPU:
+      return "virtual GPU";
+    case VK_PHYSICAL_DEVICE_TYPE_CPU:
+      return "CPU";
+    default:
+      return "other";
   }
 }
 
 DeviceInfo describe(VkPhysicalDevice pd, uint32_t index) {
   VkPhysicalDeviceSubgroupProperties sub{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_SUBGROUP_PROPERTIES};
-  VkPhysicalDeviceMaintenance3Properties m3{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_MAINTENANCE_3_PROPERTIES};
+  VkPhysicalDeviceMaintenance3Properties m3{
+      VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_MAINTENANCE_3_PROPERTIES};
   m3.pNext = &sub;
   VkPhysicalDeviceProperties2 props{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2};
   props.pNext = &m3;
@@ -248,8 +281,10 @@ std::string lower(std::string s) {
 
 std::filesystem::path cache_dir() {
   if (const char* d = std::getenv("QUADCELL_VK_CACHE_DIR"); d && *d) return d;
-  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return std::filesystem::path(x) / "quadcell";
-  if (const char* h = std::getenv("HOME"); h && *h) return std::filesystem::path(h) / ".cache" / "quadcell";
+  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x)
+    return std::filesystem::path(x) / "quadcell";
+  if (const char* h = std::getenv("HOME"); h && *h)
+    return std::filesystem::path(h) / ".cache" / "quadcell";
   return {};
 }
 
@@ -266,7 +301,8 @@ Status enumerate_devices(std::vector<DeviceInfo>* out) {
   vkEnumeratePhysicalDevices(inst->instance, &n, pds.data());
   out->clear();
   for (uint32_t i = 0; i < n; ++i) out->push_back(describe(pds[i], i));
-  if (out->empty()) return Status::error(StatusCode::kBackendError, "vulkan: no Vulkan device found");
+  if (out->empty())
+    return Status::error(StatusCode::kBackendError, "vulkan: no Vulkan device found");
   return Status::success();
 }
 
@@ -320,24 +356,29 @@ Status Runtime::init(const std::string& want) {
   vkEnumeratePhysicalDevices(instance_->instance, &n, nullptr);
   std::vector<VkPhysicalDevice> pds(n);
   vkEnumeratePhysicalDevices(instance_->instance, &n, pds.data());
-  if (pds.empty()) return Status::error(StatusCode::kBackendError, "vulkan: no Vulkan device found");
+  if (pds.empty())
+    return Status::error(StatusCode::kBackendError, "vulkan: no Vulkan device found");
   std::vector<DeviceInfo> infos;
   for (uint32_t i = 0; i < n; ++i) infos.push_back(describe(pds[i], i));
   int chosen = -1;
   if (want.empty()) {
     for (const DeviceInfo& d : infos)
-      if (d.usable() && (d.type == "discrete GPU" || d.type == "integrated GPU") && chosen < 0) chosen = int(d.index);
+      if (d.usable() && (d.type == "discrete GPU" || d.type == "integrated GPU") && chosen < 0)
+        chosen = int(d.index);
     for (const DeviceInfo& d : infos)
       if (d.usable() && chosen < 0) chosen = int(d.index);
     if (chosen < 0)
-      return Status::error(StatusCode::kBackendError,
-                           "vulkan: no device has Vulkan 1.2 with shaderInt64, shaderFloat64, int64 buffer "
-                           "atomics and buffer device addresses (see quadcell devices)");
-  } else if (std::all_of(want.begin(), want.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); })) {
+      return Status::error(
+          StatusCode::kBackendError,
+          "vulkan: no device has Vulkan 1.2 with shaderInt64, shaderFloat64, int64 buffer "
+          "atomics and buffer device addresses (see quadcell devices)");
+  } else if (std::all_of(want.begin(), want.end(),
+                         [](char c) { return std::isdigit(static_cast<unsigned char>(c)); })) {
     const unsigned long i = std::strtoul(want.c_str(), nullptr, 10);
     if (i >= infos.size())
-      return Status::error(StatusCode::kInvalidArgument, "vulkan: no device " + want + " (there are " +
-                                                             std::to_string(infos.size()) + "; see quadcell devices)");
+      return Status::error(StatusCode::kInvalidArgument,
+                           "vulkan: no device " + want + " (there are " +
+                               std::to_string(infos.size()) + "; see quadcell devices)");
     chosen = int(i);
   } else {
     for (const DeviceInfo& d : infos)
@@ -349,10 +390,11 @@ Status Runtime::init(const std::string& want) {
   info_ = infos[size_t(chosen)];
   physical_ = pds[size_t(chosen)];
   if (!info_.usable())
-    return Status::error(StatusCode::kUnsupported,
-                         "vulkan: device '" + info_.name +
-                             "' lacks Vulkan 1.2, shaderInt64, shaderFloat64, int64 buffer atomics or buffer "
-                             "device addresses");
+    return Status::error(
+        StatusCode::kUnsupported,
+        "vulkan: device '" + info_.name +
+            "' lacks Vulkan 1.2, shaderInt64, shaderFloat64, int64 buffer atomics or buffer "
+            "device addresses");
 
   // One queue that computes.
   uint32_t nq = 0;
@@ -362,11 +404,14 @@ Status Runtime::init(const std::string& want) {
   int family = -1;
   for (uint32_t i = 0; i < nq; ++i)
     if ((qf[i].queueFlags & VK_QUEUE_COMPUTE_BIT) && family < 0) family = int(i);
-  if (family < 0) return Status::error(StatusCode::kUnsupported, "vulkan: device '" + info_.name + "' has no compute queue");
+  if (family < 0)
+    return Status::error(StatusCode::kUnsupported,
+                         "vulkan: device '" + info_.name + "' has no compute queue");
   queue_family_ = uint32_t(family);
   VkPhysicalDeviceProperties props;
   vkGetPhysicalDeviceProperties(physical_, &props);
-  timestamps_ = qf[queue_family_].timestampValidBits > 0 && props.limits.timestampComputeAndGraphics;
+  timestamps_ =
+      qf[queue_family_].timestampValidBits > 0 && props.limits.timestampComputeAndGraphics;
   timestamp_period_ = props.limits.timestampPeriod;
 
   const float priority = 1.0f;
@@ -428,10 +473,13 @@ Status Runtime::init(const std::string& want) {
     if ((fl & (VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT)) !=
         (VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT))
       continue;
-    const int score = ((fl & VK_MEMORY_PROPERTY_HOST_CACHED_BIT) ? 2 : 0) + ((fl & VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT) ? 1 : 0);
+    const int score = ((fl & VK_MEMORY_PROPERTY_HOST_CACHED_BIT) ? 2 : 0) +
+                      ((fl & VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT) ? 1 : 0);
     if (score > best_score) best = int(i), best_score = score;
   }
-  if (best < 0) return Status::error(StatusCode::kUnsupported, "vulkan: device '" + info_.name + "' has no host-visible coherent memory");
+  if (best < 0)
+    return Status::error(StatusCode::kUnsupported,
+                         "vulkan: device '" + info_.name + "' has no host-visible coherent memory");
   memory_type_ = uint32_t(best);
   startup_.device = seconds_since(t0);
 
@@ -446,14 +494,25 @@ struct PipeDef {
   const char* file;
   int pass;
 };
-const PipeDef kPipeDefs[] = {
-    {"bin_vertices.spv", 0}, {"bin_vertices.spv", 1}, {"bin_vertices.spv", 2},
-    {"accumulate_quadrics.spv", 0}, {"accumulate_quadrics.spv", 1},
-    {"solve_representatives.spv", 0}, {"solve_representatives.spv", 1}, {"solve_representatives.spv", 2},
-    {"solve_representatives.spv", 3}, {"solve_representatives.spv", 4},
-    {"remap_filter_triangles.spv", 0}, {"remap_filter_triangles.spv", 1}, {"remap_filter_triangles.spv", 1},
-    {"dedupe_compact.spv", 0}, {"dedupe_compact.spv", 1}, {"dedupe_compact.spv", 2}, {"dedupe_compact.spv", 3},
-    {"scan.spv", 0}, {"scan.spv", 1}};
+const PipeDef kPipeDefs[] = {{"bin_vertices.spv", 0},
+                             {"bin_vertices.spv", 1},
+                             {"bin_vertices.spv", 2},
+                             {"accumulate_quadrics.spv", 0},
+                             {"accumulate_quadrics.spv", 1},
+                             {"solve_representatives.spv", 0},
+                             {"solve_representatives.spv", 1},
+                             {"solve_representatives.spv", 2},
+                             {"solve_representatives.spv", 3},
+                             {"solve_representatives.spv", 4},
+                             {"remap_filter_triangles.spv", 0},
+                             {"remap_filter_triangles.spv", 1},
+                             {"remap_filter_triangles.spv", 1},
+                             {"dedupe_compact.spv", 0},
+                             {"dedupe_compact.spv", 1},
+                             {"dedupe_compact.spv", 2},
+                             {"dedupe_compact.spv", 3},
+                             {"scan.spv", 0},
+                             {"scan.spv", 1}};
 static_assert(sizeof(kPipeDefs) / sizeof(kPipeDefs[0]) == size_t(Pipe::kCount));
 }  // namespace
 
@@ -464,10 +523,13 @@ uint32_t Runtime::run_length(Pipe p) const {
     case Pipe::kAccumulateFiltering:
     case Pipe::kFilteredGather:  // gathers the survivors of accumulate's runs
       return cpu ? QC_VK_ACCUMULATE_RUN_CPU : QC_VK_ACCUMULATE_RUN;
-    case Pipe::kPositionSums: return cpu ? QC_VK_SUMS_RUN_CPU : QC_VK_SUMS_RUN;
+    case Pipe::kPositionSums:
+      return cpu ? QC_VK_SUMS_RUN_CPU : QC_VK_SUMS_RUN;
     case Pipe::kWriteBlockSurvivors:
-    case Pipe::kGatherSurvivors: return QC_VK_REMAP_RUN;
-    default: return 1;
+    case Pipe::kGatherSurvivors:
+      return QC_VK_REMAP_RUN;
+    default:
+      return 1;
   }
 }
 
@@ -479,7 +541,9 @@ Status Runtime::make_pipeline(size_t i, bool windowed, VkPipeline* out) {
   const EmbeddedFile* f = nullptr;
   for (size_t k = 0; k < kEmbeddedFileCount; ++k)
     if (std::strcmp(kEmbeddedFiles[k].name, def.file) == 0) f = &kEmbeddedFiles[k];
-  if (!f) return Status::error(StatusCode::kBackendError, std::string("vulkan: shader ") + def.file + " is not embedded");
+  if (!f)
+    return Status::error(StatusCode::kBackendError,
+                         std::string("vulkan: shader ") + def.file + " is not embedded");
   std::vector<uint32_t> code((f->size + 3) / 4);
   std::memcpy(code.data(), f->data, f->size);
   VkShaderModuleCreateInfo sci{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
@@ -489,8 +553,9 @@ Status Runtime::make_pipeline(size_t i, bool windowed, VkPipeline* out) {
   if (VkResult r = vkCreateShaderModule(device_, &sci, nullptr, &mod); r != VK_SUCCESS)
     return vk_error(std::string("vkCreateShaderModule(") + def.file + ")", r);
   const int32_t constants[3] = {def.pass, windowed ? 1 : 0, int32_t(run_length(Pipe(i)))};
-  const VkSpecializationMapEntry entries[3] = {
-      {0, 0, sizeof(int32_t)}, {1, sizeof(int32_t), sizeof(int32_t)}, {2, 2 * sizeof(int32_t), sizeof(int32_t)}};
+  const VkSpecializationMapEntry entries[3] = {{0, 0, sizeof(int32_t)},
+                                               {1, sizeof(int32_t), sizeof(int32_t)},
+                                               {2, 2 * sizeof(int32_t), sizeof(int32_t)}};
   VkSpecializationInfo spec{3, entries, sizeof constants, constants};
   VkComputePipelineCreateInfo cci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
   cci.stage.sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
@@ -503,7 +568,9 @@ Status Runtime::make_pipeline(size_t i, bool windowed, VkPipeline* out) {
   vkDestroyShaderModule(device_, mod, nullptr);
   if (r != VK_SUCCESS) {
     *out = VK_NULL_HANDLE;
-    return vk_error(std::string("vkCreateComputePipelines(") + pipe_name(Pipe(i)) + (windowed ? ", windowed)" : ")"), r);
+    return vk_error(std::string("vkCreateComputePipelines(") + pipe_name(Pipe(i)) +
+                        (windowed ? ", windowed)" : ")"),
+                    r);
   }
   return Status::success();
 }
@@ -531,7 +598,8 @@ Status Runtime::create_pipelines() {
   std::vector<char> data;
   if (!dir.empty()) {
     char name[96];
-    std::snprintf(name, sizeof name, "vulkan-pipelines-%04x-%04x.bin", props.vendorID, props.deviceID);
+    std::snprintf(name, sizeof name, "vulkan-pipelines-%04x-%04x.bin", props.vendorID,
+                  props.deviceID);
     file = dir / name;
     std::ifstream in(file, std::ios::binary);
     if (in) data.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
@@ -540,8 +608,9 @@ Status Runtime::create_pipelines() {
     if (ok) {
       uint32_t h[4];
       std::memcpy(h, data.data(), 16);
-      ok = h[0] >= 16 + VK_UUID_SIZE && h[1] == VK_PIPELINE_CACHE_HEADER_VERSION_ONE && h[2] == props.vendorID &&
-           h[3] == props.deviceID && std::memcmp(data.data() + 16, props.pipelineCacheUUID, VK_UUID_SIZE) == 0;
+      ok = h[0] >= 16 + VK_UUID_SIZE && h[1] == VK_PIPELINE_CACHE_HEADER_VERSION_ONE &&
+           h[2] == props.vendorID && h[3] == props.deviceID &&
+           std::memcmp(data.data() + 16, props.pipelineCacheUUID, VK_UUID_SIZE) == 0;
     }
     if (!ok) data.clear();
     startup_.pipeline_cache_loaded = !data.empty();

@@ -9,11 +9,8 @@
 #pragma once
 
 #define VK_NO_PROTOTYPES
-#include <vulkan/vulkan.h>
-
-#include "vulkan/vk_push.h"
-
 #include <quadcell/quadcell.h>
+#include <vulkan/vulkan.h>
 
 #include <cstdint>
 #include <memory>
@@ -21,9 +18,13 @@
 #include <string>
 #include <vector>
 
+#include "vulkan/vk_push.h"
+
 namespace qc::vk {
 
 // The entry points quadcell uses, loaded from the loader at run time.
+// The lists, laid out by hand: clang-format wraps X-macro lists unreadably.
+// clang-format off
 #define QC_VK_GLOBAL_FUNCS(X) \
   X(vkCreateInstance)         \
   X(vkEnumerateInstanceLayerProperties) X(vkEnumerateInstanceExtensionProperties)
@@ -45,6 +46,7 @@ namespace qc::vk {
   X(vkGetQueryPoolResults) X(vkCmdResetQueryPool) X(vkCmdWriteTimestamp) X(vkCmdBindPipeline)   \
   X(vkCmdPushConstants) X(vkCmdDispatch) X(vkCmdPipelineBarrier) X(vkCmdFillBuffer)            \
   X(vkCmdCopyBuffer) X(vkGetDeviceProcAddr)
+// clang-format on
 #define QC_VK_DECLARE(name) extern PFN_##name name;
 QC_VK_GLOBAL_FUNCS(QC_VK_DECLARE)
 QC_VK_INSTANCE_FUNCS(QC_VK_DECLARE)
@@ -57,20 +59,33 @@ const char* result_name(VkResult r);
 // One compute pipeline per shader pass (the shader's PASS specialisation
 // constant), in shaders/ file order.
 enum class Pipe {
-  kInsertKeys, kRankKeys, kAssignCells,
-  kAccumulate, kAccumulateFiltering,
-  kPositionSums, kSolveCells, kVertexMinError, kVertexPick, kVertexWrite,
-  kWriteBlockSurvivors, kGatherSurvivors, kFilteredGather,
-  kDedupeInsert, kDedupeClassify, kDedupeWrite, kDedupeCells,
-  kScanReduce, kScanBlocks,
+  kInsertKeys,
+  kRankKeys,
+  kAssignCells,
+  kAccumulate,
+  kAccumulateFiltering,
+  kPositionSums,
+  kSolveCells,
+  kVertexMinError,
+  kVertexPick,
+  kVertexWrite,
+  kWriteBlockSurvivors,
+  kGatherSurvivors,
+  kFilteredGather,
+  kDedupeInsert,
+  kDedupeClassify,
+  kDedupeWrite,
+  kDedupeCells,
+  kScanReduce,
+  kScanBlocks,
   kCount
 };
 const char* pipe_name(Pipe p);
 
 struct DeviceInfo {
-  uint32_t index = 0;          // in vkEnumeratePhysicalDevices order
+  uint32_t index = 0;  // in vkEnumeratePhysicalDevices order
   std::string name;
-  std::string type;            // "discrete GPU", "CPU", ...
+  std::string type;  // "discrete GPU", "CPU", ...
   uint32_t api_version = 0;
   uint64_t max_storage_buffer_range = 0;
   uint64_t max_allocation = 0;  // maxMemoryAllocationSize
@@ -105,7 +120,9 @@ class Runtime {
   // The variant that reads positions through a window table (shaders/
   // common.glsl QC_WINDOWED), for meshes whose positions exceed one
   // allocation; made on first use (null before windowed_pipelines()).
-  VkPipeline windowed_pipeline(Pipe p) const { return windowed_.empty() ? VK_NULL_HANDLE : windowed_[size_t(p)]; }
+  VkPipeline windowed_pipeline(Pipe p) const {
+    return windowed_.empty() ? VK_NULL_HANDLE : windowed_[size_t(p)];
+  }
   Status windowed_pipelines();
   VkPipelineLayout layout() const { return layout_; }
   const DeviceInfo& info() const { return info_; }
@@ -119,7 +136,9 @@ class Runtime {
   // VK_EXT_external_memory_host: the alignment of importable host memory,
   // or 0 when the device cannot import it (buffers are then filled by copy).
   VkDeviceSize host_import_alignment() const { return host_import_alignment_; }
-  PFN_vkGetMemoryHostPointerPropertiesEXT host_pointer_properties() const { return host_pointer_properties_; }
+  PFN_vkGetMemoryHostPointerPropertiesEXT host_pointer_properties() const {
+    return host_pointer_properties_;
+  }
 
  private:
   Runtime() = default;

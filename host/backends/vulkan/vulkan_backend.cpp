@@ -5,13 +5,13 @@
 // shader's header for how. Backends are kept idle per device between
 // callers (IdleBackends) and handed out on loan (Lease).
 #include "vulkan/vulkan_backend.h"
-#include "backends/registry.h"
 
 #include <cstdio>
 #include <memory>
 
 #include "backends/forwarding_backend.h"
 #include "backends/idle_pool.h"
+#include "backends/registry.h"
 #include "vulkan/device_buffers.h"
 #include "vulkan/stages.h"
 #include "vulkan/vk_runtime.h"
@@ -84,7 +84,8 @@ class Backend final : public VulkanBackend {
           if (!survivors) return accumulate_.accumulate(mesh, first, count, grid, cells);
           if (count > 0 && cells->cell_count() > 0)
             return accumulate_.accumulate_and_filter(mesh, first, count, grid, cells, survivors);
-          if (Status st = accumulate_.accumulate(mesh, first, count, grid, cells); !st.ok()) return st;
+          if (Status st = accumulate_.accumulate(mesh, first, count, grid, cells); !st.ok())
+            return st;
           return remap_.run(mesh, first, count, *cells, survivors);
         });
         !s.ok())
@@ -163,7 +164,9 @@ class IdleBackends {
 // What create_backend hands out: a backend on loan, given back on destruction.
 class Lease final : public ForwardingBackend<VulkanBackend, Backend> {
  public:
-  explicit Lease(std::unique_ptr<Backend> b) : ForwardingBackend(std::move(b)) { b_->start_lease(); }
+  explicit Lease(std::unique_ptr<Backend> b) : ForwardingBackend(std::move(b)) {
+    b_->start_lease();
+  }
   ~Lease() override { IdleBackends::get().give_back(std::move(b_)); }
   std::vector<std::pair<std::string, double>> gpu_seconds() const override {
     return b_->gpu_seconds();

@@ -70,15 +70,15 @@ struct DistanceStats {
 };
 
 struct MeasureReport {
-  DistanceStats a_to_b;    // samples on A, distance to B
-  DistanceStats b_to_a;    // samples on B, distance to A
-  DistanceStats combined;  // both sample sets pooled: max = two-sided Hausdorff
-  double diagonal = 0.0;   // bbox diagonal of A, model units (the unit of *_relative)
+  DistanceStats a_to_b;              // samples on A, distance to B
+  DistanceStats b_to_a;              // samples on B, distance to A
+  DistanceStats combined;            // both sample sets pooled: max = two-sided Hausdorff
+  double diagonal = 0.0;             // bbox diagonal of A, model units (the unit of *_relative)
   uint64_t skipped_triangles_a = 0;  // degenerate triangles left out of A's scene
   uint64_t skipped_triangles_b = 0;  // and out of B's
-  double scene_seconds = 0.0;   // building both Embree scenes
-  double query_seconds = 0.0;   // sampling and closest-point queries, both directions
-  double seconds = 0.0;         // everything
+  double scene_seconds = 0.0;        // building both Embree scenes
+  double query_seconds = 0.0;        // sampling and closest-point queries, both directions
+  double seconds = 0.0;              // everything
   // With MeasureOptions::vertex_distances: per vertex of A, its distance to
   // B (model units); NaN for vertices no triangle references.
   std::vector<float> a_vertex_distance;

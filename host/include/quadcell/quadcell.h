@@ -135,7 +135,8 @@ struct SimplifyOptions {
   Representative representative = Representative::kQuadric;
   Weight weight = Weight::kArea;
   Backend backend = Backend::kCpu;
-  std::string device;  // backend device: index or name substring; empty = first GPU, else first device
+  std::string
+      device;  // backend device: index or name substring; empty = first GPU, else first device
   // Drop a triangle whose opposite-winding twin was already emitted. Off by
   // default: renderers that cull back faces need both sides of a thin sheet.
   bool drop_opposite = false;
@@ -234,21 +235,21 @@ struct SimplifyStats {
   uint64_t input_triangles = 0;
   uint64_t output_vertices = 0;
   uint64_t output_triangles = 0;
-  uint32_t grid[3] = {0, 0, 0};   // cells per axis
-  double cell_size = 0.0;         // cell edge, model units (a target search may pick fractional grids)
-  uint64_t occupied_cells = 0;    // cells holding at least one referenced vertex
-  uint64_t zero_area_triangles = 0;      // input triangles with no area (no quadric)
-  uint64_t dropped_degenerate = 0;       // corners in fewer than 3 distinct cells
-  uint64_t dropped_duplicate = 0;        // same cells, same winding as an earlier one
-  uint64_t dropped_opposite = 0;         // opposite twin of an earlier one (drop_opposite)
-  uint32_t grid_searches = 0;            // grids evaluated to meet a target
-  bool target_met = true;                // false: the closest reachable result was returned
-  std::string target_note;               // why a target was not met, and what was reached
-  double max_cell_error = 0.0;           // relative to bbox diagonal (see target_error)
+  uint32_t grid[3] = {0, 0, 0};  // cells per axis
+  double cell_size = 0.0;  // cell edge, model units (a target search may pick fractional grids)
+  uint64_t occupied_cells = 0;       // cells holding at least one referenced vertex
+  uint64_t zero_area_triangles = 0;  // input triangles with no area (no quadric)
+  uint64_t dropped_degenerate = 0;   // corners in fewer than 3 distinct cells
+  uint64_t dropped_duplicate = 0;    // same cells, same winding as an earlier one
+  uint64_t dropped_opposite = 0;     // opposite twin of an earlier one (drop_opposite)
+  uint32_t grid_searches = 0;        // grids evaluated to meet a target
+  bool target_met = true;            // false: the closest reachable result was returned
+  std::string target_note;           // why a target was not met, and what was reached
+  double max_cell_error = 0.0;       // relative to bbox diagonal (see target_error)
   double bbox_min[3] = {0, 0, 0};
   double bbox_max[3] = {0, 0, 0};
   std::string backend;
-  std::vector<StageTime> stage_times;    // in pipeline order
+  std::vector<StageTime> stage_times;  // in pipeline order
   double total_seconds = 0.0;
   OctreeStats octree;  // octree runs only
   StreamStats stream;  // simplify_stream only
@@ -287,8 +288,9 @@ Status simplify_lods(const MeshView& input, const SimplifyOptions& options,
 // standard input (format sniffed). See host/stream/triangle_stream.h.
 
 struct StreamOptions {
-  size_t chunk_triangles = size_t(1) << 20;  // triangles per chunk, >= 1 (a polygon's fan is never split)
-  bool progress = false;                     // a progress line on stderr
+  size_t chunk_triangles = size_t(1)
+                           << 20;  // triangles per chunk, >= 1 (a polygon's fan is never split)
+  bool progress = false;           // a progress line on stderr
   // The grid's box instead of the referenced vertices' box (every
   // referenced vertex must lie inside it). The grid then differs from the
   // in-core run's unless the box equals the mesh's bounding box.
@@ -303,8 +305,8 @@ bool can_stream(const std::string& path);
 // Simplifies the mesh file at `path` by streaming it; options as simplify()
 // (grid, target_triangles, ratio, target_error, octree: each extra grid a
 // search evaluates is one more pass over the triangles).
-Status simplify_stream(const std::string& path, const SimplifyOptions& options, const StreamOptions& stream,
-                       Mesh* output, SimplifyStats* stats);
+Status simplify_stream(const std::string& path, const SimplifyOptions& options,
+                       const StreamOptions& stream, Mesh* output, SimplifyStats* stats);
 
 // Reads a mesh; the format follows the extension (.ply .obj .off .stl .gltf
 // .glb, and .ply/.obj/.off/.stl with .gz or .bz2). Errors name the file.
@@ -354,11 +356,11 @@ struct MeshInfo {
   double bbox_max[3] = {0, 0, 0};
   bool has_normals = false, has_uvs = false, has_colors = false;
   uint64_t unreferenced_vertices = 0;
-  uint64_t boundary_edges = 0;       // undirected edges used by exactly one triangle
-  uint64_t non_manifold_edges = 0;   // undirected edges used by three or more triangles
-  uint64_t components = 0;           // connected by shared vertices
-  uint64_t duplicate_faces = 0;      // same vertex set as an earlier face (either winding)
-  uint64_t zero_area_faces = 0;      // repeated index or collinear corners
+  uint64_t boundary_edges = 0;      // undirected edges used by exactly one triangle
+  uint64_t non_manifold_edges = 0;  // undirected edges used by three or more triangles
+  uint64_t components = 0;          // connected by shared vertices
+  uint64_t duplicate_faces = 0;     // same vertex set as an earlier face (either winding)
+  uint64_t zero_area_faces = 0;     // repeated index or collinear corners
 };
 
 MeshInfo mesh_info(const MeshView& mesh);

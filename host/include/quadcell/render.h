@@ -4,13 +4,12 @@
 // error panel. Images are 8-bit sRGB, written as PNG (stb_image_write).
 #pragma once
 
+#include <quadcell/measure.h>
 #include <quadcell/quadcell.h>
 
 #include <cstdint>
 #include <string>
 #include <vector>
-
-#include <quadcell/measure.h>
 
 namespace qc {
 
@@ -63,9 +62,9 @@ struct RenderOptions {
   int width = 800, height = 800;  // pixels, 1 .. 16384 each
   Camera camera;                  // see frame_camera
   Shading shading = Shading::kFlat;
-  bool wireframe = false;         // triangle edges, 1 pixel wide, hidden edges removed
-  int supersample = 2;            // n x n rays per pixel (anti-aliasing), 1 .. 8
-  unsigned threads = 0;           // 0 = the hardware's
+  bool wireframe = false;  // triangle edges, 1 pixel wide, hidden edges removed
+  int supersample = 2;     // n x n rays per pixel (anti-aliasing), 1 .. 8
+  unsigned threads = 0;    // 0 = the hardware's
 };
 
 // Renders `mesh` into `image` (replaced). Lit by a key light above and left

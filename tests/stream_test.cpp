@@ -38,11 +38,7 @@ using test::spit;
   // scope (as for test_opencl / test_vulkan).
   if (b != Backend::kCpu) return "the sanitizer build runs the CPU backend only";
 #endif
-  SimplifyOptions o;
-  o.backend = b;
-  Status s;
-  if (make_backend(o, &s)) return "";
-  return std::string(backend_name(b)) + " backend unavailable here: " + s.message;
+  return test::unavailable(b);
 }
 
 [[maybe_unused]] constexpr Backend kAllBackends[] = {Backend::kCpu, Backend::kOpenCL,

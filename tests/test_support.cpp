@@ -171,7 +171,16 @@ std::string unavailable(Backend b) {
   o.backend = b;
   Status s;
   if (make_backend(o, &s)) return "";
-  return std::string(backend_name(b)) + " backend unavailable here: " + s.message;
+  const std::string why = std::string(backend_name(b)) + " backend unavailable here: " + s.message;
+  // Where the backend must be there (./run test installs PoCL and lavapipe),
+  // unavailable is a failure, not a skip: a kernel that no longer builds
+  // must not turn the backend's tests into skips.
+  const char* required = std::getenv("QUADCELL_REQUIRE_BACKENDS");
+  if (required &&
+      ("," + std::string(required) + ",").find("," + std::string(backend_name(b)) + ",") !=
+          std::string::npos)
+    ADD_FAILURE() << why << " (QUADCELL_REQUIRE_BACKENDS=" << required << ")";
+  return why;
 }
 
 std::string backend_param_name(const ::testing::TestParamInfo<Backend>& info) {

@@ -65,7 +65,9 @@ std::vector<Backend> built_backends();
 std::vector<Backend> device_backends();
 // Why `b` cannot run here, or "" when it can (the reference always can; a
 // device backend when a device answers). A test on a backend that cannot
-// run skips with this reason, never passes with no checks.
+// run skips with this reason, never passes with no checks; a backend named
+// in QUADCELL_REQUIRE_BACKENDS (comma-separated; ./run test names opencl and
+// vulkan) fails the test instead.
 std::string unavailable(Backend b);
 // A gtest parameter name: the backend's name ("cpu", "opencl", "vulkan").
 // tests/CMakeLists.txt labels each discovered test by it.

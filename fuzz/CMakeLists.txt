@@ -10,7 +10,8 @@ endif()
 # the per-format parsers (ply_reader.cpp, obj_parser.cpp, stl_parser.cpp),
 # which the in-core readers and the streams below share.
 file(GLOB QC_FUZZ_IO_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/host/io/*.cpp)
-add_library(quadcell_io_fuzz STATIC ${QC_FUZZ_IO_SOURCES})
+# The writers write through core's OutputFile.
+add_library(quadcell_io_fuzz STATIC ${QC_FUZZ_IO_SOURCES} ${PROJECT_SOURCE_DIR}/host/core/output_file.cpp)
 target_include_directories(quadcell_io_fuzz PUBLIC ${PROJECT_SOURCE_DIR}/host/include ${PROJECT_SOURCE_DIR}/host)
 target_compile_options(quadcell_io_fuzz PRIVATE -fsanitize=fuzzer-no-link)
 target_link_libraries(quadcell_io_fuzz PRIVATE ZLIB::ZLIB BZip2::BZip2 TinyGLTF::TinyGLTF)

@@ -41,16 +41,6 @@ int fail(const std::string& message) {
   return 1;
 }
 
-std::string with_commas(uint64_t n) {
-  const std::string digits = std::to_string(n);
-  std::string s;
-  for (size_t i = 0; i < digits.size(); ++i) {
-    if (i > 0 && (digits.size() - i) % 3 == 0) s += ',';
-    s += digits[i];
-  }
-  return s;
-}
-
 std::string base_name(const std::string& path) {
   const size_t slash = path.find_last_of('/');
   return slash == std::string::npos ? path : path.substr(slash + 1);
@@ -162,7 +152,7 @@ Status render_options(const ErrorCommands& c, int default_w, int default_h, Rend
 void print_row(std::FILE* out, const char* indent, const char* name, const DistanceStats& s,
                double diag) {
   std::fprintf(out, "%s%-7s %13s  %11.5g %11.5g %11.5g %11.5g %11.5g %11.5g\n", indent, name,
-               with_commas(s.samples()).c_str(), s.max, s.mean, s.rms, s.p50, s.p95, s.p99);
+               format_count(s.samples()).c_str(), s.max, s.mean, s.rms, s.p50, s.p95, s.p99);
   auto pct = [&](double d) {
     char b[32];
     std::snprintf(b, sizeof b, "%.4f%%", diag > 0 ? 100.0 * d / diag : 0.0);
@@ -212,8 +202,8 @@ int cmd_measure(const ErrorCommands& c) {
   }
   if (!c.m_quiet) {
     std::printf("A: %s  %s triangles\nB: %s  %s triangles\n", c.m_a.c_str(),
-                with_commas(a.triangle_count()).c_str(), c.m_b.c_str(),
-                with_commas(b.triangle_count()).c_str());
+                format_count(a.triangle_count()).c_str(), c.m_b.c_str(),
+                format_count(b.triangle_count()).c_str());
     print_measure(stdout, r, "");
   }
   return 0;
@@ -259,8 +249,8 @@ int cmd_compare(const ErrorCommands& c) {
   }
   if (!c.c_quiet) {
     std::printf("A: %s  %s triangles\nB: %s  %s triangles\n", c.c_a.c_str(),
-                with_commas(a.triangle_count()).c_str(), c.c_b.c_str(),
-                with_commas(b.triangle_count()).c_str());
+                format_count(a.triangle_count()).c_str(), c.c_b.c_str(),
+                format_count(b.triangle_count()).c_str());
     print_measure(stdout, r, "");
     std::printf("%s: %dx%d\n", c.out_png.c_str(), im.width, im.height);
   }
@@ -362,8 +352,8 @@ void print_measure(std::FILE* out, const MeasureReport& r, const char* indent) {
       indent, r.diagonal);
   if (r.skipped_triangles_a || r.skipped_triangles_b)
     std::fprintf(out, "%sdegenerate triangles skipped: A %s, B %s\n", indent,
-                 with_commas(r.skipped_triangles_a).c_str(),
-                 with_commas(r.skipped_triangles_b).c_str());
+                 format_count(r.skipped_triangles_a).c_str(),
+                 format_count(r.skipped_triangles_b).c_str());
   std::fprintf(out, "%stime %.3f s (scenes %.3f s, queries %.3f s: %.2fM samples/s, %u threads)\n",
                indent, r.seconds, r.scene_seconds, r.query_seconds, r.samples_per_second() * 1e-6,
                std::max(1u, std::thread::hardware_concurrency()));

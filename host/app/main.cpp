@@ -27,19 +27,6 @@ int fail(const std::string& message) {
   return 1;
 }
 
-// Appends digit by digit: std::string::insert here drew a GCC 12
-// -Wrestrict false positive.
-std::string with_commas(uint64_t n) {
-  const std::string digits = std::to_string(n);
-  std::string s;
-  s.reserve(digits.size() + digits.size() / 3);
-  for (size_t i = 0; i < digits.size(); ++i) {
-    if (i > 0 && (digits.size() - i) % 3 == 0) s += ',';
-    s += digits[i];
-  }
-  return s;
-}
-
 // OUT must be writable and, unless the user says so, not the input itself
 // (however spelled: the same device and inode).
 int check_output(const std::string& in, const std::string& out, bool overwrite_input, bool mesh,
@@ -206,17 +193,20 @@ int cmd_simplify(const std::string& in, const std::string& out, qc::SimplifyOpti
   if (result.triangle_count() == 0)
     std::fprintf(stderr, "quadcell: warning: the output has no triangles (grid too coarse)\n");
   if (!quiet) {
-    std::fprintf(
-        stderr, "%s: %s vertices, %s triangles -> %s vertices, %s triangles\n", in.c_str(),
-        with_commas(stats.input_vertices).c_str(), with_commas(stats.input_triangles).c_str(),
-        with_commas(stats.output_vertices).c_str(), with_commas(stats.output_triangles).c_str());
+    std::fprintf(stderr, "%s: %s vertices, %s triangles -> %s vertices, %s triangles\n", in.c_str(),
+                 qc::format_count(stats.input_vertices).c_str(),
+                 qc::format_count(stats.input_triangles).c_str(),
+                 qc::format_count(stats.output_vertices).c_str(),
+                 qc::format_count(stats.output_triangles).c_str());
     std::fprintf(
         stderr,
         "  grid %ux%ux%u, %s occupied cells, dropped %s degenerate + %s duplicate%s, "
         "max cell error %.3g%% of diagonal\n",
-        stats.grid[0], stats.grid[1], stats.grid[2], with_commas(stats.occupied_cells).c_str(),
-        with_commas(stats.dropped_degenerate).c_str(), with_commas(stats.dropped_duplicate).c_str(),
-        o.drop_opposite ? (" + " + with_commas(stats.dropped_opposite) + " opposite").c_str() : "",
+        stats.grid[0], stats.grid[1], stats.grid[2], qc::format_count(stats.occupied_cells).c_str(),
+        qc::format_count(stats.dropped_degenerate).c_str(),
+        qc::format_count(stats.dropped_duplicate).c_str(),
+        o.drop_opposite ? (" + " + qc::format_count(stats.dropped_opposite) + " opposite").c_str()
+                        : "",
         stats.max_cell_error * 100.0);
     std::string times;
     for (const auto& st : stats.stage_times) {
@@ -262,19 +252,19 @@ int cmd_info(const std::string& in, bool as_json) {
   if (i.has_uvs) attrs += " uvs";
   if (i.has_colors) attrs += " colors";
   std::printf("%s\n", in.c_str());
-  std::printf("  vertices            %s\n", with_commas(i.vertices).c_str());
-  std::printf("  triangles           %s\n", with_commas(i.triangles).c_str());
+  std::printf("  vertices            %s\n", qc::format_count(i.vertices).c_str());
+  std::printf("  triangles           %s\n", qc::format_count(i.triangles).c_str());
   std::printf("  bbox min            %.6g %.6g %.6g\n", i.bbox_min[0], i.bbox_min[1],
               i.bbox_min[2]);
   std::printf("  bbox max            %.6g %.6g %.6g\n", i.bbox_max[0], i.bbox_max[1],
               i.bbox_max[2]);
   std::printf("  attributes         %s\n", attrs.empty() ? " none" : attrs.c_str());
-  std::printf("  unreferenced verts  %s\n", with_commas(i.unreferenced_vertices).c_str());
-  std::printf("  boundary edges      %s\n", with_commas(i.boundary_edges).c_str());
-  std::printf("  non-manifold edges  %s\n", with_commas(i.non_manifold_edges).c_str());
-  std::printf("  components          %s\n", with_commas(i.components).c_str());
-  std::printf("  duplicate faces     %s\n", with_commas(i.duplicate_faces).c_str());
-  std::printf("  zero-area faces     %s\n", with_commas(i.zero_area_faces).c_str());
+  std::printf("  unreferenced verts  %s\n", qc::format_count(i.unreferenced_vertices).c_str());
+  std::printf("  boundary edges      %s\n", qc::format_count(i.boundary_edges).c_str());
+  std::printf("  non-manifold edges  %s\n", qc::format_count(i.non_manifold_edges).c_str());
+  std::printf("  components          %s\n", qc::format_count(i.components).c_str());
+  std::printf("  duplicate faces     %s\n", qc::format_count(i.duplicate_faces).c_str());
+  std::printf("  zero-area faces     %s\n", qc::format_count(i.zero_area_faces).c_str());
   return 0;
 }
 
@@ -289,8 +279,8 @@ int cmd_generate(const std::string& out, uint64_t triangles, uint32_t seed, bool
   const auto fmt = ascii ? qc::WriteFormat::kPlyAscii : qc::WriteFormat::kFromExtension;
   if (qc::Status s = qc::write_mesh(out, mesh, fmt); !s.ok()) return fail(s.message);
   std::fprintf(stderr, "%s: %s vertices, %s triangles (generated in %.2f s)\n", out.c_str(),
-               with_commas(mesh.vertex_count()).c_str(), with_commas(mesh.triangle_count()).c_str(),
-               gen_s);
+               qc::format_count(mesh.vertex_count()).c_str(),
+               qc::format_count(mesh.triangle_count()).c_str(), gen_s);
   return 0;
 }
 

@@ -232,16 +232,6 @@ Status check_render_options(const RenderOptions& o) {
   return Status::success();
 }
 
-std::string format_count(uint64_t n) {
-  const std::string digits = std::to_string(n);
-  std::string s;
-  for (size_t i = 0; i < digits.size(); ++i) {
-    if (i > 0 && (digits.size() - i) % 3 == 0) s += ',';
-    s += digits[i];
-  }
-  return s;
-}
-
 std::string format_pct(double fraction) {
   char buf[32];
   const double p = fraction * 100.0;

@@ -365,6 +365,9 @@ struct MeshInfo {
 
 MeshInfo mesh_info(const MeshView& mesh);
 
+// A count with its thousands grouped, for messages: 1234567 -> "1,234,567".
+std::string format_count(uint64_t n);
+
 // Synthetic test meshes: an over-tessellated closed isosurface (a bumpy
 // blob, as marching cubes produce from a scan volume), with about
 // `target_triangles` triangles, shared vertices, coherent (scan-like) order.

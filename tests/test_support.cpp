@@ -176,10 +176,17 @@ std::string unavailable(Backend b) {
   // unavailable is a failure, not a skip: a kernel that no longer builds
   // must not turn the backend's tests into skips.
   const char* required = std::getenv("QUADCELL_REQUIRE_BACKENDS");
-  if (required &&
-      ("," + std::string(required) + ",").find("," + std::string(backend_name(b)) + ",") !=
-          std::string::npos)
-    ADD_FAILURE() << why << " (QUADCELL_REQUIRE_BACKENDS=" << required << ")";
+  if (required) {
+    // ",a,b," holds ",name,": appended piece by piece (operator+ on a
+    // literal draws GCC 12's -Wrestrict false positive).
+    std::string list = ",", name = ",";
+    list += required;
+    list += ',';
+    name += backend_name(b);
+    name += ',';
+    if (list.find(name) != std::string::npos)
+      ADD_FAILURE() << why << " (QUADCELL_REQUIRE_BACKENDS=" << required << ")";
+  }
   return why;
 }
 

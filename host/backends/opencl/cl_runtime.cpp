@@ -12,7 +12,7 @@
 #include <sstream>
 
 #include "backends/device_sizing.h"
-#include "opencl/embedded_files.h"
+#include "backends/embedded_files.h"
 
 namespace qc::ocl {
 namespace {

@@ -13,17 +13,9 @@
 #include <fstream>
 #include <map>
 
-namespace qc::vk {
+#include "backends/embedded_files.h"
 
-// The SPIR-V of shaders/*.comp, embedded by host/backends/vulkan/CMakeLists.txt
-// (cmake/embed_files.cmake), each named "<stage>.spv".
-struct EmbeddedFile {
-  const char* name;
-  const unsigned char* data;
-  std::size_t size;
-};
-extern const EmbeddedFile kEmbeddedFiles[];
-extern const std::size_t kEmbeddedFileCount;
+namespace qc::vk {
 
 #define QC_VK_DEFINE(name) PFN_##name name = nullptr;
 QC_VK_GLOBAL_FUNCS(QC_VK_DEFINE)

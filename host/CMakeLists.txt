@@ -24,7 +24,7 @@ target_include_directories(qc_public INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/inclu
 target_link_libraries(qc_public INTERFACE Threads::Threads)
 
 qc_layer(qc_core ROOT core DIR core
-         SOURCES core/format_count.cpp core/grid.cpp core/output_file.cpp core/parallel.cpp core/quadric.cpp core/radix_sort.cpp
+         SOURCES core/format_count.cpp core/grid.cpp core/out_of_memory.cpp core/output_file.cpp core/parallel.cpp core/quadric.cpp core/radix_sort.cpp
          PUBLIC qc_public)
 
 file(GLOB QC_IO_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/io/*.cpp)

@@ -19,37 +19,13 @@ namespace fs = std::filesystem;
 namespace qc {
 namespace {
 
-// Runs `script` with sh, the tool as "$0" (for umask, signals, pipes).
-int run_sh(const std::string& script, std::string* log) {
-  const std::string cmd = "sh -c '" + script + "' \"" + QUADCELL_TOOL + "\" 2>&1";
-  FILE* pipe = ::popen(cmd.c_str(), "r");
-  if (!pipe) return -1;
-  char buf[4096];
-  size_t n;
-  log->clear();
-  while ((n = std::fread(buf, 1, sizeof buf, pipe)) > 0) log->append(buf, n);
-  const int status = ::pclose(pipe);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-}
+using test::expect_one_line_error;
+using test::run_sh;
 
-// Every file in `dir` with its bytes: what a failed run must leave unchanged.
 std::map<std::string, std::string> snapshot(const std::string& dir) {
-  std::map<std::string, std::string> files;
-  for (const auto& e : fs::directory_iterator(dir))
-    files[e.path().filename().string()] =
-        e.is_regular_file() ? test::slurp(e.path().string()) : "<not a file>";
-  return files;
+  return test::folder_snapshot(dir);
 }
-
-std::string q(const std::string& s) { return "\"" + s + "\""; }
-
-// One "quadcell: error:" line naming `what`, and a non-zero exit.
-void expect_one_line_error(int rc, const std::string& log, const std::string& what) {
-  EXPECT_NE(rc, 0) << log;
-  EXPECT_EQ(log.rfind("quadcell: error: ", 0), 0u) << log;
-  EXPECT_EQ(std::count(log.begin(), log.end(), '\n'), 1) << log;
-  EXPECT_NE(log.find(what), std::string::npos) << log;
-}
+std::string q(const std::string& s) { return test::quoted_arg(s); }
 
 class OutputFiles : public ::testing::Test {
  protected:

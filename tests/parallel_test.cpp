@@ -5,8 +5,11 @@
 
 #include <atomic>
 #include <chrono>
+#include <new>
 #include <thread>
 #include <vector>
+
+#include "core/out_of_memory.h"
 
 namespace qc {
 namespace {
@@ -41,6 +44,51 @@ TEST(ParallelFor, EveryTaskOnceWithWorkersInRange) {
     for (const auto& r : runs) ASSERT_EQ(r.load(), 1) << "threads " << threads;
     EXPECT_TRUE(worker_ok) << "threads " << threads;
   }
+}
+
+// A task that throws (an allocation failing in a worker) ends the loop in
+// the caller, not the process: the exception arrives in the caller, tasks
+// not yet begun are skipped, and the pool works for the next loop.
+TEST(ParallelFor, AThrowingTaskIsRethrownInTheCaller) {
+  for (unsigned threads : {1u, 2u, 4u}) {
+    std::atomic<size_t> ran{0};
+    EXPECT_THROW(parallel_for(threads, 10000,
+                              [&](size_t task, unsigned) {
+                                ran.fetch_add(1);
+                                if (task == 7) throw std::bad_alloc();
+                              }),
+                 std::bad_alloc)
+        << threads;
+    EXPECT_LT(ran.load(), 10000u) << threads;
+    std::atomic<size_t> after{0};
+    parallel_for(threads, 1000, [&](size_t, unsigned) { after.fetch_add(1); });
+    EXPECT_EQ(after.load(), 1000u) << threads;
+  }
+}
+
+// The guard names the innermost stage the failure unwound through, even
+// when the allocation failed on a pool worker.
+TEST(OutOfMemory, TheGuardNamesTheStageThatFailed) {
+  Status s = guard_out_of_memory([]() -> Status {
+    StageLabel outer("simplifying");
+    {
+      StageLabel done("binning vertices");  // finished: not the one that failed
+    }
+    StageLabel inner("accumulating quadrics");
+    parallel_for(2, 100, [](size_t task, unsigned) {
+      if (task == 50) throw std::bad_alloc();
+    });
+    return Status::success();
+  });
+  EXPECT_EQ(s.code, StatusCode::kOutOfMemory);
+  EXPECT_EQ(s.message, "out of memory while accumulating quadrics");
+  // An earlier, handled failure is not reported by a later one.
+  s = guard_out_of_memory([]() -> Status {
+    StageLabel outer("assembling the output");
+    throw std::bad_alloc();
+  });
+  EXPECT_EQ(s.message, "out of memory while assembling the output");
+  EXPECT_TRUE(guard_out_of_memory([] { return Status::success(); }).ok());
 }
 
 }  // namespace

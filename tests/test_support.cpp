@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <sstream>
 
 #include "backends/registry.h"
@@ -99,6 +100,41 @@ int run_tool(const std::string& args, std::string* output) {
   const int status = pclose(pipe);
   if (output) *output = out;
   return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+int run_sh(const std::string& script, std::string* log) {
+  const std::string cmd = "sh -c '" + script + "' \"" + QUADCELL_TOOL + "\" 2>&1";
+  FILE* pipe = ::popen(cmd.c_str(), "r");
+  if (!pipe) return -1;
+  std::array<char, 4096> buf;
+  size_t n;
+  log->clear();
+  while ((n = std::fread(buf.data(), 1, buf.size(), pipe)) > 0) log->append(buf.data(), n);
+  const int status = ::pclose(pipe);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+std::string quoted_arg(const std::string& s) { return "\"" + s + "\""; }
+
+std::map<std::string, std::string> folder_snapshot(const std::string& dir) {
+  std::map<std::string, std::string> files;
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    if (!e.is_regular_file()) {
+      files[e.path().filename().string()] = "<not a file>";
+    } else {
+      // Size and a hash: a mismatch prints two short lines, not the bytes.
+      const std::string bytes = slurp(e.path().string());
+      files[e.path().filename().string()] = std::to_string(bytes.size()) + " bytes, hash " +
+                                            std::to_string(std::hash<std::string>{}(bytes));
+    }
+  return files;
+}
+
+void expect_one_line_error(int rc, const std::string& log, const std::string& what) {
+  EXPECT_NE(rc, 0) << log;
+  EXPECT_EQ(log.rfind("quadcell: error: ", 0), 0u) << log;
+  EXPECT_EQ(std::count(log.begin(), log.end(), '\n'), 1) << log;
+  EXPECT_NE(log.find(what), std::string::npos) << log;
 }
 
 Mesh load(const std::string& path) {

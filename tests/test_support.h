@@ -8,6 +8,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -31,6 +32,19 @@ std::string temp_dir();
 // Runs the quadcell tool with arguments (already quoted where needed);
 // returns the exit code and fills stdout+stderr into `output`.
 int run_tool(const std::string& args, std::string* output);
+
+// Runs `script` with sh, the tool as "$0" (for ulimit, umask, signals,
+// pipes); returns the exit code (128 + the signal for a killed run) and
+// fills stdout+stderr into `log`.
+int run_sh(const std::string& script, std::string* log);
+// `s` in double quotes, for a command line.
+std::string quoted_arg(const std::string& s);
+// Every file in `dir` with its size and a hash of its bytes: what a failed
+// run must leave unchanged.
+std::map<std::string, std::string> folder_snapshot(const std::string& dir);
+// The form of every failure: one "quadcell: error:" line containing
+// `what`, and a non-zero exit.
+void expect_one_line_error(int rc, const std::string& log, const std::string& what);
 
 // Reads or fails the test.
 Mesh load(const std::string& path);

@@ -3,12 +3,16 @@
 #include <quadcell/render.h>
 #include <unistd.h>
 
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <initializer_list>
 #include <sstream>
+#include <string_view>
 #include <thread>
+
+#include "app/failure.h"
 
 namespace qc::app {
 
@@ -35,11 +39,6 @@ struct ErrorCommands {
 };
 
 namespace {
-
-int fail(const std::string& message) {
-  std::fprintf(stderr, "quadcell: error: %s\n", message.c_str());
-  return 1;
-}
 
 std::string base_name(const std::string& path) {
   const size_t slash = path.find_last_of('/');
@@ -89,14 +88,24 @@ json stats_json(const DistanceStats& s, double diagonal) {
   };
 }
 
-// "WxH" -> width, height.
+// "WxH" -> width, height, each 1 .. 16384. Digits only, read with
+// from_chars, so a value past any integer type is refused, not wrapped.
 bool parse_size(const std::string& s, int* w, int* h) {
   if (s.empty()) return true;
+  const size_t x = s.find_first_of("xX");
+  if (x == std::string::npos) return false;
+  auto side = [](std::string_view text, int* out) {
+    if (text.empty() || text.find_first_not_of("0123456789") != std::string_view::npos)
+      return false;
+    uint64_t v = 0;
+    const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+    if (ec != std::errc() || end != text.data() + text.size() || v < 1 || v > 16384) return false;
+    *out = int(v);
+    return true;
+  };
+  const std::string_view all(s);
   int a = 0, b = 0;
-  char x = 0, rest = 0;
-  if (std::sscanf(s.c_str(), "%d%c%d%c", &a, &x, &b, &rest) != 3 || (x != 'x' && x != 'X') ||
-      a < 1 || b < 1 || a > 16384 || b > 16384)
-    return false;
+  if (!side(all.substr(0, x), &a) || !side(all.substr(x + 1), &b)) return false;
   *w = a, *h = b;
   return true;
 }

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "app/error_commands.h"
+#include "app/failure.h"
 
 namespace qc::app {
 namespace {
@@ -17,11 +18,6 @@ bool is_gltf(const std::string& path) {
     return path.size() >= n && path.compare(path.size() - n, n, s) == 0;
   };
   return ends(".gltf") || ends(".glb");
-}
-
-int fail(const std::string& message) {
-  std::fprintf(stderr, "quadcell: error: %s\n", message.c_str());
-  return 1;
 }
 
 }  // namespace
@@ -120,18 +116,20 @@ int run_lods(const std::string& in, const std::string& out, const SimplifyOption
         measure = false;
       }
 
-  // Each file is written whole or not at all (write_file); a failure stops
-  // the run and leaves the levels already written, complete.
+  // The chain is written as one set: all of its files or none of them.
   if (is_gltf(out)) {
     if (Status s = write_gltf_lods(out, lods); !s.ok()) return fail(s.message);
   } else {
+    std::vector<std::string> paths;
+    std::vector<MeshView> views;
     for (size_t i = 0; i < lods.size(); ++i) {
-      const std::string path = lod_path(out, i);
-      if (Status s = write_mesh(path, lods[i],
-                                ascii ? WriteFormat::kPlyAscii : WriteFormat::kFromExtension);
-          !s.ok())
-        return fail(s.message);
+      paths.push_back(lod_path(out, i));
+      views.emplace_back(lods[i]);
     }
+    if (Status s = write_meshes(paths, views,
+                                ascii ? WriteFormat::kPlyAscii : WriteFormat::kFromExtension);
+        !s.ok())
+      return fail(s.message);
   }
 
   nlohmann::json levels = nlohmann::json::array();

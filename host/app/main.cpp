@@ -15,17 +15,18 @@
 
 #include "app/devices_command.h"
 #include "app/error_commands.h"
+#include "app/failure.h"
 #include "app/lod_command.h"
 #include "app/stream_command.h"
 
 namespace {
 
 using json = nlohmann::json;
+using qc::app::fail;
 
-int fail(const std::string& message) {
-  std::fprintf(stderr, "quadcell: error: %s\n", message.c_str());
-  return 1;
-}
+// Above any mesh (2^48): a count past it is a typo or a value that
+// overflowed its type on the way in, refused rather than saturated.
+constexpr uint64_t kMaxTriangles = uint64_t(1) << 48;
 
 // OUT must be writable and, unless the user says so, not the input itself
 // (however spelled: the same device and inode).
@@ -290,6 +291,9 @@ int main(int argc, char** argv) {
   qc::prepare_device_drivers();  // before any thread starts
   std::signal(SIGINT, on_stop_signal);
   std::signal(SIGTERM, on_stop_signal);
+  // A write past the file-size limit (ulimit -f) fails with EFBIG and is
+  // reported as any failed write, instead of the signal ending the process.
+  std::signal(SIGXFSZ, SIG_IGN);
   CLI::App app{"quadcell: mesh simplification by vertex clustering with quadric error metrics"};
   app.set_version_flag("--version", std::string(qc::version()));
   app.require_subcommand(1);
@@ -306,7 +310,7 @@ int main(int argc, char** argv) {
                 ->check(CLI::Range(1u, 1u << 21));
   auto* t = simp->add_option("--target-triangles", o.target_triangles,
                              "output triangle count to hit (within 5%, after duplicate removal)")
-                ->check(CLI::PositiveNumber);
+                ->check(CLI::Range(uint64_t(1), kMaxTriangles));
   auto* r = simp->add_option("--ratio", o.ratio,
                              "output triangles as a fraction of the input (default 0.1)")
                 ->check(CLI::Range(1e-12, 1.0));
@@ -334,7 +338,7 @@ int main(int argc, char** argv) {
                  "also drop a triangle whose opposite winding was already kept");
   simp->add_flag("--no-attributes", no_attributes, "drop normals, uvs and colours");
   simp->add_option("--chunk-triangles", o.chunk_triangles, "triangles per accumulation chunk")
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::Range(uint64_t(1), kMaxTriangles));
   simp->add_option(
       "--threads", o.threads,
       "CPU threads for the stages and the bounds pass (default: every core; 1: the single-threaded "
@@ -404,14 +408,25 @@ int main(int argc, char** argv) {
   bool gen_ascii = false;
   gen->add_option("OUT", gen_out, "output mesh (.ply recommended)")->required();
   gen->add_option("-n,--triangles", gen_tris, "about this many triangles")
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::Range(uint64_t(1), kMaxTriangles));
   gen->add_option("--seed", gen_seed, "shape variation");
   gen->add_flag("--ascii", gen_ascii, "write ascii PLY");
 
   try {
     app.parse(argc, argv);
-  } catch (const CLI::ParseError& err) {
+  } catch (const CLI::CallForHelp& err) {
     return app.exit(err);
+  } catch (const CLI::CallForAllHelp& err) {
+    return app.exit(err);
+  } catch (const CLI::CallForVersion& err) {
+    return app.exit(err);
+  } catch (const CLI::ParseError& err) {
+    // One line, as every other error (CLI11's own form is two lines and
+    // an exit status of its own per kind).
+    std::string what = err.what();
+    for (char& c : what)
+      if (c == '\n') c = ' ';
+    return fail(what + " (quadcell --help lists the commands and options)");
   }
 
   if (*simp) {
@@ -438,8 +453,19 @@ int main(int argc, char** argv) {
       for (int a = 0; a < 3; ++a) o.focus[a] = focus[a];
       if (!o.octree) return fail("--focus needs --octree");
     }
-    // The outputs are checked before the work, so an unwritable path costs
-    // a moment, not a whole simplification.
+    if (o.octree && o.grid > 0 && lods_spec.empty())
+      return fail("--grid is a uniform-grid size; with --octree use --max-depth");
+    // Options and outputs are checked before the work, so a bad value or an
+    // unwritable path costs a moment, not a whole read and simplification.
+    {
+      qc::SimplifyOptions check = o;
+      if (!lods_spec.empty()) {  // the targets come from the spec
+        check.octree = true;
+        check.grid = 0;
+        check.target_triangles = 1;
+      }
+      if (qc::Status s = qc::check_options(check); !s.ok()) return fail(s.message);
+    }
     if (!lods_spec.empty() && (stream_cli.stream || !stream_cli.bounds.empty()))
       return fail("--lods reads the input in-core: drop --stream / --bounds");
     if (!stats_path.empty())
@@ -449,8 +475,6 @@ int main(int argc, char** argv) {
       if (int rc = qc::app::check_lod_outputs(in, out, lods_spec); rc != 0) return rc;
       return qc::app::run_lods(in, out, o, lods_spec, stats_path, ascii, quiet, measure);
     }
-    if (o.octree && o.grid > 0)
-      return fail("--grid is a uniform-grid size; with --octree use --max-depth");
     bool streaming = false;
     qc::StreamOptions stream;
     if (std::string why;

@@ -3,6 +3,7 @@
 // back to its idle pool) and where they differ (OpenCL's small dedupes).
 #pragma once
 
+#include <exception>
 #include <memory>
 #include <utility>
 
@@ -43,7 +44,15 @@ class ForwardingBackend : public Base {
   uint64_t max_triangles_per_call() const override { return b_->max_triangles_per_call(); }
 
  protected:
+  // Whether the lease ends in the unwinding of an exception (an allocation
+  // that failed mid-stage): the held backend's state is then unknown, so it
+  // is destroyed rather than kept for the next caller.
+  bool ended_by_exception() const { return std::uncaught_exceptions() > exceptions_at_start_; }
+
   std::unique_ptr<Target> b_;
+
+ private:
+  int exceptions_at_start_ = std::uncaught_exceptions();
 };
 
 }  // namespace qc

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <string>
 
 #include "core/parallel.h"
 
@@ -20,6 +22,18 @@ double Bounds::longest_extent() const {
   double e = 0;
   for (int a = 0; a < 3; ++a) e = std::max(e, double(max[a]) - double(min[a]));
   return e;
+}
+
+Status check_extent(const Bounds& box) {
+  const double extent = box.longest_extent();
+  if (extent == 0.0 || (extent >= std::ldexp(1.0, -100) && extent <= std::ldexp(1.0, 100)))
+    return Status::success();
+  char text[64];
+  std::snprintf(text, sizeof text, "%.3g", extent);
+  return Status::error(StatusCode::kInvalidArgument,
+                       std::string("the mesh spans ") + text +
+                           " model units, outside what the single-precision stages resolve "
+                           "(7.9e-31 .. 1.3e30): scale it first");
 }
 
 void BoundsPass::begin(size_t vertex_count, unsigned threads) {

@@ -18,6 +18,13 @@ struct Bounds {
   double longest_extent() const;
 };
 
+// The stages work in single precision on positions scaled to the unit cube
+// (scale = 1 / the longest extent), so the extent must keep that scale a
+// normal float and every coordinate difference finite: a longest extent in
+// [2^-100, 2^100] model units (about 7.9e-31 .. 1.3e30), or zero (one
+// point). Outside it, the error says so rather than the result be wrong.
+Status check_extent(const Bounds& box);
+
 // Bounding box of the vertices that triangles reference, and the summed
 // triangle weight in model units (area or sqrt(area)), which bounds the
 // fixed-point quadric sums. One pass over vertices, one over triangles.

@@ -157,8 +157,9 @@ Status OutputFile::write(const void* data, size_t n) {
 // process's view, and the filesystems quadcell meets (ext4's auto_da_alloc,
 // tmpfs) order a rename-over after the data; forcing every output to disk
 // would cost a large output seconds on a slow disk.
-Status OutputFile::commit() {
+Status OutputFile::finish() {
   if (!error_.ok()) return error_;
+  if (finished_) return Status::success();
   if (fd_ < 0) return error_ = fail(path_, "not open for writing");
   const int fd = fd_;
   fd_ = -1;
@@ -167,6 +168,13 @@ Status OutputFile::commit() {
     discard();
     return error_;
   }
+  finished_ = true;
+  return Status::success();
+}
+
+Status OutputFile::commit() {
+  if (Status s = finish(); !s.ok()) return s;
+  finished_ = false;
   if (direct_) {
     direct_ = false;
     return Status::success();
@@ -186,6 +194,7 @@ void OutputFile::discard() {
   if (fd_ >= 0) ::close(fd_);
   fd_ = -1;
   direct_ = false;
+  finished_ = false;
   if (!tmp_.empty()) ::unlink(tmp_.c_str());
   tmp_.clear();
   unregister_temporary(slot_);

@@ -36,8 +36,11 @@ class OutputFile {
   // returned by every later call and by commit.
   Status write(const void* data, size_t n);
   Status write(std::string_view text) { return write(text.data(), text.size()); }
-  // Closes and renames the temporary into place. After a failure nothing is
-  // left but what was there before.
+  // Closes the file, checking the close: every byte is written, but the
+  // temporary is not yet in place (several files then commit together).
+  Status finish();
+  // Finishes (if not done) and renames the temporary into place. After a
+  // failure nothing is left but what was there before.
   Status commit();
   // Drops the temporary (if not committed).
   void discard();
@@ -47,8 +50,9 @@ class OutputFile {
  private:
   std::string path_, tmp_;
   int fd_ = -1;
-  bool direct_ = false;  // a device or FIFO, written in place
-  int slot_ = -1;        // in the registry of temporaries (remove_output_temporaries)
+  bool direct_ = false;    // a device or FIFO, written in place
+  bool finished_ = false;  // closed by finish(), not yet renamed
+  int slot_ = -1;          // in the registry of temporaries (remove_output_temporaries)
   Status error_;
 };
 

@@ -27,7 +27,9 @@ unsigned resolve_threads(unsigned requested);
 // [0, threads), the calling thread is worker
 // 0, and each worker takes tasks in increasing order (claimed one at a time,
 // so a thread the scheduler slows down -- the streaming reader shares the
-// cores -- just takes fewer). Returns when every task is done. A call made
+// cores -- just takes fewer). Returns when every task is done. A task that
+// throws stops the loop: tasks not yet begun are skipped, and the first
+// exception is rethrown here once every thread is out. A call made
 // while the pool is busy (from another thread, or from inside fn) runs its
 // tasks inline on the caller: same results, no deadlock.
 using TaskFn = std::function<void(size_t task, unsigned worker)>;

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <new>
 #include <sstream>
 
 namespace qc {
@@ -87,9 +88,7 @@ int add_mesh(tinygltf::Model& model, const Mesh& m, size_t level) {
   return int(model.meshes.size() - 1);
 }
 
-}  // namespace
-
-Status write_gltf_lods(const std::string& path, const std::vector<Mesh>& lods) {
+Status write_gltf_lods_unguarded(const std::string& path, const std::vector<Mesh>& lods) {
   if (lods.empty())
     return Status::error(StatusCode::kInvalidArgument, path + ": no levels to write");
   const bool binary = ends_with(path, ".glb");
@@ -140,6 +139,16 @@ Status write_gltf_lods(const std::string& path, const std::vector<Mesh>& lods) {
   if (!ok || !bytes)
     return Status::error(StatusCode::kIoError, path + ": cannot serialise the glTF file");
   return write_file(path, bytes.view());
+}
+
+}  // namespace
+
+Status write_gltf_lods(const std::string& path, const std::vector<Mesh>& lods) {
+  try {
+    return write_gltf_lods_unguarded(path, lods);
+  } catch (const std::bad_alloc&) {
+    return Status::error(StatusCode::kOutOfMemory, path + ": out of memory while writing");
+  }
 }
 
 }  // namespace qc

@@ -12,6 +12,7 @@
 #include <new>
 #include <vector>
 
+#include "core/output_file.h"
 #include "io/text_scan.h"
 
 namespace qc::io {
@@ -405,7 +406,12 @@ Status check_mesh_output(const std::string& path, WriteFormat format) {
   return resolve_write_format(path, &format);
 }
 
-Status write_mesh(const std::string& path, const MeshView& mesh, WriteFormat format) {
+namespace {
+
+// Writes `mesh` to `file` (a temporary beside `path`), closed but not yet
+// renamed into place.
+Status write_unpublished(OutputFile* file, const std::string& path, const MeshView& mesh,
+                         WriteFormat format) {
   using namespace qc::io;
   try {
     if (mesh.vertex_count > 0 && !mesh.positions)
@@ -426,16 +432,16 @@ Status write_mesh(const std::string& path, const MeshView& mesh, WriteFormat for
     Status s;
     switch (format) {
       case WriteFormat::kPlyBinary:
-        s = write_ply(path, mesh, false);
+        s = write_ply(file, path, mesh, false);
         break;
       case WriteFormat::kPlyAscii:
-        s = write_ply(path, mesh, true);
+        s = write_ply(file, path, mesh, true);
         break;
       case WriteFormat::kObj:
-        s = write_obj(path, mesh);
+        s = write_obj(file, path, mesh);
         break;
       case WriteFormat::kStl:
-        s = write_stl(path, mesh);
+        s = write_stl(file, path, mesh);
         break;
       case WriteFormat::kFromExtension:
         break;
@@ -448,6 +454,28 @@ Status write_mesh(const std::string& path, const MeshView& mesh, WriteFormat for
   } catch (const std::exception& e) {
     return Status::error(StatusCode::kIoError, one_line(path + ": " + e.what()));
   }
+}
+
+}  // namespace
+
+Status write_mesh(const std::string& path, const MeshView& mesh, WriteFormat format) {
+  OutputFile file;
+  if (Status s = write_unpublished(&file, path, mesh, format); !s.ok()) return s;
+  return file.commit();
+}
+
+Status write_meshes(const std::vector<std::string>& paths, const std::vector<MeshView>& meshes,
+                    WriteFormat format) {
+  if (paths.size() != meshes.size())
+    return Status::error(StatusCode::kInvalidArgument, "write_meshes: one path per mesh");
+  // Every file is written and closed before any is renamed into place; a
+  // failure drops every temporary (the OutputFiles' destructors).
+  std::vector<OutputFile> files(paths.size());
+  for (size_t i = 0; i < paths.size(); ++i)
+    if (Status s = write_unpublished(&files[i], paths[i], meshes[i], format); !s.ok()) return s;
+  for (OutputFile& f : files)
+    if (Status s = f.commit(); !s.ok()) return s;
+  return Status::success();
 }
 
 }  // namespace qc

@@ -13,6 +13,10 @@
 
 #include "io/byte_source.h"
 
+namespace qc {
+class OutputFile;
+}  // namespace qc
+
 namespace qc::io {
 
 enum class MeshFormat { kPly, kObj, kOff, kStl, kGltf, kGlb };
@@ -45,10 +49,13 @@ Status read_stl(ByteSource* source, const std::string& name, Mesh* mesh);
 Status read_gltf(const uint8_t* data, size_t size, bool binary_only, const std::string& name,
                  const std::string& base_dir, Mesh* mesh);
 
-// Writers; `path` is the final file (written through a temporary).
-Status write_ply(const std::string& path, const MeshView& mesh, bool ascii);
-Status write_obj(const std::string& path, const MeshView& mesh);
-Status write_stl(const std::string& path, const MeshView& mesh);
+// Writers: open `file` on `path` (the final name; the bytes go to a
+// temporary) and write the whole mesh, closed but not yet renamed into
+// place: the caller commits it, alone or once every file of a set is
+// written.
+Status write_ply(OutputFile* file, const std::string& path, const MeshView& mesh, bool ascii);
+Status write_obj(OutputFile* file, const std::string& path, const MeshView& mesh);
+Status write_stl(OutputFile* file, const std::string& path, const MeshView& mesh);
 
 // ---------------------------------------------------------------- shared checks
 

@@ -30,7 +30,7 @@ namespace {
 // whole or not at all).
 class BufferedOutput {
  public:
-  explicit BufferedOutput(const std::string& path) : path_(path) {}
+  BufferedOutput(OutputFile& file, const std::string& path) : path_(path), file_(file) {}
 
   Status open() {
     if (Status s = file_.open(path_); !s.ok()) return s;
@@ -57,21 +57,23 @@ class BufferedOutput {
   }
   void put(std::string_view s) { put(s.data(), s.size()); }
 
-  // A failure is kept by the file and returned by commit.
+  // A failure is kept by the file and returned by finish.
   void flush() {
     (void)file_.write(buf_.get(), used_);
     used_ = 0;
   }
 
-  Status commit() {
+  // Every byte written and the file closed; the caller renames it into
+  // place (OutputFile::commit), alone or with the other files of a set.
+  Status finish() {
     flush();
-    return file_.commit();
+    return file_.finish();
   }
 
  private:
   static constexpr size_t kBlock = size_t(8) << 20;
   std::string path_;
-  OutputFile file_;
+  OutputFile& file_;
   // Not a vector: its zero fill would touch all 8 MiB up front, and page
   // faults are costly in a VM, far more than writing a small output
   // (docs/performance.md#first-touch-and-host-passes). Untouched pages of a
@@ -91,8 +93,8 @@ inline uint8_t to_byte(float c) {
 
 }  // namespace
 
-Status write_ply(const std::string& path, const MeshView& mesh, bool ascii) {
-  BufferedOutput out(path);
+Status write_ply(OutputFile* file, const std::string& path, const MeshView& mesh, bool ascii) {
+  BufferedOutput out(*file, path);
   Status s = out.open();
   if (!s.ok()) return s;
   const size_t nv = mesh.vertex_count, nt = mesh.triangle_count;
@@ -143,7 +145,7 @@ Status write_ply(const std::string& path, const MeshView& mesh, bool ascii) {
       std::memcpy(p + 1, I + 3 * t, 12);
       out.advance(13);
     }
-    return out.commit();
+    return out.finish();
   }
 
   for (size_t i = 0; i < nv; ++i) {
@@ -182,11 +184,11 @@ Status write_ply(const std::string& path, const MeshView& mesh, bool ascii) {
     *p++ = '\n';
     out.advance(size_t(p - b));
   }
-  return out.commit();
+  return out.finish();
 }
 
-Status write_obj(const std::string& path, const MeshView& mesh) {
-  BufferedOutput out(path);
+Status write_obj(OutputFile* file, const std::string& path, const MeshView& mesh) {
+  BufferedOutput out(*file, path);
   Status s = out.open();
   if (!s.ok()) return s;
   out.put("# written by quadcell\n");
@@ -253,14 +255,14 @@ Status write_obj(const std::string& path, const MeshView& mesh) {
     *p++ = '\n';
     out.advance(size_t(p - b));
   }
-  return out.commit();
+  return out.finish();
 }
 
-Status write_stl(const std::string& path, const MeshView& mesh) {
+Status write_stl(OutputFile* file, const std::string& path, const MeshView& mesh) {
   if (mesh.triangle_count > UINT32_MAX)
     return Status::error(StatusCode::kInvalidArgument,
                          path + ": binary STL holds at most 4294967295 triangles");
-  BufferedOutput out(path);
+  BufferedOutput out(*file, path);
   Status s = out.open();
   if (!s.ok()) return s;
   // The header must not start with "solid", or readers that look only at the
@@ -295,7 +297,7 @@ Status write_stl(const std::string& path, const MeshView& mesh) {
     p[48] = p[49] = 0;
     out.advance(50);
   }
-  return out.commit();
+  return out.finish();
 }
 
 }  // namespace qc::io

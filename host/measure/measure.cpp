@@ -6,14 +6,14 @@
 // come from a hash of (seed, direction, item, sample), so the report is
 // bit-identical on any number of threads.
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <limits>
 #include <memory>
 #include <string>
-#include <thread>
 
+#include "core/out_of_memory.h"
+#include "core/parallel.h"
 #include "core/radix_sort.h"
 #include "measure/embree_scene.h"
 #include "measure/sample_plan.h"
@@ -293,19 +293,22 @@ void error_color(double t, float rgb[3]) {
 
 Status measure_distance(const MeshView& a, const MeshView& b, const MeasureOptions& options,
                         MeasureReport* report) {
-  const auto t0 = Clock::now();
-  if (!report) return Status::error(StatusCode::kInvalidArgument, "measure: report is null");
-  // Each scene is built once and queried by every thread.
-  std::unique_ptr<EmbreeScene> scene_a, scene_b;
-  if (Status s = EmbreeScene::build(a, &scene_a); !s.ok())
-    return Status::error(s.code, "A: " + s.message);
-  if (Status s = EmbreeScene::build(b, &scene_b); !s.ok())
-    return Status::error(s.code, "B: " + s.message);
-  const double scene_s = since(t0);
-  Status s = detail::measure_with_scenes(a, *scene_a, b, *scene_b, options, report);
-  report->scene_seconds = scene_s;
-  report->seconds = since(t0);
-  return s;
+  return guard_out_of_memory([&]() -> Status {
+    StageLabel stage("measuring the error");
+    const auto t0 = Clock::now();
+    if (!report) return Status::error(StatusCode::kInvalidArgument, "measure: report is null");
+    // Each scene is built once and queried by every thread.
+    std::unique_ptr<EmbreeScene> scene_a, scene_b;
+    if (Status s = EmbreeScene::build(a, &scene_a); !s.ok())
+      return Status::error(s.code, "A: " + s.message);
+    if (Status s = EmbreeScene::build(b, &scene_b); !s.ok())
+      return Status::error(s.code, "B: " + s.message);
+    const double scene_s = since(t0);
+    Status s = detail::measure_with_scenes(a, *scene_a, b, *scene_b, options, report);
+    report->scene_seconds = scene_s;
+    report->seconds = since(t0);
+    return s;
+  });
 }
 
 struct detail::SamplePlanCache::Data {
@@ -397,18 +400,8 @@ Status detail::measure_with_scenes(const MeshView& a, const EmbreeScene& scene_a
       tasks.push_back({d, 2, i, std::min(p.face_samples(), i + kSampleChunk)});
   }
   std::vector<Partial> partial(tasks.size());
-  unsigned threads =
-      options.threads ? options.threads : std::max(1u, std::thread::hardware_concurrency());
-  threads = unsigned(std::min<size_t>(threads, tasks.size()));
-  std::atomic<size_t> next{0};
-  auto worker = [&] {
-    for (size_t i; (i = next.fetch_add(1)) < tasks.size();)
-      run_task(tasks[i], options.seed, dirs, &partial[i]);
-  };
-  std::vector<std::thread> pool;
-  for (unsigned i = 1; i < threads; ++i) pool.emplace_back(worker);
-  worker();
-  for (auto& th : pool) th.join();
+  parallel_for(options.threads, tasks.size(),
+               [&](size_t i, unsigned) { run_task(tasks[i], options.seed, dirs, &partial[i]); });
 
   // Reduce in task order: the same sums on any thread count.
   DistanceStats* stats[2] = {&report->a_to_b, &report->b_to_a};

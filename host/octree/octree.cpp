@@ -5,6 +5,8 @@
 #include <cmath>
 #include <limits>
 
+#include "core/out_of_memory.h"
+
 namespace qc {
 namespace {
 
@@ -80,6 +82,22 @@ size_t Octree::memory_bytes() const {
   for (const auto& l : levels)
     b += l.keys.size() * (sizeof(uint64_t) + sizeof(uint32_t) + 6 * sizeof(float) + sizeof(double));
   return b;
+}
+
+Status check_octree_capacity(uint64_t capacity) {
+  if (capacity == 0) return Status::success();
+  if ((capacity & (capacity - 1)) != 0 || capacity > (uint64_t(1) << 31))
+    return Status::error(
+        StatusCode::kInvalidArgument,
+        "octree capacity must be a power of two up to 2^31 slots, not " + std::to_string(capacity));
+  // The table alone: a key and a quadric per slot.
+  const uint64_t bytes = capacity * (sizeof(uint64_t) + sizeof(QcCellQuadric));
+  if (const uint64_t memory = usable_memory_bytes(); bytes > memory)
+    return Status::error(StatusCode::kOutOfMemory,
+                         "octree capacity " + std::to_string(capacity) + " needs " +
+                             std::to_string(bytes >> 20) + " MiB for its table, more than the " +
+                             std::to_string(memory >> 20) + " MiB this process may use");
+  return Status::success();
 }
 
 namespace {
@@ -192,10 +210,7 @@ Status build_octree_probabilistic(Clusterer& clusterer, ComputeBackend& backend,
     return Status::error(StatusCode::kInvalidArgument, "octree writes per vertex must be in 1.." +
                                                            std::to_string(depth) + " (the depth)");
   const uint64_t capacity = options.octree_capacity;
-  if (capacity != 0 && ((capacity & (capacity - 1)) != 0 || capacity > (uint64_t(1) << 32)))
-    return Status::error(
-        StatusCode::kInvalidArgument,
-        "octree capacity must be a power of two up to 2^32 slots, not " + std::to_string(capacity));
+  if (Status s = check_octree_capacity(capacity); !s.ok()) return s;
   const auto t_start = std::chrono::steady_clock::now();
   ClusterRun leaf;
   if (Status s = clusterer.run(std::ldexp(base, int(depth)), Need::kCells, &leaf); !s.ok())
@@ -356,6 +371,7 @@ Status build_octree_probabilistic(Clusterer& clusterer, ComputeBackend& backend,
 
 Status build_octree(Clusterer& clusterer, ComputeBackend& backend, const SimplifyOptions& options,
                     uint32_t depth, Octree* tree, StageTimes* times, float base) {
+  StageLabel stage("building the octree");
   if (!(base >= 1.0f) || !(std::ldexp(double(base), int(depth)) <= double(QC_MAX_GRID)))
     return Status::error(
         StatusCode::kInvalidArgument,

@@ -53,6 +53,11 @@ struct Octree {
   size_t memory_bytes() const;
 };
 
+// The probabilistic build's hash capacity (0: chosen from the mesh): a
+// power of two, below 2^32 (a slot index is a cell index, and QC_NO_CELL is
+// taken), and a table that fits this machine's memory.
+Status check_octree_capacity(uint64_t capacity);
+
 // Builds every level with `backend` from one accumulation over the triangles
 // (options.octree_build picks exact or probabilistic). Level L is the grid
 // of base x 2^L cells per axis (base in [1, 2^21], any float; the finest,

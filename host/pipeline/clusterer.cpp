@@ -2,11 +2,13 @@
 // on the backend and adds its wall time to the run's stage times.
 #include "pipeline/clusterer.h"
 
+#include "core/out_of_memory.h"
 #include "core/timing.h"
 
 namespace qc {
 
 Status Clusterer::bin(ClusterRun* run) {
+  StageLabel stage("binning vertices");
   const auto t0 = Clock::now();
   Status s = backend_.bin_vertices(vertices(), bounds_.referenced.data(), run->grid, &run->cells);
   times_.bin_vertices += seconds_since(t0);
@@ -57,6 +59,7 @@ Status Clusterer::timed_over_chunks(double* seconds, Call call) {
 
 // add: keep the sums already in the table (the octree adds a second pass).
 Status Clusterer::accumulate_pass(ClusterRun* run, bool add, bool filter_too) {
+  StageLabel stage("accumulating quadrics");
   if (!add) {
     run->cells.quadrics.assign(run->cells.cell_count(), QcCellQuadric{});
     run->zero_area = 0;
@@ -79,6 +82,7 @@ Status Clusterer::accumulate(ClusterRun* run, bool add) { return accumulate_pass
 Status Clusterer::solve(ClusterRun* run) {
   if (!run->accumulated)
     if (Status s = accumulate(run, false); !s.ok()) return s;
+  StageLabel stage("solving representatives");
   const auto t0 = Clock::now();
   Status s =
       backend_.solve_representatives(vertices(), run->grid, options_.representative, &run->cells);
@@ -88,6 +92,7 @@ Status Clusterer::solve(ClusterRun* run) {
 }
 
 Status Clusterer::dedupe(ClusterRun* run) {
+  StageLabel stage("removing duplicate triangles");
   const auto t0 = Clock::now();
   Status s = backend_.dedupe_compact(run->triangles, run->cells.cell_count(),
                                      options_.drop_opposite, &run->compact);
@@ -99,6 +104,7 @@ Status Clusterer::dedupe(ClusterRun* run) {
 Status Clusterer::filter(ClusterRun* run) {
   run->triangles.cells.clear();
   run->triangles.dropped_degenerate = 0;
+  StageLabel stage("filtering triangles");
   if (Status s = timed_over_chunks(&times_.remap_filter_triangles,
                                    [&](TriangleChunks& triangles) {
                                      return backend_.remap_filter_triangles(triangles, run->cells,

@@ -3,14 +3,14 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <functional>
 #include <limits>
 #include <memory>
-#include <thread>
 
+#include "core/out_of_memory.h"
+#include "core/parallel.h"
 #include "measure/embree_scene.h"
 #include "measure/sample_plan.h"
 #include "render/font5x7.h"
@@ -138,83 +138,83 @@ void render_panel(const MeshView& mesh, const EmbreeScene& scene, const RenderOp
   const int ss = std::clamp(o.supersample, 1, 8);
   const float eye[3] = {float(fr.eye.x), float(fr.eye.y), float(fr.eye.z)};
 
-  std::atomic<int> next_row{0};
-  auto worker = [&] {
+  // Per thread: the last closest point, a bound that speeds the next query
+  // (neighbouring pixels' points are close); it does not change the answer.
+  struct LastClosest {
     EmbreeScene::Closest last;
     bool have_last = false;
-    for (int y; (y = next_row.fetch_add(1)) < o.height;) {
-      for (int x = 0; x < o.width; ++x) {
-        V3 sum{0, 0, 0};
-        for (int sy = 0; sy < ss; ++sy)
-          for (int sx = 0; sx < ss; ++sx) {
-            const double px = x + (sx + 0.5) / ss, py = y + (sy + 0.5) / ss;
-            const V3 d = fr.ray(px, py);
-            const float dir[3] = {float(d.x), float(d.y), float(d.z)};
-            EmbreeScene::Hit hit;
-            if (!scene.intersect(eye, dir, &hit)) {
-              sum = sum + bg_lin;
-              continue;
-            }
-            const V3 view = normalize((-1.0) * d);
-            V3 ng = normalize(v3(hit.normal));
-            const bool flip = dot(ng, view) < 0;
-            V3 n = flip ? (-1.0) * ng : ng;
-            const uint32_t* tri = mesh.indices + 3 * size_t(hit.triangle);
-            if (!normals.empty()) {
-              const double w0 = 1.0 - hit.u - hit.v;
-              const V3 s = w0 * v3(normals.data() + 3 * size_t(tri[0])) +
-                           double(hit.u) * v3(normals.data() + 3 * size_t(tri[1])) +
-                           double(hit.v) * v3(normals.data() + 3 * size_t(tri[2]));
-              V3 sn = normalize(flip ? (-1.0) * s : s);
-              // Interpolated normals may turn away from the viewer at the
-              // silhouette; keep the geometric one there.
-              if (dot(sn, view) > 0) n = sn;
-            }
-            const double diffuse = std::max(0.0, dot(n, key));
-            const double head = std::max(0.0, dot(n, view));
-            const double spec = std::pow(std::max(0.0, dot(n, normalize(key + view))), 48.0);
-            V3 c;
-            if (colouring) {
-              const V3 p = fr.eye + double(hit.t) * d;
-              const float q[3] = {float(p.x), float(p.y), float(p.z)};
-              float bound = std::numeric_limits<float>::infinity();
-              if (have_last) bound = float(length(p - v3(last.point)));
-              have_last = colouring->other->closest_point(q, bound, &last);
-              float rgb[3];
-              error_color(have_last ? last.distance / colouring->scale_top : 0.0, rgb);
-              const V3 e{srgb_to_linear(rgb[0]), srgb_to_linear(rgb[1]), srgb_to_linear(rgb[2])};
-              // Lighter shading than clay: the colour carries the value, the
-              // light only the shape.
-              c = (0.50 + 0.40 * diffuse + 0.20 * head) * e;
-            } else {
-              c = (0.08 + 0.72 * diffuse + 0.28 * head) * base_lin + (0.10 * spec) * V3{1, 1, 1};
-            }
-            if (o.wireframe) {
-              double ax, ay, bx, by, cx, cy;
-              fr.project(v3(mesh.positions + 3 * size_t(tri[0])), &ax, &ay);
-              fr.project(v3(mesh.positions + 3 * size_t(tri[1])), &bx, &by);
-              fr.project(v3(mesh.positions + 3 * size_t(tri[2])), &cx, &cy);
-              const double e = std::min({segment_distance_2d(px, py, ax, ay, bx, by),
-                                         segment_distance_2d(px, py, bx, by, cx, cy),
-                                         segment_distance_2d(px, py, cx, cy, ax, ay)});
-              if (e < 0.5) c = (1.0 - kWireOpacity) * c + kWireOpacity * wire_lin;
-            }
-            sum = sum + c;
-          }
-        const double inv = 1.0 / (ss * ss);
-        uint8_t* out = image->pixel(x0 + x, y0 + y);
-        out[0] = linear_to_srgb8(sum.x * inv);
-        out[1] = linear_to_srgb8(sum.y * inv);
-        out[2] = linear_to_srgb8(sum.z * inv);
-      }
-    }
   };
-  unsigned threads = o.threads ? o.threads : std::max(1u, std::thread::hardware_concurrency());
-  threads = std::max(1u, std::min(threads, unsigned(o.height)));
-  std::vector<std::thread> pool;
-  for (unsigned i = 1; i < threads; ++i) pool.emplace_back(worker);
-  worker();
-  for (auto& t : pool) t.join();
+  const unsigned threads = std::min(resolve_threads(o.threads), unsigned(o.height));
+  std::vector<LastClosest> per_thread(threads);
+  parallel_for(threads, size_t(o.height), [&](size_t row, unsigned worker) {
+    EmbreeScene::Closest& last = per_thread[worker].last;
+    bool& have_last = per_thread[worker].have_last;
+    const int y = int(row);
+    for (int x = 0; x < o.width; ++x) {
+      V3 sum{0, 0, 0};
+      for (int sy = 0; sy < ss; ++sy)
+        for (int sx = 0; sx < ss; ++sx) {
+          const double px = x + (sx + 0.5) / ss, py = y + (sy + 0.5) / ss;
+          const V3 d = fr.ray(px, py);
+          const float dir[3] = {float(d.x), float(d.y), float(d.z)};
+          EmbreeScene::Hit hit;
+          if (!scene.intersect(eye, dir, &hit)) {
+            sum = sum + bg_lin;
+            continue;
+          }
+          const V3 view = normalize((-1.0) * d);
+          V3 ng = normalize(v3(hit.normal));
+          const bool flip = dot(ng, view) < 0;
+          V3 n = flip ? (-1.0) * ng : ng;
+          const uint32_t* tri = mesh.indices + 3 * size_t(hit.triangle);
+          if (!normals.empty()) {
+            const double w0 = 1.0 - hit.u - hit.v;
+            const V3 s = w0 * v3(normals.data() + 3 * size_t(tri[0])) +
+                         double(hit.u) * v3(normals.data() + 3 * size_t(tri[1])) +
+                         double(hit.v) * v3(normals.data() + 3 * size_t(tri[2]));
+            V3 sn = normalize(flip ? (-1.0) * s : s);
+            // Interpolated normals may turn away from the viewer at the
+            // silhouette; keep the geometric one there.
+            if (dot(sn, view) > 0) n = sn;
+          }
+          const double diffuse = std::max(0.0, dot(n, key));
+          const double head = std::max(0.0, dot(n, view));
+          const double spec = std::pow(std::max(0.0, dot(n, normalize(key + view))), 48.0);
+          V3 c;
+          if (colouring) {
+            const V3 p = fr.eye + double(hit.t) * d;
+            const float q[3] = {float(p.x), float(p.y), float(p.z)};
+            float bound = std::numeric_limits<float>::infinity();
+            if (have_last) bound = float(length(p - v3(last.point)));
+            have_last = colouring->other->closest_point(q, bound, &last);
+            float rgb[3];
+            error_color(have_last ? last.distance / colouring->scale_top : 0.0, rgb);
+            const V3 e{srgb_to_linear(rgb[0]), srgb_to_linear(rgb[1]), srgb_to_linear(rgb[2])};
+            // Lighter shading than clay: the colour carries the value, the
+            // light only the shape.
+            c = (0.50 + 0.40 * diffuse + 0.20 * head) * e;
+          } else {
+            c = (0.08 + 0.72 * diffuse + 0.28 * head) * base_lin + (0.10 * spec) * V3{1, 1, 1};
+          }
+          if (o.wireframe) {
+            double ax, ay, bx, by, cx, cy;
+            fr.project(v3(mesh.positions + 3 * size_t(tri[0])), &ax, &ay);
+            fr.project(v3(mesh.positions + 3 * size_t(tri[1])), &bx, &by);
+            fr.project(v3(mesh.positions + 3 * size_t(tri[2])), &cx, &cy);
+            const double e = std::min({segment_distance_2d(px, py, ax, ay, bx, by),
+                                       segment_distance_2d(px, py, bx, by, cx, cy),
+                                       segment_distance_2d(px, py, cx, cy, ax, ay)});
+            if (e < 0.5) c = (1.0 - kWireOpacity) * c + kWireOpacity * wire_lin;
+          }
+          sum = sum + c;
+        }
+      const double inv = 1.0 / (ss * ss);
+      uint8_t* out = image->pixel(x0 + x, y0 + y);
+      out[0] = linear_to_srgb8(sum.x * inv);
+      out[1] = linear_to_srgb8(sum.y * inv);
+      out[2] = linear_to_srgb8(sum.z * inv);
+    }
+  });
 }
 
 Status check_render_options(const RenderOptions& o) {
@@ -395,126 +395,135 @@ Camera frame_camera(const std::vector<MeshView>& meshes, View view, int width, i
 // ---------------------------------------------------------------- render
 
 Status render_mesh(const MeshView& mesh, const RenderOptions& options, Image* image) {
-  if (!image) return Status::error(StatusCode::kInvalidArgument, "render: image is null");
-  if (Status s = check_render_options(options); !s.ok()) return s;
-  std::unique_ptr<EmbreeScene> scene;
-  if (Status s = EmbreeScene::build(mesh, &scene); !s.ok()) return s;
-  image->resize(options.width, options.height, kBackground);
-  render_panel(mesh, *scene, options, nullptr, image, 0, 0);
-  return Status::success();
+  return guard_out_of_memory([&]() -> Status {
+    StageLabel stage("rendering");
+    if (!image) return Status::error(StatusCode::kInvalidArgument, "render: image is null");
+    if (Status s = check_render_options(options); !s.ok()) return s;
+    std::unique_ptr<EmbreeScene> scene;
+    if (Status s = EmbreeScene::build(mesh, &scene); !s.ok()) return s;
+    image->resize(options.width, options.height, kBackground);
+    render_panel(mesh, *scene, options, nullptr, image, 0, 0);
+    return Status::success();
+  });
 }
 
 Status render_compare(const MeshView& a, const MeshView& b, const CompareOptions& options,
                       Image* image, MeasureReport* report) {
-  if (!image || !report) return Status::error(StatusCode::kInvalidArgument, "compare: null output");
-  RenderOptions ro = options.render;
-  if (options.frame)
-    ro.camera = frame_camera({a, b}, options.view, ro.width, ro.height, ro.camera.fov_y_degrees);
-  if (Status s = check_render_options(ro); !s.ok()) return s;
-  std::unique_ptr<EmbreeScene> scene_a, scene_b;
-  if (Status s = EmbreeScene::build(a, &scene_a); !s.ok())
-    return Status::error(s.code, "A: " + s.message);
-  if (Status s = EmbreeScene::build(b, &scene_b); !s.ok())
-    return Status::error(s.code, "B: " + s.message);
-  if (Status s = detail::measure_with_scenes(a, *scene_a, b, *scene_b, options.measure, report);
-      !s.ok())
-    return s;
+  return guard_out_of_memory([&]() -> Status {
+    StageLabel stage("rendering the comparison");
+    if (!image || !report)
+      return Status::error(StatusCode::kInvalidArgument, "compare: null output");
+    RenderOptions ro = options.render;
+    if (options.frame)
+      ro.camera = frame_camera({a, b}, options.view, ro.width, ro.height, ro.camera.fov_y_degrees);
+    if (Status s = check_render_options(ro); !s.ok()) return s;
+    std::unique_ptr<EmbreeScene> scene_a, scene_b;
+    if (Status s = EmbreeScene::build(a, &scene_a); !s.ok())
+      return Status::error(s.code, "A: " + s.message);
+    if (Status s = EmbreeScene::build(b, &scene_b); !s.ok())
+      return Status::error(s.code, "B: " + s.message);
+    if (Status s = detail::measure_with_scenes(a, *scene_a, b, *scene_b, options.measure, report);
+        !s.ok())
+      return s;
 
-  const int W = ro.width, H = ro.height;
-  const int ts = W >= 420 ? 2 : 1;  // text scale
-  const int lh = 10 * ts, pad = 6 * ts;
-  const int header = 2 * pad + 2 * lh;
-  const int bar_h = 12 * ts;
-  const int footer = 2 * pad + std::max(5 * lh, lh + bar_h + lh + 2 * ts);
-  image->resize(3 * W, header + H + footer, kBackground);
+    const int W = ro.width, H = ro.height;
+    const int ts = W >= 420 ? 2 : 1;  // text scale
+    const int lh = 10 * ts, pad = 6 * ts;
+    const int header = 2 * pad + 2 * lh;
+    const int bar_h = 12 * ts;
+    const int footer = 2 * pad + std::max(5 * lh, lh + bar_h + lh + 2 * ts);
+    image->resize(3 * W, header + H + footer, kBackground);
 
-  render_panel(a, *scene_a, ro, nullptr, image, 0, header);
-  render_panel(b, *scene_b, ro, nullptr, image, W, header);
-  ErrorColouring colouring;
-  colouring.other = scene_a.get();
-  const double top = report->b_to_a.p99 > 0   ? report->b_to_a.p99
-                     : report->b_to_a.max > 0 ? report->b_to_a.max
-                                              : std::max(report->diagonal * 1e-6, 1e-30);
-  colouring.scale_top = top;
-  render_panel(b, *scene_b, ro, &colouring, image, 2 * W, header);
+    render_panel(a, *scene_a, ro, nullptr, image, 0, header);
+    render_panel(b, *scene_b, ro, nullptr, image, W, header);
+    ErrorColouring colouring;
+    colouring.other = scene_a.get();
+    const double top = report->b_to_a.p99 > 0   ? report->b_to_a.p99
+                       : report->b_to_a.max > 0 ? report->b_to_a.max
+                                                : std::max(report->diagonal * 1e-6, 1e-30);
+    colouring.scale_top = top;
+    render_panel(b, *scene_b, ro, &colouring, image, 2 * W, header);
 
-  const uint8_t ink[3] = {38, 40, 46}, soft[3] = {96, 100, 110}, rule[3] = {205, 207, 212};
-  for (int k = 1; k < 3; ++k) fill_rect(image, k * W, 0, 1, image->height, rule);
-  fill_rect(image, 0, header - 1, 3 * W, 1, rule);
-  fill_rect(image, 0, header + H, 3 * W, 1, rule);
+    const uint8_t ink[3] = {38, 40, 46}, soft[3] = {96, 100, 110}, rule[3] = {205, 207, 212};
+    for (int k = 1; k < 3; ++k) fill_rect(image, k * W, 0, 1, image->height, rule);
+    fill_rect(image, 0, header - 1, 3 * W, 1, rule);
+    fill_rect(image, 0, header + H, 3 * W, 1, rule);
 
-  const int tw = W - 2 * pad;
-  const double ta = double(a.triangle_count), tb = double(b.triangle_count);
-  draw_text(image, pad, pad, fit_text("A: " + options.label_a, tw, ts), ts, ink);
-  draw_text(image, pad, pad + lh, format_count(a.triangle_count) + " triangles", ts, soft);
-  draw_text(image, W + pad, pad, fit_text("B: " + options.label_b, tw, ts), ts, ink);
-  draw_text(image, W + pad, pad + lh,
-            fit_text(format_count(b.triangle_count) + " triangles" +
-                         (ta > 0 ? " (" + format_pct(tb / ta) + " of A)" : std::string()),
-                     tw, ts),
-            ts, soft);
-  draw_text(image, 2 * W + pad, pad, fit_text("B coloured by distance to A", tw, ts), ts, ink);
-  draw_text(image, 2 * W + pad, pad + lh,
-            fit_text("max " + format_pct(report->relative(report->b_to_a.max)) + ", mean " +
-                         format_pct(report->relative(report->b_to_a.mean)) + " of diagonal",
-                     tw, ts),
-            ts, soft);
+    const int tw = W - 2 * pad;
+    const double ta = double(a.triangle_count), tb = double(b.triangle_count);
+    draw_text(image, pad, pad, fit_text("A: " + options.label_a, tw, ts), ts, ink);
+    draw_text(image, pad, pad + lh, format_count(a.triangle_count) + " triangles", ts, soft);
+    draw_text(image, W + pad, pad, fit_text("B: " + options.label_b, tw, ts), ts, ink);
+    draw_text(image, W + pad, pad + lh,
+              fit_text(format_count(b.triangle_count) + " triangles" +
+                           (ta > 0 ? " (" + format_pct(tb / ta) + " of A)" : std::string()),
+                       tw, ts),
+              ts, soft);
+    draw_text(image, 2 * W + pad, pad, fit_text("B coloured by distance to A", tw, ts), ts, ink);
+    draw_text(image, 2 * W + pad, pad + lh,
+              fit_text("max " + format_pct(report->relative(report->b_to_a.max)) + ", mean " +
+                           format_pct(report->relative(report->b_to_a.mean)) + " of diagonal",
+                       tw, ts),
+              ts, soft);
 
-  // The error table under A and B.
-  int y = header + H + pad;
-  char line[160];
-  std::snprintf(line, sizeof line, "%% of A's bbox diagonal (%.4g units)", report->diagonal);
-  draw_text(image, pad, y, fit_text(line, 2 * W - 2 * pad, ts), ts, ink);
-  y += lh;
-  std::snprintf(line, sizeof line, "%-7s %9s %9s %9s %9s", "", "max", "mean", "rms", "p99");
-  draw_text(image, pad, y, line, ts, soft);
-  y += lh;
-  const std::pair<const char*, const DistanceStats*> rows[3] = {
-      {"A -> B", &report->a_to_b}, {"B -> A", &report->b_to_a}, {"both", &report->combined}};
-  for (const auto& [name, s] : rows) {
-    std::snprintf(
-        line, sizeof line, "%-7s %9s %9s %9s %9s", name,
-        format_pct(report->relative(s->max)).c_str(), format_pct(report->relative(s->mean)).c_str(),
-        format_pct(report->relative(s->rms)).c_str(), format_pct(report->relative(s->p99)).c_str());
+    // The error table under A and B.
+    int y = header + H + pad;
+    char line[160];
+    std::snprintf(line, sizeof line, "%% of A's bbox diagonal (%.4g units)", report->diagonal);
     draw_text(image, pad, y, fit_text(line, 2 * W - 2 * pad, ts), ts, ink);
     y += lh;
-  }
-
-  // How it was measured, under B.
-  y = header + H + pad;
-  const std::string notes[4] = {format_count(report->combined.samples()) + " samples, " +
-                                    format_count(report->a_to_b.samples()) + " on A",
-                                "max: over all samples (vertices,",
-                                "edges, faces); mean, rms, p99: over",
-                                "area-weighted face samples"};
-  for (const std::string& n : notes) {
-    draw_text(image, W + pad, y, fit_text(n, tw, ts), ts, soft);
+    std::snprintf(line, sizeof line, "%-7s %9s %9s %9s %9s", "", "max", "mean", "rms", "p99");
+    draw_text(image, pad, y, line, ts, soft);
     y += lh;
-  }
+    const std::pair<const char*, const DistanceStats*> rows[3] = {
+        {"A -> B", &report->a_to_b}, {"B -> A", &report->b_to_a}, {"both", &report->combined}};
+    for (const auto& [name, s] : rows) {
+      std::snprintf(line, sizeof line, "%-7s %9s %9s %9s %9s", name,
+                    format_pct(report->relative(s->max)).c_str(),
+                    format_pct(report->relative(s->mean)).c_str(),
+                    format_pct(report->relative(s->rms)).c_str(),
+                    format_pct(report->relative(s->p99)).c_str());
+      draw_text(image, pad, y, fit_text(line, 2 * W - 2 * pad, ts), ts, ink);
+      y += lh;
+    }
 
-  // The colour scale under the error panel, ticks in % of the diagonal.
-  const int bx = 2 * W + pad + 3 * ts * 6 / 2, bw = W - 2 * pad - 3 * ts * 6;
-  y = header + H + pad;
-  draw_text(image, 2 * W + pad, y, fit_text("distance to A (top: B->A 99th pct)", tw, ts), ts, ink);
-  y += lh;
-  for (int x = 0; x < bw; ++x) {
-    float rgb[3];
-    error_color(double(x) / std::max(1, bw - 1), rgb);
-    const uint8_t c[3] = {uint8_t(std::lround(rgb[0] * 255)), uint8_t(std::lround(rgb[1] * 255)),
-                          uint8_t(std::lround(rgb[2] * 255))};
-    fill_rect(image, bx + x, y, 1, bar_h, c);
-  }
-  y += bar_h;
-  for (int k = 0; k <= 4; ++k) {
-    const int tx = bx + (bw - 1) * k / 4;
-    fill_rect(image, tx, y, std::max(1, ts / 2 + 0), 2 * ts, ink);
-    std::string label = format_pct(report->relative(top * k / 4.0));
-    if (k == 4) label = ">" + label;
-    const int lw = int(label.size()) * 6 * ts - ts;
-    draw_text(image, std::clamp(tx - lw / 2, 2 * W + 2, 3 * W - lw - 2), y + 3 * ts, label, ts,
-              soft);
-  }
-  return Status::success();
+    // How it was measured, under B.
+    y = header + H + pad;
+    const std::string notes[4] = {format_count(report->combined.samples()) + " samples, " +
+                                      format_count(report->a_to_b.samples()) + " on A",
+                                  "max: over all samples (vertices,",
+                                  "edges, faces); mean, rms, p99: over",
+                                  "area-weighted face samples"};
+    for (const std::string& n : notes) {
+      draw_text(image, W + pad, y, fit_text(n, tw, ts), ts, soft);
+      y += lh;
+    }
+
+    // The colour scale under the error panel, ticks in % of the diagonal.
+    const int bx = 2 * W + pad + 3 * ts * 6 / 2, bw = W - 2 * pad - 3 * ts * 6;
+    y = header + H + pad;
+    draw_text(image, 2 * W + pad, y, fit_text("distance to A (top: B->A 99th pct)", tw, ts), ts,
+              ink);
+    y += lh;
+    for (int x = 0; x < bw; ++x) {
+      float rgb[3];
+      error_color(double(x) / std::max(1, bw - 1), rgb);
+      const uint8_t c[3] = {uint8_t(std::lround(rgb[0] * 255)), uint8_t(std::lround(rgb[1] * 255)),
+                            uint8_t(std::lround(rgb[2] * 255))};
+      fill_rect(image, bx + x, y, 1, bar_h, c);
+    }
+    y += bar_h;
+    for (int k = 0; k <= 4; ++k) {
+      const int tx = bx + (bw - 1) * k / 4;
+      fill_rect(image, tx, y, std::max(1, ts / 2 + 0), 2 * ts, ink);
+      std::string label = format_pct(report->relative(top * k / 4.0));
+      if (k == 4) label = ">" + label;
+      const int lw = int(label.size()) * 6 * ts - ts;
+      draw_text(image, std::clamp(tx - lw / 2, 2 * W + 2, 3 * W - lw - 2), y + 3 * ts, label, ts,
+                soft);
+    }
+    return Status::success();
+  });
 }
 
 }  // namespace qc

@@ -15,6 +15,7 @@
 
 #include "backends/registry.h"
 #include "core/grid.h"
+#include "core/out_of_memory.h"
 #include "core/timing.h"
 #include "octree/octree.h"
 #include "octree/octree_refine.h"
@@ -26,6 +27,19 @@
 
 namespace qc {
 namespace {
+
+Status check_octree_options(const SimplifyOptions& o) {
+  if (o.max_depth < 1 || o.max_depth > QC_MORTON_BITS)
+    return Status::error(StatusCode::kInvalidArgument, "octree depth must be in 1..21");
+  if (o.octree_build != OctreeBuild::kProbabilistic) return Status::success();
+  if (o.octree_writes < 1 || o.octree_writes > o.max_depth)
+    return Status::error(
+        StatusCode::kInvalidArgument,
+        "octree writes per vertex must be in 1.." + std::to_string(o.max_depth) + " (the depth)");
+  return check_octree_capacity(o.octree_capacity);
+}
+
+}  // namespace
 
 Status check_options(const SimplifyOptions& o) {
   if (o.grid == 0 && o.target_triangles == 0 && o.ratio == 0.0 && o.target_error == 0.0)
@@ -47,8 +61,11 @@ Status check_options(const SimplifyOptions& o) {
                          "(its finest level is 2^max_depth cells per axis)");
   if (o.chunk_triangles == 0)
     return Status::error(StatusCode::kInvalidArgument, "chunk size must be at least 1 triangle");
+  if (o.octree) return check_octree_options(o);
   return Status::success();
 }
+
+namespace {
 
 // The first vertex with a non-finite coordinate, or SIZE_MAX.
 size_t first_non_finite(const MeshView& m) {
@@ -73,8 +90,6 @@ struct Prepared {
 Status prepare(const MeshView& input, const SimplifyOptions& options, Prepared* p,
                SimplifyStats* stats) {
   if (Status s = check_options(options); !s.ok()) return s;
-  if (options.octree && (options.max_depth < 1 || options.max_depth > QC_MORTON_BITS))
-    return Status::error(StatusCode::kInvalidArgument, "octree depth must be in 1..21");
   if (input.triangle_count > 0 && (!input.positions || !input.indices))
     return Status::error(StatusCode::kInvalidArgument, "mesh has triangles but no buffers");
   if (input.vertex_count >= QC_NO_CELL)
@@ -88,13 +103,19 @@ Status prepare(const MeshView& input, const SimplifyOptions& options, Prepared* 
   // a one-shot run does not hide it in the first stage.
   Status status;
   const auto setup_t0 = Clock::now();
-  p->backend = make_backend(options, &status);
+  {
+    StageLabel stage("starting the backend");
+    p->backend = make_backend(options, &status);
+  }
   if (!p->backend) return status;
   stats->stage_times.push_back({"backend_setup", seconds_since(setup_t0)});
 
   // Bounds, with the input check folded into the same pass.
   const auto t0 = Clock::now();
-  p->bounds = compute_bounds(input, options.weight, options.threads);
+  {
+    StageLabel stage("computing the bounds");
+    p->bounds = compute_bounds(input, options.weight, options.threads);
+  }
   const MeshBounds& bounds = p->bounds;
   if (bounds.bad_triangle != SIZE_MAX) {
     const uint32_t* t = input.indices + 3 * bounds.bad_triangle;
@@ -113,6 +134,7 @@ Status prepare(const MeshView& input, const SimplifyOptions& options, Prepared* 
                              ? "vertex " + std::to_string(v) + " has a non-finite coordinate"
                              : std::string("mesh is too large to measure in float"));
   }
+  if (Status s = check_extent(bounds.box); !s.ok()) return s;
   for (int a = 0; a < 3; ++a) {
     stats->bbox_min[a] = bounds.box.min[a];
     stats->bbox_max[a] = bounds.box.max[a];
@@ -133,6 +155,7 @@ void push_stage_times(const StageTimes& st, SimplifyStats* stats) {
 // cell means of the attributes.
 void assemble(const MeshView& input, const SimplifyOptions& options, const ClusterRun& run,
               Mesh* output, SimplifyStats* stats, const double* vertex_weights = nullptr) {
+  StageLabel stage("assembling the output");
   const auto t0 = Clock::now();
   *output = Mesh{};
   const CompactMesh& compact = run.compact;
@@ -398,8 +421,6 @@ Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend,
 
 }  // namespace
 
-Status check_simplify_options(const SimplifyOptions& options) { return check_options(options); }
-
 Status simplify_prepared(const MeshView& input, const SimplifyOptions& options,
                          ComputeBackend& backend, const MeshBounds& bounds, TriangleChunks* chunks,
                          const double* vertex_weights, Mesh* output, SimplifyStats* stats_io) {
@@ -486,10 +507,12 @@ class InMemoryChunks final : public TriangleChunks {
 
 }  // namespace
 
-Status simplify(const MeshView& input, const SimplifyOptions& options, Mesh* output,
-                SimplifyStats* stats_out) {
+namespace {
+
+Status run_simplify(const MeshView& input, const SimplifyOptions& options, Mesh* output,
+                    SimplifyStats* stats_out) {
+  StageLabel stage("simplifying");
   const auto t_start = Clock::now();
-  if (!output) return Status::error(StatusCode::kInvalidArgument, "no output mesh given");
   SimplifyStats stats;
   Prepared prep;
   if (Status s = prepare(input, options, &prep, &stats); !s.ok()) return s;
@@ -526,10 +549,10 @@ Status simplify(const MeshView& input, const SimplifyOptions& options, Mesh* out
   return Status::success();
 }
 
-Status simplify_lods(const MeshView& input, const SimplifyOptions& options_in,
-                     const std::vector<uint64_t>& targets, std::vector<Mesh>* lods,
-                     std::vector<SimplifyStats>* stats_out) {
-  if (!lods) return Status::error(StatusCode::kInvalidArgument, "no output given");
+Status run_simplify_lods(const MeshView& input, const SimplifyOptions& options_in,
+                         const std::vector<uint64_t>& targets, std::vector<Mesh>* lods,
+                         std::vector<SimplifyStats>* stats_out) {
+  StageLabel stage("building levels of detail");
   if (targets.empty()) return Status::error(StatusCode::kInvalidArgument, "no LOD targets given");
   for (uint64_t t : targets)
     if (t == 0) return Status::error(StatusCode::kInvalidArgument, "LOD targets must be positive");
@@ -584,6 +607,28 @@ Status simplify_lods(const MeshView& input, const SimplifyOptions& options_in,
   }
   if (stats_out) *stats_out = stats;
   return Status::success();
+}
+
+}  // namespace
+
+// The entry points: no exception leaves them, and a failure leaves no
+// partial output.
+Status simplify(const MeshView& input, const SimplifyOptions& options, Mesh* output,
+                SimplifyStats* stats_out) {
+  if (!output) return Status::error(StatusCode::kInvalidArgument, "no output mesh given");
+  Status s = guard_out_of_memory([&] { return run_simplify(input, options, output, stats_out); });
+  if (!s.ok()) *output = Mesh{};
+  return s;
+}
+
+Status simplify_lods(const MeshView& input, const SimplifyOptions& options,
+                     const std::vector<uint64_t>& targets, std::vector<Mesh>* lods,
+                     std::vector<SimplifyStats>* stats_out) {
+  if (!lods) return Status::error(StatusCode::kInvalidArgument, "no output given");
+  Status s = guard_out_of_memory(
+      [&] { return run_simplify_lods(input, options, targets, lods, stats_out); });
+  if (!s.ok()) lods->clear();
+  return s;
 }
 
 const char* version() {

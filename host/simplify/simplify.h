@@ -16,7 +16,5 @@ namespace qc {
 Status simplify_prepared(const MeshView& input, const SimplifyOptions& options,
                          ComputeBackend& backend, const MeshBounds& bounds, TriangleChunks* chunks,
                          const double* vertex_weights, Mesh* output, SimplifyStats* stats);
-// The option checks qc::simplify starts with.
-Status check_simplify_options(const SimplifyOptions& options);
 
 }  // namespace qc

@@ -18,10 +18,12 @@
 #include <functional>
 #include <mutex>
 #include <string>
+#include <system_error>
 #include <thread>
 
 #include "backends/registry.h"
 #include "core/grid.h"
+#include "core/out_of_memory.h"
 #include "core/parallel.h"
 #include "pipeline/attributes.h"
 #include "pipeline/clusterer.h"
@@ -147,7 +149,12 @@ class PassRunner {
     if (Status s = in_.rewind(); !s.ok()) return s;
     for (Slot& slot : slots_) slot.full = false;
     stop_ = false;
-    std::thread reader([this] { read_all(); });
+    std::thread reader;
+    try {
+      reader = std::thread([this] { read_all(); });
+    } catch (const std::system_error&) {
+      return out_of_memory_status("starting the reader thread");
+    }
     Status status;
     for (size_t k = 0;; k = (k + 1) % kSlots) {
       Slot& slot = slots_[k];
@@ -162,7 +169,8 @@ class PassRunner {
       if (slot.indices->empty()) break;  // the end
       peak_bytes_ = std::max<uint64_t>(peak_bytes_, slot.indices->capacity() * sizeof(uint32_t));
       const auto t0 = Clock::now();
-      status = consume(*slot.indices);
+      // Caught here, so the reader is always stopped and joined.
+      status = guard_out_of_memory([&] { return consume(*slot.indices); });
       consume_seconds_ += seconds_since(t0);
       progress_.update(slot.position);
       {
@@ -201,7 +209,10 @@ class PassRunner {
         cv_.wait(lock, [&] { return !slot.full || stop_; });
         if (stop_) return;
       }
-      slot.status = in_.next_chunk(chunk_, slot.indices);
+      slot.status = guard_out_of_memory([&] {
+        StageLabel stage("reading triangles");
+        return in_.next_chunk(chunk_, slot.indices);
+      });
       slot.position = in_.position();
       const bool last = !slot.status.ok() || slot.indices->empty();
       {
@@ -287,11 +298,12 @@ class StreamChunks final : public TriangleChunks {
 
 bool can_stream(const std::string& path) { return stream::can_stream(path); }
 
-Status simplify_stream(const std::string& path, const SimplifyOptions& options,
-                       const StreamOptions& so, Mesh* output, SimplifyStats* stats_out) {
+namespace {
+
+Status run_simplify_stream(const std::string& path, const SimplifyOptions& options,
+                           const StreamOptions& so, Mesh* output, SimplifyStats* stats_out) {
   const auto t_start = Clock::now();
-  if (!output) return Status::error(StatusCode::kInvalidArgument, "no output mesh given");
-  if (Status s = check_simplify_options(options); !s.ok()) return s;
+  if (Status s = check_options(options); !s.ok()) return s;
   if (so.chunk_triangles == 0)
     return Status::error(StatusCode::kInvalidArgument, "chunk size must be at least 1 triangle");
   if (so.have_bounds)
@@ -320,6 +332,7 @@ Status simplify_stream(const std::string& path, const SimplifyOptions& options,
 
   // Open: header and vertices (formats parsed whole are parsed here).
   auto t0 = Clock::now();
+  StageLabel stage("reading vertices");
   if (Status s = in->open(); !s.ok()) return s;
   if (!options.keep_attributes) in->drop_attributes();
   const size_t nv = in->vertex_count();
@@ -341,6 +354,7 @@ Status simplify_stream(const std::string& path, const SimplifyOptions& options,
   // the double sums are the in-core ones bit for bit), and the count
   // search's sample (the triangles its in-core run would sample).
   t0 = Clock::now();
+  stage.relabel("computing the bounds");
   const uint64_t known = in->triangle_count();
   const bool searching = options.grid == 0 && !options.octree && target_count(options, known) > 0;
   const size_t stride =
@@ -380,6 +394,7 @@ Status simplify_stream(const std::string& path, const SimplifyOptions& options,
       !s.ok())
     return s;
   const uint64_t peak_chunk = pass1.peak_bytes();
+  stage.relabel("simplifying");
   bp.finish(input.positions);
   MeshBounds& bounds = bp.bounds;
   input.triangle_count = done;
@@ -399,6 +414,7 @@ Status simplify_stream(const std::string& path, const SimplifyOptions& options,
       bounds.box.max[a] = so.bounds_max[a];
     }
   }
+  if (Status s = check_extent(bounds.box); !s.ok()) return s;
   stats.input_vertices = nv;
   stats.input_triangles = done;
   for (int a = 0; a < 3; ++a) {
@@ -430,6 +446,18 @@ Status simplify_stream(const std::string& path, const SimplifyOptions& options,
   stats.total_seconds = seconds_since(t_start);
   if (stats_out) *stats_out = stats;
   return Status::success();
+}
+
+}  // namespace
+
+// No exception leaves it, and a failure leaves no partial output.
+Status simplify_stream(const std::string& path, const SimplifyOptions& options,
+                       const StreamOptions& so, Mesh* output, SimplifyStats* stats_out) {
+  if (!output) return Status::error(StatusCode::kInvalidArgument, "no output mesh given");
+  Status s = guard_out_of_memory(
+      [&] { return run_simplify_stream(path, options, so, output, stats_out); });
+  if (!s.ok()) *output = Mesh{};
+  return s;
 }
 
 }  // namespace qc

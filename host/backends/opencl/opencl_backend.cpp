@@ -228,6 +228,7 @@ class Lease final : public ForwardingBackend<OpenClBackend, Backend> {
   Lease(std::unique_ptr<Backend> b, std::unique_ptr<Backend> small)
       : ForwardingBackend(std::move(b)), small_(std::move(small)) {}
   ~Lease() override {
+    if (ended_by_exception()) return;
     IdleBackends::get().give_back(std::move(b_));
     if (small_) IdleBackends::get().give_back(std::move(small_));
   }

@@ -167,7 +167,9 @@ class Lease final : public ForwardingBackend<VulkanBackend, Backend> {
   explicit Lease(std::unique_ptr<Backend> b) : ForwardingBackend(std::move(b)) {
     b_->start_lease();
   }
-  ~Lease() override { IdleBackends::get().give_back(std::move(b_)); }
+  ~Lease() override {
+    if (!ended_by_exception()) IdleBackends::get().give_back(std::move(b_));
+  }
   std::vector<std::pair<std::string, double>> gpu_seconds() const override {
     return b_->gpu_seconds();
   }

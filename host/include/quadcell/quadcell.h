@@ -261,6 +261,12 @@ struct SimplifyStats {
 Status simplify(const MeshView& input, const SimplifyOptions& options, Mesh* output,
                 SimplifyStats* stats);
 
+// The checks simplify() and simplify_stream() start with, on the options
+// alone, so a caller can refuse them before reading a mesh: sizes out of
+// range, and values whose tables cannot be allocated on this machine (an
+// octree capacity past its memory).
+Status check_options(const SimplifyOptions& options);
+
 // Starts the backend options.backend names (on options.device): the OpenCL
 // context and programs, or the Vulkan instance, device and pipelines, which
 // take a few tenths of a second on first use in a process
@@ -319,6 +325,12 @@ enum class WriteFormat { kFromExtension, kPlyBinary, kPlyAscii, kObj, kStl };
 // a failure leaves no partial file.
 Status write_mesh(const std::string& path, const MeshView& mesh,
                   WriteFormat format = WriteFormat::kFromExtension);
+// Several meshes as one set (a chain of levels of detail): every file is
+// written to its temporary first, and renamed into place only once all are
+// complete, so a failure (a full disk at the third file) leaves none of the
+// set and every earlier file as it was. paths[i] gets meshes[i].
+Status write_meshes(const std::vector<std::string>& paths, const std::vector<MeshView>& meshes,
+                    WriteFormat format = WriteFormat::kFromExtension);
 // What write_mesh would refuse before writing (the extension, the folder,
 // the kind of destination: check_output_path), for checking before the work.
 Status check_mesh_output(const std::string& path, WriteFormat format = WriteFormat::kFromExtension);

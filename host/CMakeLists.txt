@@ -38,8 +38,10 @@ qc_layer(qc_pipeline ROOT pipeline DIR pipeline
          PUBLIC qc_core)
 
 # What every backend shares: the registry's declarations, the idle pool,
-# the resident cell table (headers only).
-qc_layer(qc_backend_support INTERFACE ROOT backends DIR backends PUBLIC qc_pipeline)
+# the resident cell table, and the envelope of the device backends' cache
+# entries (cache_entry.cpp, with zlib's CRC-32).
+qc_layer(qc_backend_support ROOT backends DIR backends SOURCES backends/cache_entry.cpp
+         PUBLIC qc_pipeline PRIVATE ZLIB::ZLIB)
 
 file(GLOB QC_CPU_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/backends/cpu/*.cpp)
 qc_layer(qc_backend_cpu ROOT cpu DIR backends/cpu SOURCES ${QC_CPU_SOURCES}

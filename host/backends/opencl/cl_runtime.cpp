@@ -6,11 +6,10 @@
 #include <cctype>
 #include <cstdio>
 #include <cstdlib>
-#include <filesystem>
-#include <fstream>
 #include <map>
 #include <sstream>
 
+#include "backends/cache_entry.h"
 #include "backends/device_sizing.h"
 #include "backends/embedded_files.h"
 
@@ -396,36 +395,44 @@ Status Runtime::build(const std::string& file_name, const std::string& raw_sourc
   const cl_device_id dev = device_.device;
   cl_int err = CL_SUCCESS;
 
-  // The binary cache: keyed by source, options, device and driver.
+  // The binary cache: one entry per source, options, platform, device and
+  // driver. The file name hashes them; the entry's identity spells them
+  // out and is compared in full, so a name collision or a file copied from
+  // another machine is a miss rather than a foreign binary.
   const std::string dir = binary_cache_dir();
   uint64_t h = 0xcbf29ce484222325ull;
-  for (const std::string* s : {&source, &device_.name, &device_.driver_version,
-                               &device_.platform_version, &device_.version})
+  for (const std::string* s : {&source, &device_.platform_name, &device_.platform_version,
+                               &device_.name, &device_.version, &device_.driver_version})
     h = fnv1a(h, *s);
   h = fnv1a(h, kBuildOptions);
   char hex[17];
   std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
   std::string stem = file_name;
   if (const size_t dot = stem.rfind('.'); dot != std::string::npos) stem.resize(dot);
-  const std::string cache_path = dir.empty() ? "" : dir + "/" + stem + "-" + hex + ".bin";
+  // Not ".bin", the name of the unwrapped binaries earlier versions wrote
+  // and read: those versions hand whatever is there to the driver.
+  const std::string cache_path = dir.empty() ? "" : dir + "/" + stem + "-" + hex + ".qcc";
+  const std::string identity =
+      "opencl program binary\nplatform: " + device_.platform_name +
+      "\nplatform version: " + device_.platform_version + "\ndevice: " + device_.name +
+      "\ndevice version: " + device_.version + "\ndriver: " + device_.driver_version +
+      "\noptions: " + kBuildOptions + "\nkey: " + hex + "\n";
 
-  if (!cache_path.empty()) {
-    std::ifstream f(cache_path, std::ios::binary);
-    if (f) {
-      std::string bin((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-      const size_t len = bin.size();
-      const unsigned char* ptr = reinterpret_cast<const unsigned char*>(bin.data());
-      cl_int bin_status = CL_SUCCESS;
-      Program p(clCreateProgramWithBinary(context_.get(), 1, &dev, &len, &ptr, &bin_status, &err));
-      if (err == CL_SUCCESS && bin_status == CL_SUCCESS &&
-          clBuildProgram(p.get(), 1, &dev, kBuildOptions, nullptr, nullptr) == CL_SUCCESS) {
-        *out = std::move(p);
-        if (timing) *timing = {seconds_since(t0), true};
-        return Status::success();
-      }
-      // A stale or foreign binary: rebuild from source and overwrite it.
+  std::string bin;
+  if (!cache_path.empty() && read_cache_entry(cache_path, identity, &bin) && !bin.empty()) {
+    const size_t len = bin.size();
+    const unsigned char* ptr = reinterpret_cast<const unsigned char*>(bin.data());
+    cl_int bin_status = CL_SUCCESS;
+    Program p(clCreateProgramWithBinary(context_.get(), 1, &dev, &len, &ptr, &bin_status, &err));
+    if (err == CL_SUCCESS && bin_status == CL_SUCCESS &&
+        clBuildProgram(p.get(), 1, &dev, kBuildOptions, nullptr, nullptr) == CL_SUCCESS) {
+      *out = std::move(p);
+      if (timing) *timing = {seconds_since(t0), true};
+      return Status::success();
     }
   }
+  // No entry, one that does not verify, or a binary the driver refuses:
+  // build from source and write the entry over whatever was there.
 
   const char* src = source.c_str();
   const size_t src_len = source.size();
@@ -446,14 +453,11 @@ Status Runtime::build(const std::string& file_name, const std::string& raw_sourc
     if (clGetProgramInfo(p.get(), CL_PROGRAM_BINARY_SIZES, sizeof bin_size, &bin_size, nullptr) ==
             CL_SUCCESS &&
         bin_size > 0) {
-      std::string bin(bin_size, '\0');
+      bin.assign(bin_size, '\0');
       unsigned char* ptr = reinterpret_cast<unsigned char*>(bin.data());
-      if (clGetProgramInfo(p.get(), CL_PROGRAM_BINARIES, sizeof ptr, &ptr, nullptr) == CL_SUCCESS) {
-        std::error_code ec;
-        std::filesystem::create_directories(dir, ec);
+      if (clGetProgramInfo(p.get(), CL_PROGRAM_BINARIES, sizeof ptr, &ptr, nullptr) == CL_SUCCESS)
         // A cache that cannot be written is only a slower next start.
-        (void)write_file(cache_path, bin);
-      }
+        (void)write_cache_entry(cache_path, identity, bin);
     }
   }
   *out = std::move(p);

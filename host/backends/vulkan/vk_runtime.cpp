@@ -10,9 +10,9 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <map>
 
+#include "backends/cache_entry.h"
 #include "backends/embedded_files.h"
 
 namespace qc::vk {
@@ -582,36 +582,47 @@ Status Runtime::windowed_pipelines() {
 }
 
 Status Runtime::create_pipelines() {
-  // The pipeline cache, keyed by device; the driver checks the data too.
+  // The pipeline cache: one entry per vendor and device, which only this
+  // driver (version and cache UUID, compared in full) reads back.
   VkPhysicalDeviceProperties props;
   vkGetPhysicalDeviceProperties(physical_, &props);
   const std::filesystem::path dir = cache_dir();
   std::filesystem::path file;
-  std::vector<char> data;
+  std::string identity, data;
   if (!dir.empty()) {
     char name[96];
-    std::snprintf(name, sizeof name, "vulkan-pipelines-%04x-%04x.bin", props.vendorID,
+    // Not ".bin", the name of the unwrapped caches earlier versions wrote.
+    std::snprintf(name, sizeof name, "vulkan-pipelines-%04x-%04x.qcc", props.vendorID,
                   props.deviceID);
     file = dir / name;
-    std::ifstream in(file, std::ios::binary);
-    if (in) data.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-    // Header: length, version, vendor, device, UUID.
-    bool ok = data.size() >= 16 + VK_UUID_SIZE;
-    if (ok) {
-      uint32_t h[4];
-      std::memcpy(h, data.data(), 16);
-      ok = h[0] >= 16 + VK_UUID_SIZE && h[1] == VK_PIPELINE_CACHE_HEADER_VERSION_ONE &&
-           h[2] == props.vendorID && h[3] == props.deviceID &&
-           std::memcmp(data.data() + 16, props.pipelineCacheUUID, VK_UUID_SIZE) == 0;
+    char ids[160];
+    std::snprintf(ids, sizeof ids,
+                  "vulkan pipeline cache\nvendor: 0x%08x\ndevice: 0x%08x\ndriver: 0x%08x\nuuid: ",
+                  props.vendorID, props.deviceID, props.driverVersion);
+    identity = ids;
+    for (uint8_t byte : props.pipelineCacheUUID) {
+      char two[3];
+      std::snprintf(two, sizeof two, "%02x", byte);
+      identity += two;
     }
-    if (!ok) data.clear();
-    startup_.pipeline_cache_loaded = !data.empty();
+    identity += '\n';
+    // Anything that does not verify is a miss: the pipelines are made from
+    // SPIR-V and the entry written anew below.
+    if (!read_cache_entry(file.string(), identity, &data)) data.clear();
   }
   VkPipelineCacheCreateInfo pcci{VK_STRUCTURE_TYPE_PIPELINE_CACHE_CREATE_INFO};
   pcci.initialDataSize = data.size();
   pcci.pInitialData = data.empty() ? nullptr : data.data();
-  if (VkResult r = vkCreatePipelineCache(device_, &pcci, nullptr, &cache_); r != VK_SUCCESS)
-    return vk_error("vkCreatePipelineCache", r);
+  VkResult made = vkCreatePipelineCache(device_, &pcci, nullptr, &cache_);
+  if (made != VK_SUCCESS && !data.empty()) {
+    // A driver that refuses its own verified data: start empty instead.
+    data.clear();
+    pcci.initialDataSize = 0;
+    pcci.pInitialData = nullptr;
+    made = vkCreatePipelineCache(device_, &pcci, nullptr, &cache_);
+  }
+  if (made != VK_SUCCESS) return vk_error("vkCreatePipelineCache", made);
+  startup_.pipeline_cache_loaded = !data.empty();
 
   VkPushConstantRange range{VK_SHADER_STAGE_COMPUTE_BIT, 0, 128};
   VkPipelineLayoutCreateInfo lci{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
@@ -627,13 +638,11 @@ Status Runtime::create_pipelines() {
   if (!file.empty()) {
     size_t size = 0;
     if (vkGetPipelineCacheData(device_, cache_, &size, nullptr) == VK_SUCCESS && size > 0) {
-      std::vector<char> out(size);
-      if (vkGetPipelineCacheData(device_, cache_, &size, out.data()) == VK_SUCCESS &&
-          (out.size() != data.size() || out != data)) {
-        std::error_code ec;
-        std::filesystem::create_directories(dir, ec);
+      std::string out(size, '\0');
+      if (vkGetPipelineCacheData(device_, cache_, &size, out.data()) == VK_SUCCESS) {
+        out.resize(size);
         // A cache that cannot be written is only a slower next start.
-        (void)write_file(file.string(), std::string_view(out.data(), size));
+        if (out != data) (void)write_cache_entry(file.string(), identity, out);
       }
     }
   }

@@ -100,7 +100,7 @@ struct DeviceInfo {
 // Start-up cost of the runtime, seconds.
 struct StartupTimes {
   double loader = 0, instance = 0, device = 0, pipelines = 0;
-  bool pipeline_cache_loaded = false;  // a cache file was found and accepted
+  bool pipeline_cache_loaded = false;  // a cache entry verified and the driver took it
 };
 
 class Runtime {

@@ -11,6 +11,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <new>
+#include <string>
 
 namespace qc::io {
 
@@ -80,6 +81,35 @@ uint64_t mul_sat(uint64_t a, uint64_t b) {
   return a > kUnknownSize / b ? kUnknownSize : a * b;
 }
 
+// Reads a source to its end, discarding (ByteSource::drain for the
+// decompressors).
+bool read_to_end(ByteSource* source) {
+  std::unique_ptr<uint8_t[]> scratch(new uint8_t[kInputChunk]);
+  while (source->read(scratch.get(), kInputChunk) > 0) {
+  }
+  return !source->failed();
+}
+
+// Why inflate stopped, as a message. The trailer's checks and damaged data
+// are "corrupt"; a first header that is neither gzip nor zlib is "not valid
+// gzip data".
+std::string inflate_failure(int rc, const z_stream& zs, bool first_member) {
+  if (rc == Z_MEM_ERROR) return "out of memory decompressing gzip data";
+  if (rc == Z_NEED_DICT) return "not valid gzip data: needs a preset dictionary";
+  const std::string msg = zs.msg ? zs.msg : "inflate failed";
+  if (msg == "incorrect data check") return "gzip data is corrupt (CRC-32 mismatch)";
+  if (msg == "incorrect length check") return "gzip data is corrupt (ISIZE length mismatch)";
+  const bool header = msg == "incorrect header check" || msg == "unknown compression method" ||
+                      msg == "invalid window size" || msg == "unknown header flags set";
+  if (header && first_member) return "not valid gzip data: " + msg;
+  return "gzip data is corrupt (" + msg + ")";
+}
+
+// gzip (or zlib) through inflate. Every member is decompressed to its end,
+// so zlib checks its CRC-32 and ISIZE trailer; members follow one another
+// (gzip -c a b > c is one file). Bytes after a member that do not start
+// another (1f 8b) are ignored, as `gzip -d` and `gzip -t` do ("trailing
+// garbage ignored"), since tools pad .gz files (tar blocks, zeros).
 class GzipSource final : public ByteSource {
  public:
   explicit GzipSource(std::unique_ptr<ByteSource> raw)
@@ -102,42 +132,15 @@ class GzipSource final : public ByteSource {
     zs_.avail_out = uInt(std::min(n, size_t(1) << 30));
     const uInt asked = zs_.avail_out;
     while (zs_.avail_out > 0) {
-      if (zs_.avail_in == 0 && !raw_eof_) {
-        const size_t got = raw_->read(in_.get(), kInputChunk);
-        if (raw_->failed()) {
-          error_ = raw_->error();
-          break;
-        }
-        if (got == 0) raw_eof_ = true;
-        zs_.next_in = in_.get();
-        zs_.avail_in = uInt(got);
-        raw_seen_ += got;
-      }
-      if (zs_.avail_in == 0 && raw_eof_) {
-        // The end of the file without the end of the stream.
-        if (!in_member_end_)
-          error_ = raw_seen_ == 0 ? "file is empty" : "gzip data is truncated";
-        else
-          finished_ = true;
+      if (!top_up(1)) break;
+      if (zs_.avail_in == 0) {  // the file ends inside a member
+        error_ = raw_seen_ == 0 ? "file is empty" : "gzip data is truncated";
         break;
       }
-      in_member_end_ = false;
       const int rc = inflate(&zs_, Z_NO_FLUSH);
-      if (rc == Z_STREAM_END) {
-        in_member_end_ = true;
-        // Concatenated members are one file (gzip -c a b > c); anything
-        // else after the first member is ignored, as gzip itself does.
-        if (zs_.avail_in == 0 && !raw_eof_) {
-          const size_t got = raw_->read(in_.get(), kInputChunk);
-          if (raw_->failed()) {
-            error_ = raw_->error();
-            break;
-          }
-          if (got == 0) raw_eof_ = true;
-          zs_.next_in = in_.get();
-          zs_.avail_in = uInt(got);
-          raw_seen_ += got;
-        }
+      if (rc == Z_STREAM_END) {  // the member's CRC-32 and ISIZE matched
+        ++members_;
+        if (!top_up(2)) break;
         if (zs_.avail_in >= 2 && zs_.next_in[0] == 0x1f && zs_.next_in[1] == 0x8b) {
           inflateReset(&zs_);
           continue;
@@ -145,9 +148,9 @@ class GzipSource final : public ByteSource {
         finished_ = true;
         break;
       }
-      if (rc == Z_BUF_ERROR) continue;  // needs more input: loop reads it
+      if (rc == Z_BUF_ERROR) continue;  // needs more input: top_up reads it
       if (rc != Z_OK) {
-        error_ = std::string("not valid gzip data: ") + (zs_.msg ? zs_.msg : "inflate failed");
+        error_ = inflate_failure(rc, zs_, members_ == 0);
         break;
       }
     }
@@ -161,17 +164,43 @@ class GzipSource final : public ByteSource {
     return mul_sat(raw_left + zs_.avail_in + 1, 1032);
   }
 
+  bool drain() override { return read_to_end(this); }
+
  private:
+  // At least `want` bytes of input in hand, unless the file ends first.
+  // False when reading the file failed.
+  bool top_up(uInt want) {
+    while (zs_.avail_in < want && !raw_eof_) {
+      if (zs_.avail_in > 0 && zs_.next_in != in_.get())
+        std::memmove(in_.get(), zs_.next_in, zs_.avail_in);
+      const size_t got = raw_->read(in_.get() + zs_.avail_in, kInputChunk - zs_.avail_in);
+      if (raw_->failed()) {
+        error_ = raw_->error();
+        return false;
+      }
+      if (got == 0) raw_eof_ = true;
+      zs_.next_in = in_.get();
+      zs_.avail_in += uInt(got);
+      raw_seen_ += got;
+    }
+    return true;
+  }
+
   std::unique_ptr<ByteSource> raw_;
   std::unique_ptr<uint8_t[]> in_;
   z_stream zs_;
   bool ready_ = false;
   bool raw_eof_ = false;
   bool finished_ = false;
-  bool in_member_end_ = false;
+  uint64_t members_ = 0;
   uint64_t raw_seen_ = 0;
 };
 
+// bzip2 through BZ2_bzDecompress. Every stream is decompressed to its end
+// (BZ_STREAM_END: each block's CRC and the stream's combined CRC checked);
+// streams follow one another (pbzip2, cat a.bz2 b.bz2). Bytes after a stream
+// that do not start another ("BZh1".."BZh9") are ignored, as bzip2 does
+// ("trailing garbage after EOF ignored").
 class Bzip2Source final : public ByteSource {
  public:
   explicit Bzip2Source(std::unique_ptr<ByteSource> raw)
@@ -188,21 +217,17 @@ class Bzip2Source final : public ByteSource {
     bs_.avail_out = unsigned(std::min(n, size_t(1) << 30));
     const unsigned asked = bs_.avail_out;
     while (bs_.avail_out > 0) {
-      if (bs_.avail_in == 0 && !raw_eof_ && !refill()) break;
-      if (bs_.avail_in == 0 && raw_eof_) {
-        if (!at_stream_end_)
-          error_ = raw_seen_ == 0 ? "file is empty" : "bzip2 data is truncated";
-        else
-          finished_ = true;
+      if (!top_up(1)) break;
+      if (bs_.avail_in == 0) {  // the file ends inside a stream
+        error_ = raw_seen_ == 0 ? "file is empty" : "bzip2 data is truncated";
         break;
       }
-      at_stream_end_ = false;
       const int rc = BZ2_bzDecompress(&bs_);
-      if (rc == BZ_STREAM_END) {
-        at_stream_end_ = true;
-        // pbzip2 and `cat a.bz2 b.bz2` write several streams.
-        if (bs_.avail_in == 0 && !raw_eof_ && !refill()) break;
-        if (bs_.avail_in >= 3 && std::memcmp(bs_.next_in, "BZh", 3) == 0) {
+      if (rc == BZ_STREAM_END) {  // every block's CRC and the stream's matched
+        ++streams_;
+        if (!top_up(4)) break;
+        if (bs_.avail_in >= 4 && std::memcmp(bs_.next_in, "BZh", 3) == 0 && bs_.next_in[3] >= '1' &&
+            bs_.next_in[3] <= '9') {
           char* keep_in = bs_.next_in;
           const unsigned keep_avail = bs_.avail_in;
           char* keep_out = bs_.next_out;
@@ -220,9 +245,13 @@ class Bzip2Source final : public ByteSource {
         break;
       }
       if (rc != BZ_OK) {
-        error_ = rc == BZ_DATA_ERROR_MAGIC ? "not valid bzip2 data: bad magic"
+        // bzip2 itself reports BZ_DATA_ERROR as a "data integrity (CRC)
+        // error": libbzip2 returns it for a block or stream CRC mismatch and
+        // for block data it cannot decode.
+        error_ = rc == BZ_DATA_ERROR_MAGIC ? (streams_ == 0 ? "not valid bzip2 data: bad magic"
+                                                            : "bzip2 data is corrupt (bad magic)")
                  : rc == BZ_MEM_ERROR      ? "out of memory decompressing bzip2 data"
-                                           : "not valid bzip2 data: corrupt stream";
+                                      : "bzip2 data is corrupt (CRC mismatch or damaged block)";
         break;
       }
     }
@@ -231,6 +260,8 @@ class Bzip2Source final : public ByteSource {
 
   // bzip2's run-length stages make the expansion bound useless in practice.
   uint64_t max_remaining() const override { return kUnknownSize; }
+
+  bool drain() override { return read_to_end(this); }
 
  private:
   bool init() {
@@ -242,16 +273,22 @@ class Bzip2Source final : public ByteSource {
     ready_ = true;
     return true;
   }
-  bool refill() {
-    const size_t got = raw_->read(in_.get(), kInputChunk);
-    if (raw_->failed()) {
-      error_ = raw_->error();
-      return false;
+  // At least `want` bytes of input in hand, unless the file ends first.
+  // False when reading the file failed.
+  bool top_up(unsigned want) {
+    char* const base = reinterpret_cast<char*>(in_.get());
+    while (bs_.avail_in < want && !raw_eof_) {
+      if (bs_.avail_in > 0 && bs_.next_in != base) std::memmove(base, bs_.next_in, bs_.avail_in);
+      const size_t got = raw_->read(base + bs_.avail_in, kInputChunk - bs_.avail_in);
+      if (raw_->failed()) {
+        error_ = raw_->error();
+        return false;
+      }
+      if (got == 0) raw_eof_ = true;
+      bs_.next_in = base;
+      bs_.avail_in += unsigned(got);
+      raw_seen_ += got;
     }
-    if (got == 0) raw_eof_ = true;
-    bs_.next_in = reinterpret_cast<char*>(in_.get());
-    bs_.avail_in = unsigned(got);
-    raw_seen_ += got;
     return true;
   }
 
@@ -261,7 +298,7 @@ class Bzip2Source final : public ByteSource {
   bool ready_ = false;
   bool raw_eof_ = false;
   bool finished_ = false;
-  bool at_stream_end_ = false;
+  uint64_t streams_ = 0;
   uint64_t raw_seen_ = 0;
 };
 

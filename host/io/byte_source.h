@@ -27,6 +27,15 @@ class ByteSource {
   // The total size when the source knows it exactly (plain file, memory), or
   // kUnknownSize. Binary STL detection needs it.
   virtual uint64_t exact_size() const { return kUnknownSize; }
+  // Reads on to the end of the source, discarding what is left, so that a
+  // compressed stream's own checks run: gzip's CRC-32 and ISIZE trailer of
+  // every member, bzip2's block and stream CRCs. Readers stop when they have
+  // what the header announced, so every reader path calls this (through
+  // finish_source, mesh_io.h) once it has its mesh. Plain files and memory
+  // have nothing to verify and return at once: bytes after a complete mesh
+  // stay ignored there, as they always were. False when the source failed
+  // (error() says why).
+  virtual bool drain() { return !failed(); }
 
   bool failed() const { return !error_.empty(); }
   const std::string& error() const { return error_; }

@@ -39,27 +39,35 @@ std::string one_line(std::string s) {
 const char* kKnownExtensions =
     ".ply .obj .off .stl .gltf .glb, and .ply/.obj/.off/.stl with .gz or .bz2";
 
+// The in-core readers' one way in: whatever the reader says, the source has
+// the last word (finish_source: read to its end and verified, its own
+// failure winning over the parser's message).
 Status read_source(std::unique_ptr<ByteSource> source, MeshFormat fmt, const std::string& name,
                    Mesh* mesh) {
+  Status s;
   switch (fmt) {
     case MeshFormat::kPly:
-      return read_ply(source.get(), name, mesh);
+      s = read_ply(source.get(), name, mesh);
+      break;
     case MeshFormat::kObj:
-      return read_obj(source.get(), name, mesh);
+      s = read_obj(source.get(), name, mesh);
+      break;
     case MeshFormat::kOff:
-      return read_off(source.get(), name, mesh);
+      s = read_off(source.get(), name, mesh);
+      break;
     case MeshFormat::kStl:
-      return read_stl(source.get(), name, mesh);
+      s = read_stl(source.get(), name, mesh);
+      break;
     case MeshFormat::kGltf:
     case MeshFormat::kGlb:
-      break;
+      return Status::error(StatusCode::kUnsupported,
+                           name + ": this format cannot be read from a stream");
   }
-  return Status::error(StatusCode::kUnsupported,
-                       name + ": this format cannot be read from a stream");
+  return finish_source(name, source.get(), std::move(s));
 }
 
 // Reads a whole (possibly compressed) source into memory, for glTF.
-Status drain(ByteSource* source, const std::string& name, std::vector<uint8_t>* out) {
+Status read_all(ByteSource* source, const std::string& name, std::vector<uint8_t>* out) {
   const uint64_t exact = source->exact_size();
   if (exact != kUnknownSize) out->reserve(size_t(exact));
   size_t used = 0;
@@ -67,7 +75,7 @@ Status drain(ByteSource* source, const std::string& name, std::vector<uint8_t>* 
   for (;;) {
     if (used == out->size()) out->resize(out->size() * 2);
     const size_t got = source->read(out->data() + used, out->size() - used);
-    if (source->failed()) return io_error(name, source->error());
+    if (source->failed()) return source_error(name, *source);
     if (got == 0) break;
     used += got;
   }
@@ -143,14 +151,24 @@ Status io_error(const std::string& name, std::string_view what) {
 
 Status truncated_error(const std::string& name, const BufferedReader& r,
                        std::string_view truncated) {
-  if (r.failed()) {
-    // A corrupt compressed stream is a content problem; a failing read(2) is I/O.
-    const std::string& e = r.error();
-    const bool io = e.rfind("read failed", 0) == 0;
-    return Status::error(io ? StatusCode::kIoError : StatusCode::kParseError,
-                         one_line(name + ": " + e));
-  }
+  if (r.failed()) return source_error(name, *r.source());
   return parse_error(name, truncated);
+}
+
+Status source_error(const std::string& name, const ByteSource& source) {
+  // A corrupt compressed stream is a content problem; a failing read(2) is I/O.
+  const std::string& e = source.error();
+  const bool io = e.rfind("read failed", 0) == 0 || e.rfind("seek failed", 0) == 0;
+  return Status::error(io ? StatusCode::kIoError : StatusCode::kParseError,
+                       one_line(name + ": " + e));
+}
+
+Status finish_source(const std::string& name, ByteSource* source, Status read) {
+  if (source->failed()) return source_error(name, *source);
+  if (read.ok() || read.code == StatusCode::kParseError) {
+    if (!source->drain()) return source_error(name, *source);
+  }
+  return read;
 }
 
 size_t safe_reserve(uint64_t count, uint64_t min_bytes, uint64_t remaining) {
@@ -330,7 +348,7 @@ Status read_mesh_from_memory(const void* data, size_t size, MeshFormat fmt, Comp
                          mesh);
       std::vector<uint8_t> bytes;
       auto src = decompressing_source(memory_source(data, size), compression);
-      Status s = drain(src.get(), name, &bytes);
+      Status s = read_all(src.get(), name, &bytes);
       if (!s.ok()) return s;
       return read_gltf(bytes.data(), bytes.size(), fmt == MeshFormat::kGlb, name, "", mesh);
     }
@@ -366,7 +384,7 @@ Status read_mesh(const std::string& path, Mesh* mesh) {
     auto source = decompressing_source(std::move(raw), choice.compression);
     if (choice.format == MeshFormat::kGltf || choice.format == MeshFormat::kGlb) {
       std::vector<uint8_t> bytes;
-      Status s = drain(source.get(), path, &bytes);
+      Status s = read_all(source.get(), path, &bytes);
       if (!s.ok()) return s;
       const size_t slash = path.find_last_of('/');
       const std::string dir =

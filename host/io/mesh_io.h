@@ -61,6 +61,22 @@ Status io_error(const std::string& name, std::string_view what);
 Status truncated_error(const std::string& name, const BufferedReader& r,
                        std::string_view truncated);
 
+// A failed source's error naming the file: a failing read(2) is an I/O
+// error, a corrupt or truncated compressed stream a parse error.
+Status source_error(const std::string& name, const ByteSource& source);
+
+// What a read of `source` comes to once its reader returned `read`. Every
+// reader path ends here (read_mesh and read_mesh_from_memory through
+// read_source, the streams in host/stream at the end of their first pass
+// and on every error):
+//  - the reader succeeded: the source is drained (ByteSource::drain), so a
+//    compressed stream is verified to its end, and its failure is the error;
+//  - the reader failed: the source's own failure wins over the reader's
+//    message, since a corrupt stream is why the parser saw garbage or an
+//    early end. After a parse error the source is drained first, so that a
+//    corruption only a CRC reveals is still the one reported.
+Status finish_source(const std::string& name, ByteSource* source, Status read);
+
 // Checks what every reader promises: finite positions and attributes,
 // attribute arrays of one entry per vertex, indices in range; clamps colours
 // into [0, 1]. Messages name the vertex.

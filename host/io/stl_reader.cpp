@@ -57,7 +57,7 @@ Status read_stl(ByteSource* source, const std::string& name, Mesh* mesh) {
     for (;;) {
       if (used == whole.size()) whole.resize(2 * whole.size());
       const size_t got = source->read(whole.data() + used, whole.size() - used);
-      if (source->failed()) return parse_error(name, source->error());
+      if (source->failed()) return source_error(name, *source);
       if (got == 0) break;
       used += got;
     }

@@ -52,6 +52,12 @@ class PrefixSource final : public ByteSource {
     return got;
   }
   uint64_t max_remaining() const override { return kUnknownSize; }
+  bool drain() override {
+    pos_ = prefix_.size();
+    const bool ok = rest_->drain();
+    if (rest_->failed()) error_ = rest_->error();
+    return ok;
+  }
 
  private:
   std::vector<uint8_t> prefix_;
@@ -116,6 +122,11 @@ class CountingSource final : public ByteSource {
   }
   uint64_t max_remaining() const override { return inner_->max_remaining(); }
   uint64_t exact_size() const override { return inner_->exact_size(); }
+  bool drain() override {  // the trailers' bytes are not counted: progress only
+    const bool ok = inner_->drain();
+    if (inner_->failed()) error_ = inner_->error();
+    return ok;
+  }
   uint64_t count() const { return count_; }
 
  private:
@@ -251,9 +262,14 @@ class PlyStream final : public TriangleStream {
   Status next_chunk(size_t max_triangles, std::vector<uint32_t>* indices) override;
 
  private:
+  Status open_header_and_vertices();
   Status open_spliced();
   Status finish_first_pass();
   void update_position();
+  // The source the faces come from in this pass.
+  ByteSource* face_source() const {
+    return face_reader_ == reader_.get() ? in_.source.get() : spliced_source_.get();
+  }
 
   std::string path_, name_;
   io::Compression compression_;
@@ -269,6 +285,7 @@ class PlyStream final : public TriangleStream {
   uint64_t header_bytes_ = 0, face_start_ = 0;
   bool reread_ = false;  // plain binary file: passes re-read the face block
   bool first_pass_ = true;
+  bool first_pass_finished_ = false;
   uint32_t passes_ = 0;
   bool spooling_ = false;
   Spool spool_;
@@ -296,6 +313,16 @@ uint64_t fixed_record_bytes(const io::PlyElement& e) {  // 0: has lists
 }
 
 Status PlyStream::open() {
+  Status s = open_header_and_vertices();
+  // The source has the last word on a failure (a corrupt compressed stream
+  // is why the header or the vertices looked wrong); without faces the file
+  // is read whole here, and is verified to its end.
+  if (in_.source && (!s.ok() || face_index_ == SIZE_MAX))
+    return io::finish_source(name_, in_.source.get(), s);
+  return s;
+}
+
+Status PlyStream::open_header_and_vertices() {
   if (preopened_) {
     in_.source = std::move(preopened_);
   } else if (Status s = open_input(path_, name_, compression_, &in_); !s.ok()) {
@@ -461,11 +488,16 @@ void PlyStream::update_position() {
 }
 
 Status PlyStream::finish_first_pass() {
-  // The elements after the faces, checked as the in-core reader does.
-  const auto& elements = reader_->elements();
-  if (face_reader_ == reader_.get())
-    for (size_t i = face_index_ + 1; i < elements.size(); ++i)
-      if (Status s = reader_->skip_element(elements[i]); !s.ok()) return s;
+  first_pass_finished_ = true;
+  // The elements after the faces, checked as the in-core reader does, and
+  // the source read to its end (a compressed stream verified).
+  if (face_reader_ == reader_.get()) {
+    const auto& elements = reader_->elements();
+    Status s;
+    for (size_t i = face_index_ + 1; s.ok() && i < elements.size(); ++i)
+      s = reader_->skip_element(elements[i]);
+    if (s = io::finish_source(name_, in_.source.get(), s); !s.ok()) return s;
+  }
   triangle_count_ = position_.triangles;
   if (spooling_) return spool_.flush(name_);
   return Status::success();
@@ -480,6 +512,9 @@ Status PlyStream::next_chunk(size_t max_triangles, std::vector<uint32_t>* indice
     return Status::success();
   }
   if (face_index_ == SIZE_MAX || next_face_ >= face_count_) {
+    // An empty face element: the first pass ends without a face read.
+    if (face_index_ != SIZE_MAX && first_pass_ && !first_pass_finished_)
+      if (Status s = finish_first_pass(); !s.ok()) return s;
     update_position();
     return Status::success();
   }
@@ -487,7 +522,7 @@ Status PlyStream::next_chunk(size_t max_triangles, std::vector<uint32_t>* indice
   const uint64_t n =
       std::min<uint64_t>(std::max<size_t>(max_triangles, 1), face_count_ - next_face_);
   if (Status s = face_reader_->read_faces_range(fe, vertex_count_, next_face_, n, indices); !s.ok())
-    return s;
+    return io::finish_source(name_, face_source(), s);
   next_face_ += n;
   position_.triangles += indices->size() / 3;
   if (spooling_ && first_pass_)
@@ -518,7 +553,8 @@ class SpooledStream : public TriangleStream {
       return s;
     }
     if (Status s = spool_->create(name_); !s.ok()) return s;
-    if (Status s = parse(); !s.ok()) return s;
+    // Read to its end and verified; the source's failure wins (finish_source).
+    if (Status s = io::finish_source(name_, in_.source.get(), parse()); !s.ok()) return s;
     if (Status s = spool_->flush(name_); !s.ok()) return s;
     if (Status s = io::finish_mesh(name_, &staged_); !s.ok()) return s;
     ++input_reads_;
@@ -690,7 +726,7 @@ Status sniff_stdin(std::unique_ptr<ByteSource>* source, io::MeshFormat* format,
       if (r == 0) break;
       got += r;
     }
-    if (src->failed()) return io::parse_error("<stdin>", src->error());
+    if (src->failed()) return io::source_error("<stdin>", *src);
     head.resize(got);
     src = std::make_unique<PrefixSource>(head, std::move(src));
   }

@@ -406,4 +406,8 @@ uint64_t BufferedReader::max_remaining() const {
   return src == kUnknownSize ? kUnknownSize : src + available();
 }
 
+uint64_t BufferedReader::vouched_remaining() const {
+  return source_->exact_size() == kUnknownSize ? kUnknownSize : max_remaining();
+}
+
 }  // namespace qc::io

@@ -84,7 +84,13 @@ class BufferedReader {
   // Bytes consumed since the start.
   uint64_t offset() const { return consumed_; }
   // Bytes that can still come: those in the window plus the source's bound.
+  // An upper bound, for refusing counts that cannot fit.
   uint64_t max_remaining() const;
+  // Bytes that surely can still come, for sizing tables before the data is
+  // there: max_remaining() where the source knows its size exactly (a plain
+  // file, memory), else kUnknownSize. A decompressor's bound (1032:1 for
+  // deflate) is far too loose to allocate by, and a pipe has none.
+  uint64_t vouched_remaining() const;
   bool failed() const { return source_->failed(); }
   const std::string& error() const { return source_->error(); }
   ByteSource* source() const { return source_; }

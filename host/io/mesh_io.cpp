@@ -172,10 +172,9 @@ Status finish_source(const std::string& name, ByteSource* source, Status read) {
 }
 
 size_t safe_reserve(uint64_t count, uint64_t min_bytes, uint64_t remaining) {
-  constexpr uint64_t kBlind = uint64_t(1) << 20;
   if (remaining != kUnknownSize && min_bytes > 0 && count <= remaining / min_bytes)
     return size_t(count);
-  return size_t(count < kBlind ? count : kBlind);
+  return size_t(count < kBlindReserve ? count : kBlindReserve);
 }
 
 namespace {

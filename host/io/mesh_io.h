@@ -116,9 +116,14 @@ void reserve_huge(std::vector<T>* v, size_t n) {
   advise_huge_pages(v->data(), v->capacity() * sizeof(T));
 }
 
+// Elements reserved up front for a count no size vouches for (a pipe, a
+// compressed stream): a modest start, grown geometrically as data arrives.
+inline constexpr size_t kBlindReserve = size_t(1) << 16;
+
 // How many elements it is safe to reserve for `count` claimed elements of
-// at least `min_bytes` each when `remaining` bytes can still come: the count
-// when it fits, otherwise a modest start that grows as data arrives.
+// at least `min_bytes` each when `remaining` bytes surely can still come
+// (BufferedReader::vouched_remaining): the count when it fits, otherwise
+// (and when `remaining` is kUnknownSize) at most kBlindReserve.
 size_t safe_reserve(uint64_t count, uint64_t min_bytes, uint64_t remaining);
 
 }  // namespace qc::io

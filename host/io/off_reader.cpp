@@ -136,7 +136,7 @@ Status OffParser::parse(Mesh* mesh) {
                 " bytes that follow");
   }
 
-  const size_t vcap = safe_reserve(nv, 6, remaining);
+  const size_t vcap = safe_reserve(nv, 6, r_.vouched_remaining());
   mesh->positions.reserve(3 * vcap);
   if (kind.normal) mesh->normals.reserve(3 * vcap);
   if (kind.color) mesh->colors.reserve(4 * vcap);
@@ -180,7 +180,7 @@ Status OffParser::parse(Mesh* mesh) {
     }
   }
 
-  mesh->indices.reserve(3 * safe_reserve(nf, 8, r_.max_remaining()));
+  mesh->indices.reserve(3 * safe_reserve(nf, 8, r_.vouched_remaining()));
   for (uint64_t i = 0; i < nf; ++i) {
     if (!next_content(&line))
       return ended("in face " + std::to_string(i) + " (the header declares " + std::to_string(nf) +

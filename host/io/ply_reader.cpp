@@ -379,7 +379,7 @@ struct VertexArrays {
   size_t cap = 0;
 
   void grow_to(size_t n) {
-    if (cap == 0 && n > 0) {
+    if (n > cap) {  // each growth asks for huge pages again (ensure doubles)
       reserve_huge(&mesh->positions, 3 * n);
       if (has_normals) reserve_huge(&mesh->normals, 3 * n);
       if (has_uvs) reserve_huge(&mesh->uvs, 2 * n);
@@ -391,9 +391,11 @@ struct VertexArrays {
     if (has_uvs) mesh->uvs.resize(2 * n);
     if (has_colors) mesh->colors.resize(4 * n, 1.0f);
   }
+  // Room for vertex i (< count): at least doubled, and never past the count.
   void ensure(size_t i, uint64_t count) {
     if (i < cap) return;
-    grow_to(size_t(std::min<uint64_t>(count, std::max<uint64_t>(2 * uint64_t(cap), 1024))));
+    const uint64_t want = std::max<uint64_t>(std::max<uint64_t>(2 * uint64_t(cap), 1024), i + 1);
+    grow_to(size_t(std::min<uint64_t>(count, want)));
   }
   inline void store(size_t i, int target, float v) {
     switch (target) {
@@ -457,7 +459,7 @@ Status PlyReader::read_vertices(const PlyElement& e, Mesh* mesh) {
   for (const PlyProperty& p : e.props)
     min_bytes += p.is_list ? type_size(p.count_type) : type_size(p.type);
   if (encoding_ == PlyEncoding::kAscii) min_bytes = 2 * e.props.size();
-  va.grow_to(safe_reserve(e.count, std::max<uint64_t>(min_bytes, 1), r_.max_remaining()));
+  va.grow_to(safe_reserve(e.count, std::max<uint64_t>(min_bytes, 1), r_.vouched_remaining()));
 
   Status s;
   if (encoding_ == PlyEncoding::kBinaryLittle)
@@ -620,7 +622,7 @@ Status PlyReader::read_faces(const PlyElement& e, uint64_t vertex_count, Mesh* m
   if (list_prop == SIZE_MAX) return skip_element(e);  // no faces
   const size_t min_bytes =
       encoding_ == PlyEncoding::kAscii ? 8 : 1 + 3 * type_size(e.props[list_prop].type);
-  reserve_huge(&mesh->indices, 3 * safe_reserve(e.count, min_bytes, r_.max_remaining()));
+  reserve_huge(&mesh->indices, 3 * safe_reserve(e.count, min_bytes, r_.vouched_remaining()));
 
   face_start_ = r_.offset();
   if (encoding_ == PlyEncoding::kBinaryLittle)

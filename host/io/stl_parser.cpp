@@ -23,7 +23,8 @@ Status parse_binary(BufferedReader& r, const std::string& name, StlSink* sink) {
   uint32_t n;
   std::memcpy(&n, r.data() + 80, 4);
   r.consume(84);
-  if (Status s = sink->begin(true, n); !s.ok()) return s;
+  if (Status s = sink->begin(true, n, safe_reserve(n, 50, r.vouched_remaining())); !s.ok())
+    return s;
   // One window of triangles at a time: corners are checked, then welded in
   // batches by the sink (the welder overlaps its cache misses).
   std::vector<float> soup;
@@ -63,7 +64,13 @@ class AsciiStl {
       : r_(r), tokens_(r), name_(name), sink_(sink) {}
 
   Status parse() {
-    if (Status s = sink_->begin(false, 0); !s.ok()) return s;
+    // An ascii facet takes well over 200 bytes: a guess that only sizes the
+    // tables (a modest start where the size is unknown).
+    const uint64_t left = r_->vouched_remaining();
+    if (Status s =
+            sink_->begin(false, 0, left == kUnknownSize ? kBlindReserve : size_t(left / 200));
+        !s.ok())
+      return s;
     soup_.reserve(kAsciiBatchFloats + 256);
     std::string_view tok;
     if (!tokens_.next(&tok) || !iequals(tok, "solid"))

@@ -17,8 +17,12 @@ class StlSink {
  public:
   virtual ~StlSink() = default;
   // Once the layout is known, before any triangle: binary, with the count its
-  // header declares, or ascii (count 0).
-  virtual Status begin(bool binary, uint64_t triangles) = 0;
+  // header declares, or ascii (count 0). `reserve` is how many triangles the
+  // bytes that can still follow vouch for (the count where the size is
+  // known, a modest start where it is not: a pipe, a compressed stream):
+  // sinks size their tables by it, never by the bare count, and grow them
+  // as triangles arrive.
+  virtual Status begin(bool binary, uint64_t triangles, size_t reserve) = 0;
   // `corners` positions (3 floats each, 3 corners a triangle, an ascii
   // facet's fan whole), every coordinate finite.
   virtual Status soup(const float* positions, size_t corners) = 0;

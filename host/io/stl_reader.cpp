@@ -16,19 +16,13 @@ namespace {
 
 class MeshWelder final : public StlSink {
  public:
-  MeshWelder(Mesh* mesh, uint64_t size) : mesh_(mesh), size_(size) {}
+  explicit MeshWelder(Mesh* mesh) : mesh_(mesh) {}
 
-  Status begin(bool binary, uint64_t triangles) override {
-    if (binary) {
-      // The size vouches for the count.
-      welder_.emplace(mesh_, size_t(triangles));
-      reserve_huge(&mesh_->indices, size_t(3 * triangles));
-      mesh_->indices.resize(size_t(3 * triangles));
-    } else {
-      // An ascii facet takes well over 100 bytes; a guess only sizes the
-      // tables.
-      welder_.emplace(mesh_, size_t(size_ / 200));
-    }
+  Status begin(bool binary, uint64_t, size_t reserve) override {
+    // The parser vouches for `reserve` (here the size does, the input being
+    // in memory); the arrays grow past it as triangles arrive.
+    welder_.emplace(mesh_, reserve);
+    if (binary) reserve_huge(&mesh_->indices, 3 * reserve);
     return Status::success();
   }
   Status soup(const float* positions, size_t corners) override {
@@ -40,7 +34,6 @@ class MeshWelder final : public StlSink {
 
  private:
   Mesh* mesh_;
-  uint64_t size_;
   std::optional<Welder> welder_;
   size_t used_ = 0;
 };
@@ -48,7 +41,7 @@ class MeshWelder final : public StlSink {
 }  // namespace
 
 Status read_stl(ByteSource* source, const std::string& name, Mesh* mesh) {
-  uint64_t size = source->exact_size();
+  const uint64_t size = source->exact_size();
   std::vector<uint8_t> whole;
   std::unique_ptr<ByteSource> in_memory;
   if (size == kUnknownSize) {
@@ -64,9 +57,8 @@ Status read_stl(ByteSource* source, const std::string& name, Mesh* mesh) {
     whole.resize(used);
     in_memory = memory_source(whole.data(), whole.size());
     source = in_memory.get();
-    size = used;
   }
-  MeshWelder sink(mesh, size);
+  MeshWelder sink(mesh);
   return parse_stl(source, name, &sink);
 }
 

@@ -603,15 +603,15 @@ class StlStream final : public SpooledStream, private io::StlSink {
  private:
   Status parse() override { return io::parse_stl(in_.source.get(), name_, this); }
 
-  Status begin(bool binary, uint64_t triangles) override {
+  Status begin(bool binary, uint64_t, size_t reserve) override {
     description_ = std::string(binary ? "binary" : "ascii") + " STL" +
                    (compression_ != io::Compression::kNone ? " (compressed)" : "") +
                    (path_ == "-" ? " from standard input" : "") +
                    ", welded as read (vertices in memory), indices spooled to a temporary file";
-    // A pipe's header count is not vouched for by a size: the table starts
-    // bounded and grows with the soup.
-    welder_.emplace(&staged_,
-                    binary ? std::min<size_t>(triangles, size_t(1) << 24) : size_t(1) << 16);
+    // Sized by what the parser vouches for (a pipe's or a compressed
+    // stream's header count is not: the table starts small and grows with
+    // the soup).
+    welder_.emplace(&staged_, reserve);
     return Status::success();
   }
   Status soup(const float* positions, size_t corners) override {

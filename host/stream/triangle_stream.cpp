@@ -700,6 +700,25 @@ class ObjStream final : public SpooledStream, private io::ObjSink {
   uint64_t triangles_ = 0;
 };
 
+// Whether text starts (after blank and '#' comment lines) with an OFF
+// keyword: [ST][C][N][4][n]OFF, whole or followed by a blank.
+bool looks_like_off(std::string_view text) {
+  size_t i = 0;
+  for (;;) {
+    while (i < text.size() && io::is_space(uint8_t(text[i]))) ++i;
+    if (i < text.size() && text[i] == '#') {
+      while (i < text.size() && text[i] != '\n') ++i;
+      continue;
+    }
+    break;
+  }
+  size_t j = i;
+  while (j < text.size() && !io::is_space(uint8_t(text[j])) && text[j] != '#') ++j;
+  const std::string_view kw = text.substr(i, j - i);
+  if (kw.size() < 3 || kw.substr(kw.size() - 3) != "OFF") return false;
+  return kw.substr(0, kw.size() - 3).find_first_not_of("STCN4n") == std::string_view::npos;
+}
+
 // Standard input: the first bytes decide the format (and the compression).
 Status sniff_stdin(std::unique_ptr<ByteSource>* source, io::MeshFormat* format,
                    io::Compression* compression) {
@@ -733,6 +752,10 @@ Status sniff_stdin(std::unique_ptr<ByteSource>* source, io::MeshFormat* format,
   const std::string_view text(reinterpret_cast<const char*>(head.data()), head.size());
   if (text.size() >= 4 && text.substr(0, 3) == "ply" && io::is_space(uint8_t(text[3]))) {
     *format = io::MeshFormat::kPly;
+  } else if (looks_like_off(text)) {
+    *format = io::MeshFormat::kOff;  // refused by make_triangle_stream, by name
+  } else if (text.substr(0, 4) == "glTF") {
+    *format = io::MeshFormat::kGlb;
   } else if (io::stl_starts_with_solid(head.data(), head.size()) &&
              text.find("facet") != std::string_view::npos) {
     *format = io::MeshFormat::kStl;
@@ -783,6 +806,14 @@ std::unique_ptr<TriangleStream> make_triangle_stream(const std::string& path, St
       return std::make_unique<ObjStream>(path, c.compression, std::move(pre));
     default:
       break;
+  }
+  if (path == "-") {  // sniffed: name what was found, as the in-core reader cannot take a pipe
+    const char* what = c.format == io::MeshFormat::kOff ? "OFF" : "glTF";
+    *status = Status::error(StatusCode::kUnsupported,
+                            std::string("<stdin>: ") + what +
+                                " cannot be read from standard input (only PLY, OBJ and STL "
+                                "stream); pass the file's path instead");
+    return nullptr;
   }
   *status =
       Status::error(StatusCode::kUnsupported, path +

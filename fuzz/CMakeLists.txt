@@ -17,6 +17,13 @@ target_compile_options(quadcell_io_fuzz PRIVATE -fsanitize=fuzzer-no-link)
 target_link_libraries(quadcell_io_fuzz PRIVATE ZLIB::ZLIB BZip2::BZip2 TinyGLTF::TinyGLTF)
 
 set(QC_FUZZ_TIME 15 CACHE STRING "Seconds each fuzz test runs under ctest")
+# Memory: every run is held to -rss_limit_mb=256 -malloc_limit_mb=256, so
+# an allocation sized by a hostile header count (rather than by the bytes
+# that came) fails the test with the input that made it. AddressSanitizer
+# keeps freed memory in a quarantine of 256 MB by default, which alone
+# would pass the RSS limit after a few seconds: it is held to 16 MB here
+# (recent frees are still caught).
+set(QC_FUZZ_ENV "ASAN_OPTIONS=quarantine_size_mb=16")
 set(QC_FUZZ_SEEDS ${PROJECT_SOURCE_DIR}/tests/data)
 
 # target suffix | MeshFormat enumerator | seed file patterns (comma separated)
@@ -62,9 +69,9 @@ foreach(spec ${QC_FUZZ_TARGETS})
   endforeach()
 
   add_test(NAME ${name}
-           COMMAND ${name} -max_total_time=${QC_FUZZ_TIME} -rss_limit_mb=1024 -timeout=10 -print_final_stats=1
+           COMMAND ${name} -max_total_time=${QC_FUZZ_TIME} -rss_limit_mb=256 -malloc_limit_mb=256 -timeout=10 -print_final_stats=1
                    -artifact_prefix=${CMAKE_CURRENT_BINARY_DIR}/artifacts/${name}- ${work_dir} ${seed_dir})
-  set_tests_properties(${name} PROPERTIES LABELS fuzz TIMEOUT 300)
+  set_tests_properties(${name} PROPERTIES LABELS fuzz TIMEOUT 300 ENVIRONMENT "${QC_FUZZ_ENV}")
 endforeach()
 
 # The streaming readers (host/stream) on the same seeds: each input is
@@ -87,8 +94,8 @@ foreach(fmt ply obj stl)
   set(work_dir ${CMAKE_CURRENT_BINARY_DIR}/corpus/stream_${fmt})
   file(MAKE_DIRECTORY ${work_dir})
   add_test(NAME ${name}
-           COMMAND ${name} -max_total_time=${QC_FUZZ_TIME} -rss_limit_mb=1024 -timeout=10 -print_final_stats=1
+           COMMAND ${name} -max_total_time=${QC_FUZZ_TIME} -rss_limit_mb=256 -malloc_limit_mb=256 -timeout=10 -print_final_stats=1
                    -artifact_prefix=${CMAKE_CURRENT_BINARY_DIR}/artifacts/${name}- ${work_dir}
                    ${CMAKE_CURRENT_BINARY_DIR}/seeds/${fmt})
-  set_tests_properties(${name} PROPERTIES LABELS fuzz TIMEOUT 300)
+  set_tests_properties(${name} PROPERTIES LABELS fuzz TIMEOUT 300 ENVIRONMENT "${QC_FUZZ_ENV}")
 endforeach()

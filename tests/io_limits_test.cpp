@@ -10,7 +10,6 @@
 #include <bzlib.h>
 #include <gtest/gtest.h>
 #include <malloc.h>
-
 #include <sys/wait.h>
 
 #include <algorithm>
@@ -137,8 +136,8 @@ TEST(HostileCounts, StlClaimingTwoToThe24TrianglesStreamedAllocatesLittle) {
 // simplifies there (so the limit is not what fails), and the hostile file
 // ends in one clean line, not in an uncaught bad_alloc.
 int run_limited(const std::string& args, std::string* out) {
-  const std::string cmd = "sh -c 'ulimit -v 150000 && exec \"" + std::string(QUADCELL_TOOL) +
-                          "\" " + args + "' 2>&1";
+  const std::string cmd =
+      "sh -c 'ulimit -v 150000 && exec \"" + std::string(QUADCELL_TOOL) + "\" " + args + "' 2>&1";
   FILE* pipe = popen(cmd.c_str(), "r");
   if (!pipe) return -1;
   char buf[4096];
@@ -157,13 +156,12 @@ TEST(HostileCounts, ToolUnderAnAddressSpaceLimitFailsCleanly) {
   spit(dir + "/h.stl.bz2", bzip2_bytes(stl));
   spit(dir + "/good.stl.gz", gzip_bytes(slurp(test::test_data("pyramid_binary.stl"))));
   std::string log;
-  ASSERT_EQ(run_limited("simplify --stream " + dir + "/good.stl.gz " + dir + "/g.ply --grid 4 -q",
-                        &log),
-            0)
+  ASSERT_EQ(
+      run_limited("simplify --stream " + dir + "/good.stl.gz " + dir + "/g.ply --grid 4 -q", &log),
+      0)
       << log;
-  ASSERT_EQ(run_limited("simplify - " + dir + "/g2.ply --grid 4 -q < " + dir + "/good.stl.gz",
-                        &log),
-            0)
+  ASSERT_EQ(
+      run_limited("simplify - " + dir + "/g2.ply --grid 4 -q < " + dir + "/good.stl.gz", &log), 0)
       << log;
   const std::string out = dir + "/never.ply";
   const std::pair<std::string, std::string> cases[] = {

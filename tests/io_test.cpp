@@ -4,6 +4,7 @@
 // input made at run time, and the bad-file corpus (tests/data/bad/).
 #include <bzlib.h>
 #include <gtest/gtest.h>
+#include <zlib.h>
 
 #include <algorithm>
 #include <cmath>
@@ -366,14 +367,78 @@ TEST(ReadRealMeshes, SharedSetCountsMatchTheTable) {
 
 // ---------------------------------------------------------------- compressed
 
-std::string bzip2_bytes(const std::string& data) {
+std::string bzip2_bytes(const std::string& data, int level = 9) {
   unsigned n = unsigned(data.size() + data.size() / 100 + 1024);
   std::string out(n, '\0');
   EXPECT_EQ(BZ2_bzBuffToBuffCompress(out.data(), &n, const_cast<char*>(data.data()),
-                                     unsigned(data.size()), 9, 0, 0),
+                                     unsigned(data.size()), level, 0, 0),
             BZ_OK);
   out.resize(n);
   return out;
+}
+
+// gzip at a chosen level (0: stored blocks, whose size is the data's plus
+// a few bytes a block).
+std::string gzip_level(const std::string& data, int level) {
+  std::string out(compressBound(uLong(data.size())) + 1024, '\0');
+  z_stream zs{};
+  deflateInit2(&zs, level, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY);
+  zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(data.data()));
+  zs.avail_in = uInt(data.size());
+  zs.next_out = reinterpret_cast<Bytef*>(out.data());
+  zs.avail_out = uInt(out.size());
+  EXPECT_EQ(deflate(&zs, Z_FINISH), Z_STREAM_END);
+  out.resize(zs.total_out);
+  deflateEnd(&zs);
+  return out;
+}
+
+// What zlib and libbzip2 themselves make of the bytes: true with *out the
+// whole decompressed data when they accept them (every member, every
+// stream), false when they report an error or the data ends early.
+bool zlib_accepts(const std::string& gz, std::string* out) {
+  out->clear();
+  z_stream zs{};
+  if (inflateInit2(&zs, 15 + 32) != Z_OK) return false;
+  zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(gz.data()));
+  zs.avail_in = uInt(gz.size());
+  char buf[65536];
+  int rc = Z_OK;
+  for (;;) {
+    zs.next_out = reinterpret_cast<Bytef*>(buf);
+    zs.avail_out = sizeof buf;
+    rc = inflate(&zs, Z_NO_FLUSH);
+    out->append(buf, sizeof buf - zs.avail_out);
+    if (rc == Z_STREAM_END) {
+      if (zs.avail_in >= 2 && zs.next_in[0] == 0x1f && zs.next_in[1] == 0x8b) {
+        inflateReset(&zs);
+        continue;
+      }
+      break;
+    }
+    if (rc != Z_OK) break;
+  }
+  inflateEnd(&zs);
+  return rc == Z_STREAM_END;
+}
+
+bool bzlib_accepts(const std::string& bz, size_t original_size, std::string* out) {
+  unsigned n = unsigned(original_size + 1);
+  out->assign(n, '\0');
+  const int rc = BZ2_bzBuffToBuffDecompress(out->data(), &n, const_cast<char*>(bz.data()),
+                                            unsigned(bz.size()), 0, 0);
+  out->resize(n);
+  return rc == BZ_OK;
+}
+
+Status read_memory(const std::string& bytes, MeshFormat fmt, io::Compression c,
+                   const std::string& name, Mesh* m) {
+  return io::read_mesh_from_memory(bytes.data(), bytes.size(), fmt, c, name, m);
+}
+
+bool names_file_in_one_line(const Status& s, const std::string& name) {
+  return !s.ok() && s.message.rfind(name + ": ", 0) == 0 &&
+         s.message.find('\n') == std::string::npos;
 }
 
 void expect_same_mesh(const Mesh& a, const Mesh& b, const std::string& what) {
@@ -412,6 +477,165 @@ TEST(ReadCompressed, ConcatenatedMembersAndStreams) {
   const Mesh plain = read_ok(test::test_data("pyramid_ascii.ply"));
   expect_same_mesh(plain, read_ok(dir + "/two.ply.gz"), "gz members");
   expect_same_mesh(plain, read_ok(dir + "/two.ply.bz2"), "bz2 streams");
+}
+
+// Readers stop once they have the header's counts; the rest of a
+// compressed file (its trailer) is read and checked all the same.
+TEST(ReadCompressed, GzipTrailerFlipsAreRefusedInEveryFormat) {
+  const std::string dir = test::temp_dir();
+  for (const char* f : {"pyramid_ascii.ply", "pyramid_le.ply", "pyramid_relative.obj",
+                        "pyramid.off", "pyramid_binary.stl", "pyramid_ascii.stl"}) {
+    const std::string gz = gzip_bytes(slurp(test::test_data(f)));
+    const size_t n = gz.size();
+    for (size_t at = n - 8; at < n; ++at) {
+      std::string bad = gz;
+      bad[at] = char(bad[at] ^ 0x04);
+      const std::string path = dir + "/" + f + ".gz";
+      spit(path, bad);
+      Mesh m;
+      const Status s = read_mesh(path, &m);
+      SCOPED_TRACE(std::string(f) + " byte " + std::to_string(at) + ": " + s.message);
+      EXPECT_TRUE(names_file_in_one_line(s, path));
+      EXPECT_EQ(s.code, StatusCode::kParseError);
+      EXPECT_NE(s.message.find(at < n - 4 ? "gzip data is corrupt (CRC-32 mismatch)"
+                                          : "gzip data is corrupt (ISIZE length mismatch)"),
+                std::string::npos);
+      EXPECT_EQ(m.vertex_count(), 0u);
+    }
+  }
+}
+
+// Every single-bit flip after the gzip header (the deflate data, the CRC-32,
+// the ISIZE): an error naming the file, unless zlib itself decodes the
+// flipped file to the very same bytes (a flip in the padding bits after the
+// final block), and then the same mesh. The header's MTIME and OS bytes
+// carry no check, so they are left alone.
+TEST(ReadCompressed, EveryBitFlipInGzipDataIsRefusedOrHarmless) {
+  const std::string plain = slurp(test::test_data("pyramid_ascii.ply"));
+  const std::string gz = gzip_bytes(plain);
+  const Mesh want = read_ok(test::test_data("pyramid_ascii.ply"));
+  size_t refused = 0, harmless = 0;
+  for (size_t at = 10; at < gz.size(); ++at)
+    for (int bit = 0; bit < 8; ++bit) {
+      std::string bad = gz;
+      bad[at] = char(bad[at] ^ (1 << bit));
+      Mesh m;
+      const Status s =
+          read_memory(bad, MeshFormat::kPly, io::Compression::kGzip, "flip.ply.gz", &m);
+      std::string decoded;
+      if (zlib_accepts(bad, &decoded) && decoded == plain) {
+        ASSERT_TRUE(s.ok()) << "byte " << at << " bit " << bit << ": " << s.message;
+        expect_same_mesh(want, m, "harmless flip");
+        ++harmless;
+        continue;
+      }
+      ASSERT_TRUE(names_file_in_one_line(s, "flip.ply.gz"))
+          << "byte " << at << " bit " << bit << ": " << (s.ok() ? "accepted" : s.message);
+      EXPECT_NE(s.message.find("gzip data"), std::string::npos) << s.message;
+      ++refused;
+    }
+  std::cout << "  " << refused << " flips refused, " << harmless << " harmless\n";
+  EXPECT_GT(refused, 8 * (gz.size() - 10) * 9 / 10);
+}
+
+TEST(ReadCompressed, TrailingBytesAfterTheLastMemberAreIgnoredAsGzipDoes) {
+  // gzip -t: "decompression OK, trailing garbage ignored"; bzip2 likewise.
+  const std::string bytes = slurp(test::test_data("pyramid_ascii.ply"));
+  const Mesh plain = read_ok(test::test_data("pyramid_ascii.ply"));
+  for (const std::string& tail :
+       {std::string("garbage\n"), std::string(512, '\0'), std::string("\x1f")}) {
+    Mesh m;
+    Status s = read_memory(gzip_bytes(bytes) + tail, MeshFormat::kPly, io::Compression::kGzip,
+                           "t.ply.gz", &m);
+    ASSERT_TRUE(s.ok()) << s.message;
+    expect_same_mesh(plain, m, "gzip + trailing bytes");
+    s = read_memory(bzip2_bytes(bytes) + tail, MeshFormat::kPly, io::Compression::kBzip2,
+                    "t.ply.bz2", &m);
+    ASSERT_TRUE(s.ok()) << s.message;
+    expect_same_mesh(plain, m, "bzip2 + trailing bytes");
+  }
+  // But what starts like another member is one, and is checked.
+  std::string second = gzip_bytes(" ");
+  second[second.size() - 6] = char(second[second.size() - 6] ^ 1);
+  Mesh m;
+  const Status s = read_memory(gzip_bytes(bytes) + second, MeshFormat::kPly, io::Compression::kGzip,
+                               "t.ply.gz", &m);
+  EXPECT_TRUE(names_file_in_one_line(s, "t.ply.gz")) << s.message;
+  EXPECT_NE(s.message.find("CRC-32 mismatch"), std::string::npos) << s.message;
+}
+
+TEST(ReadCompressed, SecondMemberStartingAtTheLastByteOfAReadIsRead) {
+  // The reader takes the file 256 KiB at a time: a member that ends one
+  // byte short of that leaves the next member's 1f on one side and its 8b
+  // on the other.
+  const std::string body = slurp(test::test_data("pyramid_ascii.ply")).substr(4);
+  constexpr size_t kChunk = size_t(256) << 10;
+  std::string first;
+  size_t pad = kChunk - 200;
+  for (int tries = 0; tries < 64; ++tries) {
+    first = gzip_level("ply\ncomment " + std::string(pad, 'x') + "\n", 0);
+    if (first.size() == kChunk - 1) break;
+    pad += kChunk - 1 - first.size();
+  }
+  ASSERT_EQ(first.size(), kChunk - 1);
+  const std::string all = first + gzip_bytes(body);
+  const std::string path = test::temp_dir() + "/split.ply.gz";
+  spit(path, all);
+  const Mesh m = read_ok(path);
+  expect_pyramid_geometry(m, "two members across a read");
+}
+
+TEST(ReadCompressed, Bzip2MissingItsLastBytesIsTruncated) {
+  const std::string dir = test::temp_dir();
+  for (const char* f : {"pyramid_ascii.ply", "pyramid_le.ply", "pyramid.off",
+                        "pyramid_relative.obj", "pyramid_binary.stl"}) {
+    const std::string bz = bzip2_bytes(slurp(test::test_data(f)));
+    const std::string path = dir + "/" + f + ".bz2";
+    spit(path, bz.substr(0, bz.size() - 4));
+    Mesh m;
+    const Status s = read_mesh(path, &m);
+    EXPECT_TRUE(names_file_in_one_line(s, path)) << s.message;
+    EXPECT_NE(s.message.find("bzip2 data is truncated"), std::string::npos) << s.message;
+  }
+}
+
+TEST(ReadCompressed, Bzip2CorruptFirstBlockIsCorruptDataNotAFormatError) {
+  const std::string plain = slurp(test::test_data("pyramid_ascii.ply"));
+  const std::string bz = bzip2_bytes(plain, 1);
+  // The first block's stored CRC (after "BZh1" and the 6-byte block magic):
+  // the block decodes, its CRC does not match.
+  {
+    std::string bad = bz;
+    bad[11] = char(bad[11] ^ 0x20);
+    const std::string path = test::temp_dir() + "/crc.ply.bz2";
+    spit(path, bad);
+    Mesh m;
+    const Status s = read_mesh(path, &m);
+    EXPECT_TRUE(names_file_in_one_line(s, path)) << s.message;
+    EXPECT_NE(s.message.find("bzip2 data is corrupt"), std::string::npos) << s.message;
+  }
+  // Every flip after "BZh1" (the block, the end marker, the combined CRC):
+  // an error about the bzip2 data, never the PLY parser's view of the
+  // garbage, unless libbzip2 itself decodes the same bytes.
+  size_t refused = 0;
+  for (size_t at = 4; at < bz.size(); ++at)
+    for (int bit = 0; bit < 8; ++bit) {
+      std::string bad = bz;
+      bad[at] = char(bad[at] ^ (1 << bit));
+      Mesh m;
+      const Status s = read_memory(bad, MeshFormat::kPly, io::Compression::kBzip2, "b.ply.bz2", &m);
+      std::string decoded;
+      if (bzlib_accepts(bad, plain.size(), &decoded) && decoded == plain) {
+        EXPECT_TRUE(s.ok()) << s.message;
+        continue;
+      }
+      ASSERT_TRUE(names_file_in_one_line(s, "b.ply.bz2"))
+          << "byte " << at << " bit " << bit << ": " << (s.ok() ? "accepted" : s.message);
+      ASSERT_NE(s.message.find("bzip2 data"), std::string::npos)
+          << "byte " << at << " bit " << bit << ": " << s.message;
+      ++refused;
+    }
+  EXPECT_GT(refused, 0u);
 }
 
 TEST(ReadCompressed, BigBinaryPlyThroughGzipGrowsBuffers) {

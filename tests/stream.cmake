@@ -4,12 +4,12 @@
 # its peak memory (label slow, left out of ./run test by -LE slow; not built
 # for the sanitizer run, where it would take many minutes).
 qc_add_test(test_stream LABELS stream SOURCES stream_test.cpp)
-target_link_libraries(test_stream PRIVATE ZLIB::ZLIB)
+target_link_libraries(test_stream PRIVATE ZLIB::ZLIB BZip2::BZip2)
 if(QUADCELL_SANITIZE)
   target_compile_definitions(test_stream PRIVATE QC_TEST_CPU_ONLY)  # the CPU backend only under ASan
 endif()
 if(NOT QUADCELL_SANITIZE)
   qc_add_test(test_stream_slow LABELS slow SOURCES stream_test.cpp)
-  target_link_libraries(test_stream_slow PRIVATE ZLIB::ZLIB)
+  target_link_libraries(test_stream_slow PRIVATE ZLIB::ZLIB BZip2::BZip2)
   target_compile_definitions(test_stream_slow PRIVATE QC_STREAM_SLOW)
 endif()

@@ -2,6 +2,7 @@
 // in-core result bit for bit (indices, positions, attributes, counts) on
 // every format and chunk size, on every backend present; errors mid-stream
 // name their position and leave no output; standard input works.
+#include <bzlib.h>
 #include <gtest/gtest.h>
 #include <quadcell/quadcell.h>
 #include <sys/resource.h>
@@ -380,7 +381,71 @@ TEST_F(Generated, BadIndexLateNamesTheFace) {
   EXPECT_FALSE(fs::exists(res));
 }
 
+// A compressed input is read to its end and verified in the first pass,
+// whatever the format: gzip's CRC-32 trailer, bzip2's last bytes.
+TEST(StreamCompressed, CorruptTrailerOrMissingEndIsRefusedInEveryFormat) {
+  const std::string dir = test::temp_dir();
+  SimplifyOptions o;
+  o.grid = 8;
+  for (const char* f : {"pyramid_ascii.ply", "pyramid_le.ply", "points_only.ply",
+                        "pyramid_relative.obj", "pyramid_binary.stl", "pyramid_ascii.stl"}) {
+    SCOPED_TRACE(f);
+    const std::string bytes = slurp(test::test_data(f));
+    std::string gz = gzip_bytes(bytes);
+    gz[gz.size() - 7] = char(gz[gz.size() - 7] ^ 0x10);  // in the CRC-32
+    const std::string gz_path = dir + "/" + f + ".gz";
+    spit(gz_path, gz);
+    Mesh out;
+    Status s = simplify_stream(gz_path, o, StreamOptions{}, &out, nullptr);
+    EXPECT_EQ(s.message.rfind(gz_path + ": gzip data is corrupt (CRC-32 mismatch)", 0), 0u)
+        << s.message;
+
+    unsigned n = unsigned(bytes.size() + 1024);
+    std::string bz(n, '\0');
+    ASSERT_EQ(BZ2_bzBuffToBuffCompress(bz.data(), &n, const_cast<char*>(bytes.data()),
+                                       unsigned(bytes.size()), 9, 0, 0),
+              BZ_OK);
+    const std::string bz_path = dir + "/" + f + ".bz2";
+    spit(bz_path, bz.substr(0, n - 4));
+    s = simplify_stream(bz_path, o, StreamOptions{}, &out, nullptr);
+    EXPECT_EQ(s.message.rfind(bz_path + ": bzip2 data is truncated", 0), 0u) << s.message;
+  }
+}
+
+TEST_F(Generated, CorruptGzipTrailerOfALargeFileFailsThePass) {
+  for (const char* f : {"g.ply.gz", "g.obj.gz"}) {
+    std::string gz = slurp(path(f));
+    gz[gz.size() - 8] = char(gz[gz.size() - 8] ^ 0x01);
+    const std::string bad = path(std::string("crc-") + f);
+    spit(bad, gz);
+    SimplifyOptions o;
+    o.grid = 32;
+    StreamOptions so;
+    so.chunk_triangles = 5000;
+    Mesh out;
+    const Status s = simplify_stream(bad, o, so, &out, nullptr);
+    EXPECT_EQ(s.message, bad + ": gzip data is corrupt (CRC-32 mismatch)");
+  }
+}
+
 // ---------------------------------------------------------------- the tool
+
+TEST(StreamStandardInput, CorruptGzipAndOffAreNamed) {
+  const std::string dir = test::temp_dir();
+  std::string gz = gzip_bytes(slurp(test::test_data("pyramid_le.ply")));
+  gz[gz.size() - 5] = char(gz[gz.size() - 5] ^ 0x80);
+  spit(dir + "/crc.ply.gz", gz);
+  std::string log;
+  EXPECT_EQ(test::run_tool("simplify - " + dir + "/a.ply --grid 8 < " + dir + "/crc.ply.gz", &log),
+            1);
+  EXPECT_EQ(log, "quadcell: error: <stdin>: gzip data is corrupt (CRC-32 mismatch)\n");
+  // OFF does not stream: said so, not read as a binary STL.
+  EXPECT_EQ(test::run_tool(
+                "simplify - " + dir + "/b.ply --grid 8 < " + test::test_data("pyramid.off"), &log),
+            1);
+  EXPECT_NE(log.find("<stdin>: OFF cannot be read from standard input"), std::string::npos) << log;
+  EXPECT_FALSE(fs::exists(dir + "/a.ply") || fs::exists(dir + "/b.ply"));
+}
 
 TEST_F(Generated, StandardInputMatchesTheFile) {
   for (const char* f : {"g.ply", "g_ascii.ply", "g.obj", "g.stl", "g.ply.gz"}) {

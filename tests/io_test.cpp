@@ -638,6 +638,30 @@ TEST(ReadCompressed, Bzip2CorruptFirstBlockIsCorruptDataNotAFormatError) {
   EXPECT_GT(refused, 0u);
 }
 
+TEST(ReadCompressed, SmallVertexRecordsGrowPastAWindowAtOnce) {
+  // 3-byte vertices: a 1 MB window holds ~350k of them, more than twice the
+  // arrays' start (64k), while a claim of 5.8M is not yet credible (a
+  // sixteenth has not come): the arrays must grow past the whole window.
+  const uint32_t nv = 5800000;
+  std::string ply = "ply\nformat binary_little_endian 1.0\nelement vertex " + std::to_string(nv) +
+                    "\nproperty uchar x\nproperty uchar y\nproperty uchar z\nelement face 1\n"
+                    "property list uchar uint vertex_indices\nend_header\n";
+  for (uint32_t i = 0; i < nv; ++i) ply.append({char(i), char(i >> 8), char(i >> 16)});
+  ply.push_back(3);
+  for (uint32_t v : {0u, 1u, nv - 1}) ply.append(reinterpret_cast<const char*>(&v), 4);
+  Mesh m;
+  const Status s =
+      read_memory(gzip_level(ply, 1), MeshFormat::kPly, io::Compression::kGzip, "p.ply.gz", &m);
+  ASSERT_TRUE(s.ok()) << s.message;
+  ASSERT_EQ(m.vertex_count(), nv);
+  for (uint32_t i = 0; i < nv; ++i)
+    ASSERT_TRUE(m.positions[3 * i] == float(i & 255) &&
+                m.positions[3 * i + 1] == float(i >> 8 & 255) &&
+                m.positions[3 * i + 2] == float(i >> 16 & 255))
+        << "vertex " << i;
+  EXPECT_EQ(m.indices, (std::vector<uint32_t>{0, 1, nv - 1}));
+}
+
 TEST(ReadCompressed, BigBinaryPlyThroughGzipGrowsBuffers) {
   // Compressed input has no exact size: arrays grow as data arrives.
   const Mesh m = sample_mesh(300);

@@ -264,16 +264,17 @@ void advise_huge_pages(void* p, size_t bytes) {
 #endif
 }
 
-Welder::Welder(Mesh* mesh, size_t expected_triangles) : mesh_(mesh) {
+Welder::Welder(Mesh* mesh, size_t expected_triangles) : mesh_(mesh) { reserve(expected_triangles); }
+
+void Welder::reserve(size_t expected_triangles) {
   // Closed meshes have about half as many vertices as triangles; the table
   // grows when a soup turns out to have more.
   const size_t expected_vertices = expected_triangles / 2 + 16;
   size_t cap = 1024;
   while (cap < 2 * expected_vertices) cap *= 2;
-  reserve_huge(&slots_, cap);
-  slots_.assign(cap, Slot{0, 0, 0, UINT32_MAX});
-  mask_ = cap - 1;
-  reserve_huge(&mesh_->positions, mesh_->positions.size() + 3 * expected_vertices);
+  if (cap > slots_.size()) rehash(cap);
+  if (mesh_->positions.capacity() < 3 * (mesh_offset_ + expected_vertices))
+    reserve_huge(&mesh_->positions, 3 * (mesh_offset_ + expected_vertices));
 }
 
 void Welder::add(const float* p, size_t corners, uint32_t* out) {
@@ -320,10 +321,11 @@ void Welder::insert_batch(const float* p, size_t n, uint32_t* out) {
   }
 }
 
-void Welder::grow() {
+void Welder::grow() { rehash(2 * slots_.size()); }
+
+void Welder::rehash(size_t cap) {
   std::vector<Slot> old;
   old.swap(slots_);
-  const size_t cap = 2 * old.size();
   mask_ = cap - 1;
   reserve_huge(&slots_, cap);
   slots_.assign(cap, Slot{0, 0, 0, UINT32_MAX});

@@ -88,6 +88,10 @@ Status finish_mesh(const std::string& name, Mesh* mesh);
 class Welder {
  public:
   Welder(Mesh* mesh, size_t expected_triangles);
+  // Room for a soup of this many triangles in all (never shrinks): the
+  // sinks start from what the bytes vouch for and call this once a header's
+  // claim has become credible (claim_credible).
+  void reserve(size_t expected_triangles);
   // `corners` positions (3 floats each) -> their vertex indices.
   void add(const float* p, size_t corners, uint32_t* out);
 
@@ -97,8 +101,10 @@ class Welder {
     uint32_t x, y, z, id;
   };
   void grow();
+  void rehash(size_t cap);
   void insert_batch(const float* p, size_t n, uint32_t* out);
   Mesh* mesh_;
+  size_t mesh_offset_ = mesh_->vertex_count();  // vertices the mesh had before
   std::vector<Slot> slots_;
   size_t mask_ = 0;
   size_t count_ = 0;
@@ -125,5 +131,14 @@ inline constexpr size_t kBlindReserve = size_t(1) << 16;
 // (BufferedReader::vouched_remaining): the count when it fits, otherwise
 // (and when `remaining` is kUnknownSize) at most kBlindReserve.
 size_t safe_reserve(uint64_t count, uint64_t min_bytes, uint64_t remaining);
+
+// Whether a header's claim of `count` elements has become credible once
+// `arrived` of them have: a sixteenth. Arrays that started at what the
+// bytes vouched for (safe_reserve) grow by doubling until then, and are
+// sized for the whole claim at that point: a file's tables never take more
+// than sixteen times what its data has justified, and a real file read
+// from a pipe or a compressed stream pays for one or two regrowths (for
+// 2M triangles, the claim is trusted after 125k).
+inline bool claim_credible(uint64_t arrived, uint64_t count) { return arrived >= count / 16; }
 
 }  // namespace qc::io

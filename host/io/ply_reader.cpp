@@ -394,7 +394,8 @@ struct VertexArrays {
   // Room for vertex i (< count): at least doubled, and never past the count.
   void ensure(size_t i, uint64_t count) {
     if (i < cap) return;
-    const uint64_t want = std::max<uint64_t>(std::max<uint64_t>(2 * uint64_t(cap), 1024), i + 1);
+    uint64_t want = std::max<uint64_t>(std::max<uint64_t>(2 * uint64_t(cap), 1024), i + 1);
+    if (claim_credible(i + 1, count)) want = count;  // sized once for the rest
     grow_to(size_t(std::min<uint64_t>(count, want)));
   }
   inline void store(size_t i, int target, float v) {
@@ -424,6 +425,16 @@ struct VertexArrays {
     }
   }
 };
+
+// Room in `out` for the faces [i, end) of a read that started at `first`,
+// reserved at once when the claim has become credible (3 indices a face;
+// polygons' fans grow past it by doubling). Before that, `out` grows by
+// doubling from what safe_reserve gave it.
+void reserve_faces(std::vector<uint32_t>* out, uint64_t first, uint64_t i, uint64_t end) {
+  if (!claim_credible(i - first, end - first)) return;
+  if (out->capacity() - out->size() >= 3 * (end - i)) return;
+  reserve_huge(out, out->size() + size_t(3 * (end - i)));
+}
 
 }  // namespace
 
@@ -650,6 +661,7 @@ Status PlyReader::read_faces_ascii(const PlyElement& e, size_t list_prop, uint64
                                    uint64_t first_face, uint64_t end, std::vector<uint32_t>* out) {
   Status s;
   for (uint64_t i = first_face; i < end; ++i) {
+    reserve_faces(out, first_face, i, end);
     for (size_t k = 0; k < e.props.size(); ++k) {
       const PlyProperty& p = e.props[k];
       if (!p.is_list) {
@@ -707,6 +719,7 @@ Status PlyReader::read_faces_binary(const PlyElement& e, size_t list_prop, uint6
   const bool simple = e.props.size() == 1 && type_size(e.props[0].count_type) == 1 && is == 4;
   uint64_t i = first;
   while (i < end) {
+    reserve_faces(&out, first, i, end);
     if (simple) {
       if (r_.available() < 13) r_.fill(13);
       const uint8_t* p = r_.data();

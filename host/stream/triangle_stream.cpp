@@ -603,7 +603,7 @@ class StlStream final : public SpooledStream, private io::StlSink {
  private:
   Status parse() override { return io::parse_stl(in_.source.get(), name_, this); }
 
-  Status begin(bool binary, uint64_t, size_t reserve) override {
+  Status begin(bool binary, uint64_t triangles, size_t reserve) override {
     description_ = std::string(binary ? "binary" : "ascii") + " STL" +
                    (compression_ != io::Compression::kNone ? " (compressed)" : "") +
                    (path_ == "-" ? " from standard input" : "") +
@@ -612,9 +612,15 @@ class StlStream final : public SpooledStream, private io::StlSink {
     // stream's header count is not: the table starts small and grows with
     // the soup).
     welder_.emplace(&staged_, reserve);
+    claimed_ = binary ? triangles : 0;
+    reserved_ = reserve;
     return Status::success();
   }
   Status soup(const float* positions, size_t corners) override {
+    if (claimed_ > reserved_ && io::claim_credible(triangles_ + corners / 3, claimed_)) {
+      welder_->reserve(size_t(claimed_));  // credible now: the rest is sized once
+      reserved_ = claimed_;
+    }
     idx_.resize(corners);
     welder_->add(positions, corners, idx_.data());
     if (Status s = emit(idx_.data(), idx_.size()); !s.ok()) return s;
@@ -626,6 +632,7 @@ class StlStream final : public SpooledStream, private io::StlSink {
   std::optional<io::Welder> welder_;
   std::vector<uint32_t> idx_;
   uint64_t triangles_ = 0;
+  uint64_t claimed_ = 0, reserved_ = 0;  // the binary header's count, the welder's room
 };
 
 // OBJ: the shared parser (host/io/obj_parser.h); faces are spooled as

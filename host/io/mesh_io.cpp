@@ -40,27 +40,35 @@ std::string one_line(std::string s) {
 const char* kKnownExtensions =
     ".ply .obj .off .stl .gltf .glb, and .ply/.obj/.off/.stl with .gz or .bz2";
 
+// The in-core readers' one way in: whatever the reader says, the source has
+// the last word (finish_source: read to its end and verified, its own
+// failure winning over the parser's message).
 Status read_source(std::unique_ptr<ByteSource> source, MeshFormat fmt, const std::string& name,
                    Mesh* mesh) {
+  Status s;
   switch (fmt) {
     case MeshFormat::kPly:
-      return read_ply(source.get(), name, mesh);
+      s = read_ply(source.get(), name, mesh);
+      break;
     case MeshFormat::kObj:
-      return read_obj(source.get(), name, mesh);
+      s = read_obj(source.get(), name, mesh);
+      break;
     case MeshFormat::kOff:
-      return read_off(source.get(), name, mesh);
+      s = read_off(source.get(), name, mesh);
+      break;
     case MeshFormat::kStl:
-      return read_stl(source.get(), name, mesh);
+      s = read_stl(source.get(), name, mesh);
+      break;
     case MeshFormat::kGltf:
     case MeshFormat::kGlb:
-      break;
+      return Status::error(StatusCode::kUnsupported,
+                           name + ": this format cannot be read from a stream");
   }
-  return Status::error(StatusCode::kUnsupported,
-                       name + ": this format cannot be read from a stream");
+  return finish_source(name, source.get(), std::move(s));
 }
 
 // Reads a whole (possibly compressed) source into memory, for glTF.
-Status drain(ByteSource* source, const std::string& name, std::vector<uint8_t>* out) {
+Status read_all(ByteSource* source, const std::string& name, std::vector<uint8_t>* out) {
   const uint64_t exact = source->exact_size();
   if (exact != kUnknownSize) out->reserve(size_t(exact));
   size_t used = 0;
@@ -68,7 +76,7 @@ Status drain(ByteSource* source, const std::string& name, std::vector<uint8_t>* 
   for (;;) {
     if (used == out->size()) out->resize(out->size() * 2);
     const size_t got = source->read(out->data() + used, out->size() - used);
-    if (source->failed()) return io_error(name, source->error());
+    if (source->failed()) return source_error(name, *source);
     if (got == 0) break;
     used += got;
   }
@@ -144,21 +152,30 @@ Status io_error(const std::string& name, std::string_view what) {
 
 Status truncated_error(const std::string& name, const BufferedReader& r,
                        std::string_view truncated) {
-  if (r.failed()) {
-    // A corrupt compressed stream is a content problem; a failing read(2) is I/O.
-    const std::string& e = r.error();
-    const bool io = e.rfind("read failed", 0) == 0;
-    return Status::error(io ? StatusCode::kIoError : StatusCode::kParseError,
-                         one_line(name + ": " + e));
-  }
+  if (r.failed()) return source_error(name, *r.source());
   return parse_error(name, truncated);
 }
 
+Status source_error(const std::string& name, const ByteSource& source) {
+  // A corrupt compressed stream is a content problem; a failing read(2) is I/O.
+  const std::string& e = source.error();
+  const bool io = e.rfind("read failed", 0) == 0 || e.rfind("seek failed", 0) == 0;
+  return Status::error(io ? StatusCode::kIoError : StatusCode::kParseError,
+                       one_line(name + ": " + e));
+}
+
+Status finish_source(const std::string& name, ByteSource* source, Status read) {
+  if (source->failed()) return source_error(name, *source);
+  if (read.ok() || read.code == StatusCode::kParseError) {
+    if (!source->drain()) return source_error(name, *source);
+  }
+  return read;
+}
+
 size_t safe_reserve(uint64_t count, uint64_t min_bytes, uint64_t remaining) {
-  constexpr uint64_t kBlind = uint64_t(1) << 20;
   if (remaining != kUnknownSize && min_bytes > 0 && count <= remaining / min_bytes)
     return size_t(count);
-  return size_t(count < kBlind ? count : kBlind);
+  return size_t(count < kBlindReserve ? count : kBlindReserve);
 }
 
 namespace {
@@ -248,16 +265,17 @@ void advise_huge_pages(void* p, size_t bytes) {
 #endif
 }
 
-Welder::Welder(Mesh* mesh, size_t expected_triangles) : mesh_(mesh) {
+Welder::Welder(Mesh* mesh, size_t expected_triangles) : mesh_(mesh) { reserve(expected_triangles); }
+
+void Welder::reserve(size_t expected_triangles) {
   // Closed meshes have about half as many vertices as triangles; the table
   // grows when a soup turns out to have more.
   const size_t expected_vertices = expected_triangles / 2 + 16;
   size_t cap = 1024;
   while (cap < 2 * expected_vertices) cap *= 2;
-  reserve_huge(&slots_, cap);
-  slots_.assign(cap, Slot{0, 0, 0, UINT32_MAX});
-  mask_ = cap - 1;
-  reserve_huge(&mesh_->positions, mesh_->positions.size() + 3 * expected_vertices);
+  if (cap > slots_.size()) rehash(cap);
+  if (mesh_->positions.capacity() < 3 * (mesh_offset_ + expected_vertices))
+    reserve_huge(&mesh_->positions, 3 * (mesh_offset_ + expected_vertices));
 }
 
 void Welder::add(const float* p, size_t corners, uint32_t* out) {
@@ -304,10 +322,11 @@ void Welder::insert_batch(const float* p, size_t n, uint32_t* out) {
   }
 }
 
-void Welder::grow() {
+void Welder::grow() { rehash(2 * slots_.size()); }
+
+void Welder::rehash(size_t cap) {
   std::vector<Slot> old;
   old.swap(slots_);
-  const size_t cap = 2 * old.size();
   mask_ = cap - 1;
   reserve_huge(&slots_, cap);
   slots_.assign(cap, Slot{0, 0, 0, UINT32_MAX});
@@ -331,7 +350,7 @@ Status read_mesh_from_memory(const void* data, size_t size, MeshFormat fmt, Comp
                          mesh);
       std::vector<uint8_t> bytes;
       auto src = decompressing_source(memory_source(data, size), compression);
-      Status s = drain(src.get(), name, &bytes);
+      Status s = read_all(src.get(), name, &bytes);
       if (!s.ok()) return s;
       return read_gltf(bytes.data(), bytes.size(), fmt == MeshFormat::kGlb, name, "", mesh);
     }
@@ -367,7 +386,7 @@ Status read_mesh(const std::string& path, Mesh* mesh) {
     auto source = decompressing_source(std::move(raw), choice.compression);
     if (choice.format == MeshFormat::kGltf || choice.format == MeshFormat::kGlb) {
       std::vector<uint8_t> bytes;
-      Status s = drain(source.get(), path, &bytes);
+      Status s = read_all(source.get(), path, &bytes);
       if (!s.ok()) return s;
       const size_t slash = path.find_last_of('/');
       const std::string dir =

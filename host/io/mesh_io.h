@@ -68,6 +68,22 @@ Status io_error(const std::string& name, std::string_view what);
 Status truncated_error(const std::string& name, const BufferedReader& r,
                        std::string_view truncated);
 
+// A failed source's error naming the file: a failing read(2) is an I/O
+// error, a corrupt or truncated compressed stream a parse error.
+Status source_error(const std::string& name, const ByteSource& source);
+
+// What a read of `source` comes to once its reader returned `read`. Every
+// reader path ends here (read_mesh and read_mesh_from_memory through
+// read_source, the streams in host/stream at the end of their first pass
+// and on every error):
+//  - the reader succeeded: the source is drained (ByteSource::drain), so a
+//    compressed stream is verified to its end, and its failure is the error;
+//  - the reader failed: the source's own failure wins over the reader's
+//    message, since a corrupt stream is why the parser saw garbage or an
+//    early end. After a parse error the source is drained first, so that a
+//    corruption only a CRC reveals is still the one reported.
+Status finish_source(const std::string& name, ByteSource* source, Status read);
+
 // Checks what every reader promises: finite positions and attributes,
 // attribute arrays of one entry per vertex, indices in range; clamps colours
 // into [0, 1]. Messages name the vertex.
@@ -79,6 +95,10 @@ Status finish_mesh(const std::string& name, Mesh* mesh);
 class Welder {
  public:
   Welder(Mesh* mesh, size_t expected_triangles);
+  // Room for a soup of this many triangles in all (never shrinks): the
+  // sinks start from what the bytes vouch for and call this once a header's
+  // claim has become credible (claim_credible).
+  void reserve(size_t expected_triangles);
   // `corners` positions (3 floats each) -> their vertex indices.
   void add(const float* p, size_t corners, uint32_t* out);
 
@@ -88,8 +108,10 @@ class Welder {
     uint32_t x, y, z, id;
   };
   void grow();
+  void rehash(size_t cap);
   void insert_batch(const float* p, size_t n, uint32_t* out);
   Mesh* mesh_;
+  size_t mesh_offset_ = mesh_->vertex_count();  // vertices the mesh had before
   std::vector<Slot> slots_;
   size_t mask_ = 0;
   size_t count_ = 0;
@@ -107,9 +129,23 @@ void reserve_huge(std::vector<T>* v, size_t n) {
   advise_huge_pages(v->data(), v->capacity() * sizeof(T));
 }
 
+// Elements reserved up front for a count no size vouches for (a pipe, a
+// compressed stream): a modest start, grown geometrically as data arrives.
+inline constexpr size_t kBlindReserve = size_t(1) << 16;
+
 // How many elements it is safe to reserve for `count` claimed elements of
-// at least `min_bytes` each when `remaining` bytes can still come: the count
-// when it fits, otherwise a modest start that grows as data arrives.
+// at least `min_bytes` each when `remaining` bytes surely can still come
+// (BufferedReader::vouched_remaining): the count when it fits, otherwise
+// (and when `remaining` is kUnknownSize) at most kBlindReserve.
 size_t safe_reserve(uint64_t count, uint64_t min_bytes, uint64_t remaining);
+
+// Whether a header's claim of `count` elements has become credible once
+// `arrived` of them have: a sixteenth. Arrays that started at what the
+// bytes vouched for (safe_reserve) grow by doubling until then, and are
+// sized for the whole claim at that point: a file's tables never take more
+// than sixteen times what its data has justified, and a real file read
+// from a pipe or a compressed stream pays for one or two regrowths (for
+// 2M triangles, the claim is trusted after 125k).
+inline bool claim_credible(uint64_t arrived, uint64_t count) { return arrived >= count / 16; }
 
 }  // namespace qc::io

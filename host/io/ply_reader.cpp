@@ -379,7 +379,7 @@ struct VertexArrays {
   size_t cap = 0;
 
   void grow_to(size_t n) {
-    if (cap == 0 && n > 0) {
+    if (n > cap) {  // each growth asks for huge pages again (ensure doubles)
       reserve_huge(&mesh->positions, 3 * n);
       if (has_normals) reserve_huge(&mesh->normals, 3 * n);
       if (has_uvs) reserve_huge(&mesh->uvs, 2 * n);
@@ -391,9 +391,12 @@ struct VertexArrays {
     if (has_uvs) mesh->uvs.resize(2 * n);
     if (has_colors) mesh->colors.resize(4 * n, 1.0f);
   }
+  // Room for vertex i (< count): at least doubled, and never past the count.
   void ensure(size_t i, uint64_t count) {
     if (i < cap) return;
-    grow_to(size_t(std::min<uint64_t>(count, std::max<uint64_t>(2 * uint64_t(cap), 1024))));
+    uint64_t want = std::max<uint64_t>(std::max<uint64_t>(2 * uint64_t(cap), 1024), i + 1);
+    if (claim_credible(i + 1, count)) want = count;  // sized once for the rest
+    grow_to(size_t(std::min<uint64_t>(count, want)));
   }
   inline void store(size_t i, int target, float v) {
     switch (target) {
@@ -422,6 +425,16 @@ struct VertexArrays {
     }
   }
 };
+
+// Room in `out` for the faces [i, end) of a read that started at `first`,
+// reserved at once when the claim has become credible (3 indices a face;
+// polygons' fans grow past it by doubling). Before that, `out` grows by
+// doubling from what safe_reserve gave it.
+void reserve_faces(std::vector<uint32_t>* out, uint64_t first, uint64_t i, uint64_t end) {
+  if (!claim_credible(i - first, end - first)) return;
+  if (out->capacity() - out->size() >= 3 * (end - i)) return;
+  reserve_huge(out, out->size() + size_t(3 * (end - i)));
+}
 
 }  // namespace
 
@@ -457,7 +470,7 @@ Status PlyReader::read_vertices(const PlyElement& e, Mesh* mesh) {
   for (const PlyProperty& p : e.props)
     min_bytes += p.is_list ? type_size(p.count_type) : type_size(p.type);
   if (encoding_ == PlyEncoding::kAscii) min_bytes = 2 * e.props.size();
-  va.grow_to(safe_reserve(e.count, std::max<uint64_t>(min_bytes, 1), r_.max_remaining()));
+  va.grow_to(safe_reserve(e.count, std::max<uint64_t>(min_bytes, 1), r_.vouched_remaining()));
 
   Status s;
   if (encoding_ == PlyEncoding::kBinaryLittle)
@@ -620,7 +633,7 @@ Status PlyReader::read_faces(const PlyElement& e, uint64_t vertex_count, Mesh* m
   if (list_prop == SIZE_MAX) return skip_element(e);  // no faces
   const size_t min_bytes =
       encoding_ == PlyEncoding::kAscii ? 8 : 1 + 3 * type_size(e.props[list_prop].type);
-  reserve_huge(&mesh->indices, 3 * safe_reserve(e.count, min_bytes, r_.max_remaining()));
+  reserve_huge(&mesh->indices, 3 * safe_reserve(e.count, min_bytes, r_.vouched_remaining()));
 
   face_start_ = r_.offset();
   if (encoding_ == PlyEncoding::kBinaryLittle)
@@ -648,6 +661,7 @@ Status PlyReader::read_faces_ascii(const PlyElement& e, size_t list_prop, uint64
                                    uint64_t first_face, uint64_t end, std::vector<uint32_t>* out) {
   Status s;
   for (uint64_t i = first_face; i < end; ++i) {
+    reserve_faces(out, first_face, i, end);
     for (size_t k = 0; k < e.props.size(); ++k) {
       const PlyProperty& p = e.props[k];
       if (!p.is_list) {
@@ -705,6 +719,7 @@ Status PlyReader::read_faces_binary(const PlyElement& e, size_t list_prop, uint6
   const bool simple = e.props.size() == 1 && type_size(e.props[0].count_type) == 1 && is == 4;
   uint64_t i = first;
   while (i < end) {
+    reserve_faces(&out, first, i, end);
     if (simple) {
       if (r_.available() < 13) r_.fill(13);
       const uint8_t* p = r_.data();

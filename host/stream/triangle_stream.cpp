@@ -52,6 +52,12 @@ class PrefixSource final : public ByteSource {
     return got;
   }
   uint64_t max_remaining() const override { return kUnknownSize; }
+  bool drain() override {
+    pos_ = prefix_.size();
+    const bool ok = rest_->drain();
+    if (rest_->failed()) error_ = rest_->error();
+    return ok;
+  }
 
  private:
   std::vector<uint8_t> prefix_;
@@ -116,6 +122,11 @@ class CountingSource final : public ByteSource {
   }
   uint64_t max_remaining() const override { return inner_->max_remaining(); }
   uint64_t exact_size() const override { return inner_->exact_size(); }
+  bool drain() override {  // the trailers' bytes are not counted: progress only
+    const bool ok = inner_->drain();
+    if (inner_->failed()) error_ = inner_->error();
+    return ok;
+  }
   uint64_t count() const { return count_; }
 
  private:
@@ -251,9 +262,14 @@ class PlyStream final : public TriangleStream {
   Status next_chunk(size_t max_triangles, std::vector<uint32_t>* indices) override;
 
  private:
+  Status open_header_and_vertices();
   Status open_spliced();
   Status finish_first_pass();
   void update_position();
+  // The source the faces come from in this pass.
+  ByteSource* face_source() const {
+    return face_reader_ == reader_.get() ? in_.source.get() : spliced_source_.get();
+  }
 
   std::string path_, name_;
   io::Compression compression_;
@@ -269,6 +285,7 @@ class PlyStream final : public TriangleStream {
   uint64_t header_bytes_ = 0, face_start_ = 0;
   bool reread_ = false;  // plain binary file: passes re-read the face block
   bool first_pass_ = true;
+  bool first_pass_finished_ = false;
   uint32_t passes_ = 0;
   bool spooling_ = false;
   Spool spool_;
@@ -296,6 +313,16 @@ uint64_t fixed_record_bytes(const io::PlyElement& e) {  // 0: has lists
 }
 
 Status PlyStream::open() {
+  Status s = open_header_and_vertices();
+  // The source has the last word on a failure (a corrupt compressed stream
+  // is why the header or the vertices looked wrong); without faces the file
+  // is read whole here, and is verified to its end.
+  if (in_.source && (!s.ok() || face_index_ == SIZE_MAX))
+    return io::finish_source(name_, in_.source.get(), s);
+  return s;
+}
+
+Status PlyStream::open_header_and_vertices() {
   if (preopened_) {
     in_.source = std::move(preopened_);
   } else if (Status s = open_input(path_, name_, compression_, &in_); !s.ok()) {
@@ -461,11 +488,16 @@ void PlyStream::update_position() {
 }
 
 Status PlyStream::finish_first_pass() {
-  // The elements after the faces, checked as the in-core reader does.
-  const auto& elements = reader_->elements();
-  if (face_reader_ == reader_.get())
-    for (size_t i = face_index_ + 1; i < elements.size(); ++i)
-      if (Status s = reader_->skip_element(elements[i]); !s.ok()) return s;
+  first_pass_finished_ = true;
+  // The elements after the faces, checked as the in-core reader does, and
+  // the source read to its end (a compressed stream verified).
+  if (face_reader_ == reader_.get()) {
+    const auto& elements = reader_->elements();
+    Status s;
+    for (size_t i = face_index_ + 1; s.ok() && i < elements.size(); ++i)
+      s = reader_->skip_element(elements[i]);
+    if (s = io::finish_source(name_, in_.source.get(), s); !s.ok()) return s;
+  }
   triangle_count_ = position_.triangles;
   if (spooling_) return spool_.flush(name_);
   return Status::success();
@@ -480,6 +512,9 @@ Status PlyStream::next_chunk(size_t max_triangles, std::vector<uint32_t>* indice
     return Status::success();
   }
   if (face_index_ == SIZE_MAX || next_face_ >= face_count_) {
+    // An empty face element: the first pass ends without a face read.
+    if (face_index_ != SIZE_MAX && first_pass_ && !first_pass_finished_)
+      if (Status s = finish_first_pass(); !s.ok()) return s;
     update_position();
     return Status::success();
   }
@@ -487,7 +522,7 @@ Status PlyStream::next_chunk(size_t max_triangles, std::vector<uint32_t>* indice
   const uint64_t n =
       std::min<uint64_t>(std::max<size_t>(max_triangles, 1), face_count_ - next_face_);
   if (Status s = face_reader_->read_faces_range(fe, vertex_count_, next_face_, n, indices); !s.ok())
-    return s;
+    return io::finish_source(name_, face_source(), s);
   next_face_ += n;
   position_.triangles += indices->size() / 3;
   if (spooling_ && first_pass_)
@@ -518,7 +553,8 @@ class SpooledStream : public TriangleStream {
       return s;
     }
     if (Status s = spool_->create(name_); !s.ok()) return s;
-    if (Status s = parse(); !s.ok()) return s;
+    // Read to its end and verified; the source's failure wins (finish_source).
+    if (Status s = io::finish_source(name_, in_.source.get(), parse()); !s.ok()) return s;
     if (Status s = spool_->flush(name_); !s.ok()) return s;
     if (Status s = io::finish_mesh(name_, &staged_); !s.ok()) return s;
     ++input_reads_;
@@ -567,18 +603,24 @@ class StlStream final : public SpooledStream, private io::StlSink {
  private:
   Status parse() override { return io::parse_stl(in_.source.get(), name_, this); }
 
-  Status begin(bool binary, uint64_t triangles) override {
+  Status begin(bool binary, uint64_t triangles, size_t reserve) override {
     description_ = std::string(binary ? "binary" : "ascii") + " STL" +
                    (compression_ != io::Compression::kNone ? " (compressed)" : "") +
                    (path_ == "-" ? " from standard input" : "") +
                    ", welded as read (vertices in memory), indices spooled to a temporary file";
-    // A pipe's header count is not vouched for by a size: the table starts
-    // bounded and grows with the soup.
-    welder_.emplace(&staged_,
-                    binary ? std::min<size_t>(triangles, size_t(1) << 24) : size_t(1) << 16);
+    // Sized by what the parser vouches for (a pipe's or a compressed
+    // stream's header count is not: the table starts small and grows with
+    // the soup).
+    welder_.emplace(&staged_, reserve);
+    claimed_ = binary ? triangles : 0;
+    reserved_ = reserve;
     return Status::success();
   }
   Status soup(const float* positions, size_t corners) override {
+    if (claimed_ > reserved_ && io::claim_credible(triangles_ + corners / 3, claimed_)) {
+      welder_->reserve(size_t(claimed_));  // credible now: the rest is sized once
+      reserved_ = claimed_;
+    }
     idx_.resize(corners);
     welder_->add(positions, corners, idx_.data());
     if (Status s = emit(idx_.data(), idx_.size()); !s.ok()) return s;
@@ -590,6 +632,7 @@ class StlStream final : public SpooledStream, private io::StlSink {
   std::optional<io::Welder> welder_;
   std::vector<uint32_t> idx_;
   uint64_t triangles_ = 0;
+  uint64_t claimed_ = 0, reserved_ = 0;  // the binary header's count, the welder's room
 };
 
 // OBJ: the shared parser (host/io/obj_parser.h); faces are spooled as
@@ -664,6 +707,25 @@ class ObjStream final : public SpooledStream, private io::ObjSink {
   uint64_t triangles_ = 0;
 };
 
+// Whether text starts (after blank and '#' comment lines) with an OFF
+// keyword: [ST][C][N][4][n]OFF, whole or followed by a blank.
+bool looks_like_off(std::string_view text) {
+  size_t i = 0;
+  for (;;) {
+    while (i < text.size() && io::is_space(uint8_t(text[i]))) ++i;
+    if (i < text.size() && text[i] == '#') {
+      while (i < text.size() && text[i] != '\n') ++i;
+      continue;
+    }
+    break;
+  }
+  size_t j = i;
+  while (j < text.size() && !io::is_space(uint8_t(text[j])) && text[j] != '#') ++j;
+  const std::string_view kw = text.substr(i, j - i);
+  if (kw.size() < 3 || kw.substr(kw.size() - 3) != "OFF") return false;
+  return kw.substr(0, kw.size() - 3).find_first_not_of("STCN4n") == std::string_view::npos;
+}
+
 // Standard input: the first bytes decide the format (and the compression).
 Status sniff_stdin(std::unique_ptr<ByteSource>* source, io::MeshFormat* format,
                    io::Compression* compression) {
@@ -690,13 +752,17 @@ Status sniff_stdin(std::unique_ptr<ByteSource>* source, io::MeshFormat* format,
       if (r == 0) break;
       got += r;
     }
-    if (src->failed()) return io::parse_error("<stdin>", src->error());
+    if (src->failed()) return io::source_error("<stdin>", *src);
     head.resize(got);
     src = std::make_unique<PrefixSource>(head, std::move(src));
   }
   const std::string_view text(reinterpret_cast<const char*>(head.data()), head.size());
   if (text.size() >= 4 && text.substr(0, 3) == "ply" && io::is_space(uint8_t(text[3]))) {
     *format = io::MeshFormat::kPly;
+  } else if (looks_like_off(text)) {
+    *format = io::MeshFormat::kOff;  // refused by make_triangle_stream, by name
+  } else if (text.substr(0, 4) == "glTF") {
+    *format = io::MeshFormat::kGlb;
   } else if (io::stl_starts_with_solid(head.data(), head.size()) &&
              text.find("facet") != std::string_view::npos) {
     *format = io::MeshFormat::kStl;
@@ -747,6 +813,14 @@ std::unique_ptr<TriangleStream> make_triangle_stream(const std::string& path, St
       return std::make_unique<ObjStream>(path, c.compression, std::move(pre));
     default:
       break;
+  }
+  if (path == "-") {  // sniffed: name what was found, as the in-core reader cannot take a pipe
+    const char* what = c.format == io::MeshFormat::kOff ? "OFF" : "glTF";
+    *status = Status::error(StatusCode::kUnsupported,
+                            std::string("<stdin>: ") + what +
+                                " cannot be read from standard input (only PLY, OBJ and STL "
+                                "stream); pass the file's path instead");
+    return nullptr;
   }
   *status =
       Status::error(StatusCode::kUnsupported, path +

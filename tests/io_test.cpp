@@ -377,22 +377,6 @@ std::string bzip2_bytes(const std::string& data, int level = 9) {
   return out;
 }
 
-// gzip at a chosen level (0: stored blocks, whose size is the data's plus
-// a few bytes a block).
-std::string gzip_level(const std::string& data, int level) {
-  std::string out(compressBound(uLong(data.size())) + 1024, '\0');
-  z_stream zs{};
-  deflateInit2(&zs, level, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY);
-  zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(data.data()));
-  zs.avail_in = uInt(data.size());
-  zs.next_out = reinterpret_cast<Bytef*>(out.data());
-  zs.avail_out = uInt(out.size());
-  EXPECT_EQ(deflate(&zs, Z_FINISH), Z_STREAM_END);
-  out.resize(zs.total_out);
-  deflateEnd(&zs);
-  return out;
-}
-
 // What zlib and libbzip2 themselves make of the bytes: true with *out the
 // whole decompressed data when they accept them (every member, every
 // stream), false when they report an error or the data ends early.
@@ -573,7 +557,7 @@ TEST(ReadCompressed, SecondMemberStartingAtTheLastByteOfAReadIsRead) {
   std::string first;
   size_t pad = kChunk - 200;
   for (int tries = 0; tries < 64; ++tries) {
-    first = gzip_level("ply\ncomment " + std::string(pad, 'x') + "\n", 0);
+    first = gzip_bytes("ply\ncomment " + std::string(pad, 'x') + "\n", 0);
     if (first.size() == kChunk - 1) break;
     pad += kChunk - 1 - first.size();
   }
@@ -651,7 +635,7 @@ TEST(ReadCompressed, SmallVertexRecordsGrowPastAWindowAtOnce) {
   for (uint32_t v : {0u, 1u, nv - 1}) ply.append(reinterpret_cast<const char*>(&v), 4);
   Mesh m;
   const Status s =
-      read_memory(gzip_level(ply, 1), MeshFormat::kPly, io::Compression::kGzip, "p.ply.gz", &m);
+      read_memory(gzip_bytes(ply, 1), MeshFormat::kPly, io::Compression::kGzip, "p.ply.gz", &m);
   ASSERT_TRUE(s.ok()) << s.message;
   ASSERT_EQ(m.vertex_count(), nv);
   for (uint32_t i = 0; i < nv; ++i)

@@ -156,11 +156,10 @@ void spit(const std::string& path, const std::string& bytes) {
   f.write(bytes.data(), std::streamsize(bytes.size()));
 }
 
-std::string gzip_bytes(const std::string& data) {
-  uLongf n = compressBound(uLong(data.size())) + 64;
-  std::string out(n, '\0');
+std::string gzip_bytes(const std::string& data, int level) {
+  std::string out(compressBound(uLong(data.size())) + 1024, '\0');
   z_stream zs{};
-  deflateInit2(&zs, 6, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY);
+  deflateInit2(&zs, level, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY);
   zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(data.data()));
   zs.avail_in = uInt(data.size());
   zs.next_out = reinterpret_cast<Bytef*>(out.data());

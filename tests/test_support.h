@@ -52,8 +52,9 @@ Mesh load(const std::string& path);
 // A file's bytes ("" if it cannot be read), and bytes written to a file.
 std::string slurp(const std::string& path);
 void spit(const std::string& path, const std::string& bytes);
-// `data` as one gzip member (fails the test if zlib does).
-std::string gzip_bytes(const std::string& data);
+// `data` as one gzip member at `level` (0: stored blocks, whose size is the
+// data's plus a few bytes a block); fails the test if zlib does.
+std::string gzip_bytes(const std::string& data, int level = 6);
 
 // Sets an environment variable for one scope (a backend reads its limits
 // from the environment when it makes a buffer).

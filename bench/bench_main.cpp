@@ -19,6 +19,7 @@ int main(int argc, char** argv) {
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::AddCustomContext("quadcell_version", qc::version());
   benchmark::AddCustomContext("meshoptimizer_version", std::to_string(MESHOPTIMIZER_VERSION));
+  benchmark::AddCustomContext("peer", QC_PEER_MESHOPTIMIZER);
   benchmark::AddCustomContext("hardware_threads",
                               std::to_string(std::thread::hardware_concurrency()));
   benchmark::RunSpecifiedBenchmarks();

@@ -119,10 +119,12 @@ TEST(Quadric, FullRankSolveMatchesEigenLeastSquares) {
     auto q = quadric_of_planes(planes);
     Eigen::Matrix3d A;
     A << q.a00, q.a01, q.a02, q.a01, q.a11, q.a12, q.a02, q.a12, q.a22;
-    Eigen::JacobiSVD<Eigen::Matrix3d> svd(A, Eigen::ComputeFullU | Eigen::ComputeFullV);
-    if (svd.singularValues()[2] < 1e-2 * svd.singularValues()[0])
-      continue;  // well conditioned only
-    const Eigen::Vector3d expect = svd.solve(-Eigen::Vector3d(q.b0, q.b1, q.b2));
+    // A is symmetric positive semi-definite: its eigenvalues are its
+    // singular values (ascending here).
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eigen(A);
+    if (eigen.eigenvalues()[0] < 1e-2 * eigen.eigenvalues()[2]) continue;  // well conditioned only
+    const Eigen::Vector3d expect =
+        A.colPivHouseholderQr().solve(-Eigen::Vector3d(q.b0, q.b1, q.b2));
     const double big_lo[3] = {-100, -100, -100}, big_hi[3] = {100, 100, 100};
     const double mean[3] = {0.5, 0.5, 0.5};
     double x[3];

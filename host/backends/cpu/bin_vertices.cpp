@@ -86,9 +86,13 @@ void bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSp
   // Pass 1: provisional ids, per worker in first-seen order. Scan-ordered
   // meshes put consecutive vertices in the same cell, so the last key
   // short-cuts most probes.
+  // Sized for the cells there can be (no more than the grid has), so a
+  // coarse grid's table stays in cache; it grows if a guess is short.
+  const double grid_cells = double(g.dims[0]) * double(g.dims[1]) * double(g.dims[2]);
+  const size_t expected = size_t(std::min({double(nv), grid_cells, double(1 << 16)}));
   std::vector<KeySet> sets;
   sets.reserve(threads);
-  for (unsigned w = 0; w < threads; ++w) sets.emplace_back(std::min<size_t>(nv, 1 << 16) / threads);
+  for (unsigned w = 0; w < threads; ++w) sets.emplace_back(expected / threads);
   std::vector<uint32_t> block_worker(blocks);
   parallel_for(threads, blocks, [&](size_t b, unsigned w) {
     KeySet& set = sets[w];

@@ -92,6 +92,38 @@ TEST_F(ResourceLimits, OutOfMemoryIsOneLineAndLeavesNoOutput) {
   }
 }
 
+// The Embree commands under the same limits: a success, or one error line
+// and exit 1 (Embree's own out-of-memory report, or ours), never a signal.
+TEST_F(ResourceLimits, MeasureRenderAndCompareFailCleanlyWithoutMemory) {
+  const std::string out_dir = *dir_ + "/embree";
+  fs::create_directory(out_dir);
+  const std::string& in = *big_;
+  for (const std::string& args :
+       {"measure " + in + " " + in, "render " + in + " -o " + out_dir + "/r.png",
+        "compare " + in + " " + in + " -o " + out_dir + "/c.png"}) {
+    int failed = 0;
+    for (int mib : {90, 120, 200, 300}) {
+      const auto before = folder_snapshot(out_dir);
+      std::string log;
+      const int rc = test::run_sh(
+          "ulimit -v " + std::to_string(mib * 1024) + "; exec \"$0\" " + args + " >/dev/null",
+          &log);
+      SCOPED_TRACE(args + " under " + std::to_string(mib) + " MiB");
+      if (rc == 127 && log.find("error while loading shared libraries") != std::string::npos)
+        continue;
+      if (rc == 0) {
+        for (const auto& e : fs::directory_iterator(out_dir)) fs::remove(e.path());
+        continue;
+      }
+      ++failed;
+      expect_one_line_error(rc, log, "quadcell: error: ");
+      EXPECT_EQ(rc, 1);
+      EXPECT_EQ(folder_snapshot(out_dir), before);
+    }
+    EXPECT_GT(failed, 0) << args << ": no limit was low enough to fail";
+  }
+}
+
 TEST_F(ResourceLimits, AnOctreeCapacityPastTheMemoryIsRefusedBeforeTheWork) {
   for (const char* capacity : {"2147483648", "1073741824"}) {
     std::string log;

@@ -41,9 +41,13 @@ class EmbreeDevice {
     g_last_embree_error.clear();
     d->handle = rtcNewDevice("verbose=0");
     if (!d->handle) {
-      *error =
-          "cannot create an Embree device: " +
-          (g_last_embree_error.empty() ? std::string("rtcNewDevice failed") : g_last_embree_error);
+      // A failed rtcNewDevice leaves its error on the null device.
+      if (rtcGetDeviceError(nullptr) == RTC_ERROR_OUT_OF_MEMORY)
+        *error = "out of memory while starting Embree";
+      else
+        *error = "cannot create an Embree device: " + (g_last_embree_error.empty()
+                                                           ? std::string("rtcNewDevice failed")
+                                                           : g_last_embree_error);
       return nullptr;
     }
     rtcSetDeviceErrorFunction(d->handle, on_embree_error, nullptr);

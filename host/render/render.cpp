@@ -319,38 +319,45 @@ Camera frame_camera(const std::vector<MeshView>& meshes, View view, int width, i
   const V3 right = normalize(cross((-1.0) * back, upv)), up = cross(right, (-1.0) * back);
   cam.up[0] = upv.x, cam.up[1] = upv.y, cam.up[2] = upv.z;
 
-  // The referenced vertices, in the camera's axes about the box centre.
-  std::vector<V3> points;
-  for (const MeshView& m : meshes) {
-    std::vector<uint8_t> used(m.vertex_count, 0);
-    for (size_t i = 0; i < 3 * m.triangle_count; ++i)
-      if (m.indices[i] < m.vertex_count) used[m.indices[i]] = 1;
-    for (size_t v = 0; v < m.vertex_count; ++v) {
-      const V3 p = v3(m.positions + 3 * v);
-      if (used[v] && std::isfinite(p.x + p.y + p.z)) points.push_back(p);
+  // The referenced vertices, visited through the indices (a vertex as often
+  // as it is used: the extents below do not mind), so framing allocates
+  // nothing however large the mesh. No finite vertex: the unit cube.
+  auto corner = [](const MeshView& m, size_t i, V3* p) {
+    if (m.indices[i] >= m.vertex_count) return false;
+    *p = v3(m.positions + 3 * size_t(m.indices[i]));
+    return std::isfinite(p->x + p->y + p->z);
+  };
+  bool any = false;
+  V3 first;
+  for (const MeshView& m : meshes)
+    for (size_t i = 0; i < 3 * m.triangle_count && !any; ++i) any = corner(m, i, &first);
+  auto for_each_point = [&](auto&& visit) {
+    if (!any) {
+      for (int c = 0; c < 8; ++c)
+        visit(V3{c & 1 ? 1.0 : -1.0, c & 2 ? 1.0 : -1.0, c & 4 ? 1.0 : -1.0});
+      return;
     }
-  }
-  V3 lo{-1, -1, -1}, hi{1, 1, 1};
-  if (!points.empty()) {
-    lo = hi = points[0];
-    for (const V3& p : points) {
-      lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
-      hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
-    }
-  } else {
-    for (int c = 0; c < 8; ++c)
-      points.push_back({c & 1 ? 1.0 : -1.0, c & 2 ? 1.0 : -1.0, c & 4 ? 1.0 : -1.0});
-  }
+    V3 q;
+    for (const MeshView& m : meshes)
+      for (size_t i = 0; i < 3 * m.triangle_count; ++i)
+        if (corner(m, i, &q)) visit(q);
+  };
+  V3 lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
+  for_each_point([&](const V3& p) {
+    lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
+    hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
+  });
   const V3 centre = 0.5 * (lo + hi);
   const double diag = std::max(length(hi - lo), 1e-30);
   // Framing the vertices, not the box corners: a blob seen from the iso
-  // view would otherwise sit small in the middle of the frame.
-  std::vector<V3> local;
-  local.reserve(points.size());
-  for (const V3& p0 : points) {
-    const V3 p = p0 - centre;
-    local.push_back({dot(p, right), dot(p, up), dot(p, back)});
-  }
+  // view would otherwise sit small in the middle of the frame. Each point
+  // in the camera's axes about the box centre:
+  auto for_each_local = [&](auto&& visit) {
+    for_each_point([&](const V3& p) {
+      const V3 d = p - centre;
+      visit(V3{dot(d, right), dot(d, up), dot(d, back)});
+    });
+  };
   const double margin = 0.88;  // 6% of the frame free on each side
   const double tan_y = std::tan(fov_y_degrees * M_PI / 360.0) * margin;
   const double tan_x = tan_y * double(width) / double(height);
@@ -360,29 +367,30 @@ Camera frame_camera(const std::vector<MeshView>& meshes, View view, int width, i
   for (int iter = 0; iter < 3; ++iter) {
     double xlo = 1e300, xhi = -1e300, ylo = 1e300, yhi = -1e300;
     if (iter == 0) {
-      for (const V3& q : local)
+      for_each_local([&](const V3& q) {
         xlo = std::min(xlo, q.x), xhi = std::max(xhi, q.x), ylo = std::min(ylo, q.y),
         yhi = std::max(yhi, q.y);
+      });
       ox = 0.5 * (xlo + xhi), oy = 0.5 * (ylo + yhi);
     } else {
       // Screen extents (as tangents) at the current distance; re-aim by the
       // offset of their middle, scaled to the target's depth.
-      for (const V3& q : local) {
+      for_each_local([&](const V3& q) {
         const double z = dist - q.z;
         const double sx = (q.x - ox) / z, sy = (q.y - oy) / z;
         xlo = std::min(xlo, sx), xhi = std::max(xhi, sx), ylo = std::min(ylo, sy),
         yhi = std::max(yhi, sy);
-      }
+      });
       ox += 0.5 * (xlo + xhi) * dist;
       oy += 0.5 * (ylo + yhi) * dist;
     }
     double zmax = -1e300;
     dist = 0;
-    for (const V3& q : local) {
+    for_each_local([&](const V3& q) {
       zmax = std::max(zmax, q.z);
       dist = std::max(dist, q.z + std::abs(q.x - ox) / tan_x);
       dist = std::max(dist, q.z + std::abs(q.y - oy) / tan_y);
-    }
+    });
     dist = std::max(dist, zmax + 1e-3 * diag);
   }
   const V3 target = centre + ox * right + oy * up;

@@ -84,7 +84,10 @@ size_t Octree::memory_bytes() const {
   return b;
 }
 
-Status check_octree_capacity(uint64_t capacity) {
+Status check_probabilistic_options(uint32_t writes, uint32_t depth, uint64_t capacity) {
+  if (writes < 1 || writes > depth)
+    return Status::error(StatusCode::kInvalidArgument, "octree writes per vertex must be in 1.." +
+                                                           std::to_string(depth) + " (the depth)");
   if (capacity == 0) return Status::success();
   if ((capacity & (capacity - 1)) != 0 || capacity > (uint64_t(1) << 31))
     return Status::error(
@@ -206,11 +209,8 @@ Status build_octree_probabilistic(Clusterer& clusterer, ComputeBackend& backend,
                                   const SimplifyOptions& options, uint32_t depth, Octree* tree,
                                   StageTimes* times, float base) {
   const uint32_t writes = options.octree_writes;
-  if (writes < 1 || writes > depth)
-    return Status::error(StatusCode::kInvalidArgument, "octree writes per vertex must be in 1.." +
-                                                           std::to_string(depth) + " (the depth)");
   const uint64_t capacity = options.octree_capacity;
-  if (Status s = check_octree_capacity(capacity); !s.ok()) return s;
+  if (Status s = check_probabilistic_options(writes, depth, capacity); !s.ok()) return s;
   const auto t_start = std::chrono::steady_clock::now();
   ClusterRun leaf;
   if (Status s = clusterer.run(std::ldexp(base, int(depth)), Need::kCells, &leaf); !s.ok())

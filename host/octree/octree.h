@@ -53,10 +53,11 @@ struct Octree {
   size_t memory_bytes() const;
 };
 
-// The probabilistic build's hash capacity (0: chosen from the mesh): a
-// power of two, below 2^32 (a slot index is a cell index, and QC_NO_CELL is
-// taken), and a table that fits this machine's memory.
-Status check_octree_capacity(uint64_t capacity);
+// The probabilistic build's options at a build depth: levels written per
+// vertex in 1..depth, and the hash capacity (0: chosen from the mesh) a
+// power of two below 2^32 (a slot index is a cell index, and QC_NO_CELL is
+// taken) whose table fits this machine's memory.
+Status check_probabilistic_options(uint32_t writes, uint32_t depth, uint64_t capacity);
 
 // Builds every level with `backend` from one accumulation over the triangles
 // (options.octree_build picks exact or probabilistic). Level L is the grid

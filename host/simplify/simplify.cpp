@@ -32,11 +32,7 @@ Status check_octree_options(const SimplifyOptions& o) {
   if (o.max_depth < 1 || o.max_depth > QC_MORTON_BITS)
     return Status::error(StatusCode::kInvalidArgument, "octree depth must be in 1..21");
   if (o.octree_build != OctreeBuild::kProbabilistic) return Status::success();
-  if (o.octree_writes < 1 || o.octree_writes > o.max_depth)
-    return Status::error(
-        StatusCode::kInvalidArgument,
-        "octree writes per vertex must be in 1.." + std::to_string(o.max_depth) + " (the depth)");
-  return check_octree_capacity(o.octree_capacity);
+  return check_probabilistic_options(o.octree_writes, o.max_depth, o.octree_capacity);
 }
 
 }  // namespace

@@ -33,15 +33,37 @@ if(QUADCELL_SANITIZE)
 endif()
 add_dependencies(qc_test_support quadcell)
 
-# qc_add_test(name LABELS l1 [l2...] SOURCES a.cpp [b.cpp...])
-# Each test file is its own executable so a label runs only what it names.
-# In the sanitizer build every test carries the label `asan`.
-function(qc_add_test name)
-  cmake_parse_arguments(T "" "" "LABELS;SOURCES" ${ARGN})
-  add_executable(${name} ${T_SOURCES} test_env.cpp)
+# qc_test_executable(name [VULKAN_VALIDATION] SOURCES a.cpp [b.cpp...])
+# A test binary: the support library, the data paths and the caches' place
+# (QC_TEST_ENV). VULKAN_VALIDATION: the validation layer on, and any message
+# it gives fails the test that caused it (vulkan_guard.cpp).
+function(qc_test_executable name)
+  cmake_parse_arguments(T "VULKAN_VALIDATION" "" "SOURCES" ${ARGN})
+  set(sources ${T_SOURCES} test_env.cpp)
+  set(env "${QC_TEST_CACHES}")
+  if(T_VULKAN_VALIDATION)
+    list(APPEND sources vulkan_guard.cpp)
+    set(env "QUADCELL_VK_VALIDATION=1|${QC_TEST_CACHES}")
+  endif()
+  add_executable(${name} ${sources})
   target_link_libraries(${name} PRIVATE qc_test_support GTest::gtest_main Eigen3::Eigen nlohmann_json::nlohmann_json)
-  target_compile_definitions(${name} PRIVATE ${QC_TEST_DEFS} QC_TEST_ENV="${QC_TEST_CACHES}")
+  target_compile_definitions(${name} PRIVATE ${QC_TEST_DEFS} QC_TEST_ENV="${env}")
   add_dependencies(${name} quadcell)
+endfunction()
+
+# qc_add_test(name LABELS l1 [l2...] [ONE_PROCESS] [VULKAN_VALIDATION] SOURCES a.cpp [b.cpp...])
+# Each test file is its own executable so a label runs only what it names.
+# In the sanitizer build every test carries the label `asan`. ONE_PROCESS:
+# also <name>.one_process, every case in one process (ctest gives each case
+# a process of its own, so state a backend keeps between calls would
+# otherwise never meet the next case's input).
+function(qc_add_test name)
+  cmake_parse_arguments(T "ONE_PROCESS;VULKAN_VALIDATION" "" "LABELS;SOURCES" ${ARGN})
+  if(T_VULKAN_VALIDATION)
+    qc_test_executable(${name} VULKAN_VALIDATION SOURCES ${T_SOURCES})
+  else()
+    qc_test_executable(${name} SOURCES ${T_SOURCES})
+  endif()
   # One label per test: gtest_discover_tests drops the rest of a list
   # (its PROPERTIES are not list-safe). The sanitizer build labels all its
   # tests `asan` instead of their area.
@@ -51,6 +73,10 @@ function(qc_add_test name)
     set(labels asan)
   endif()
   gtest_discover_tests(${name} PROPERTIES LABELS "${labels}" DISCOVERY_TIMEOUT 60)
+  if(T_ONE_PROCESS)
+    add_test(NAME ${name}.one_process COMMAND ${name})
+    set_tests_properties(${name}.one_process PROPERTIES LABELS "${labels}")
+  endif()
 endfunction()
 
 # qc_add_backend_test(name BACKENDS b1 [b2...] SOURCES a.cpp [b.cpp...])
@@ -83,16 +109,11 @@ function(qc_add_backend_test name)
   if(NOT run)
     return()
   endif()
-  set(sources ${T_SOURCES} test_env.cpp)
-  set(env "${QC_TEST_CACHES}")
   if("vulkan" IN_LIST run)
-    list(APPEND sources vulkan_guard.cpp)
-    set(env "QUADCELL_VK_VALIDATION=1|${QC_TEST_CACHES}")
+    qc_test_executable(${name} VULKAN_VALIDATION SOURCES ${T_SOURCES})
+  else()
+    qc_test_executable(${name} SOURCES ${T_SOURCES})
   endif()
-  add_executable(${name} ${sources})
-  target_link_libraries(${name} PRIVATE qc_test_support GTest::gtest_main Eigen3::Eigen nlohmann_json::nlohmann_json)
-  target_compile_definitions(${name} PRIVATE ${QC_TEST_DEFS} QC_TEST_ENV="${env}")
-  add_dependencies(${name} quadcell)
   list(GET T_BACKENDS 0 first)
   foreach(b ${run})
     if(b STREQUAL first)

@@ -10,7 +10,6 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <map>
 
 #include "test_support.h"
 
@@ -22,10 +21,8 @@ namespace {
 using test::expect_one_line_error;
 using test::run_sh;
 
-std::map<std::string, std::string> snapshot(const std::string& dir) {
-  return test::folder_snapshot(dir);
-}
-std::string q(const std::string& s) { return test::quoted_arg(s); }
+using test::folder_snapshot;
+using test::quoted_arg;
 
 class OutputFiles : public ::testing::Test {
  protected:
@@ -33,9 +30,9 @@ class OutputFiles : public ::testing::Test {
     dir_ = test::temp_dir();
     in_ = dir_ + "/in.ply";
     std::string log;
-    ASSERT_EQ(test::run_tool(
-                  "simplify " + q(test::repo_data("cgal_cow.off")) + " " + q(in_) + " -q --grid 24",
-                  &log),
+    ASSERT_EQ(test::run_tool("simplify " + quoted_arg(test::repo_data("cgal_cow.off")) + " " +
+                                 quoted_arg(in_) + " -q --grid 24",
+                             &log),
               0)
         << log;
   }
@@ -43,22 +40,26 @@ class OutputFiles : public ::testing::Test {
 };
 
 TEST_F(OutputFiles, TheInputIsNeverReplacedUnlessAsked) {
-  const auto before = snapshot(dir_);
+  const auto before = folder_snapshot(dir_);
   for (const std::string& out :
        {in_, dir_ + "/./in.ply", dir_ + "/../" + fs::path(dir_).filename().string() + "/in.ply"}) {
     std::string log;
-    const int rc = test::run_tool("simplify -q --grid 8 " + q(in_) + " " + q(out), &log);
+    const int rc =
+        test::run_tool("simplify -q --grid 8 " + quoted_arg(in_) + " " + quoted_arg(out), &log);
     expect_one_line_error(rc, log, "is the input file");
-    EXPECT_EQ(snapshot(dir_), before);
+    EXPECT_EQ(folder_snapshot(dir_), before);
   }
   // A hard link is the same file, however spelled.
   ASSERT_EQ(::link(in_.c_str(), (dir_ + "/link.ply").c_str()), 0);
   std::string log;
   expect_one_line_error(
-      test::run_tool("simplify -q --grid 8 " + q(in_) + " " + q(dir_ + "/link.ply"), &log), log,
-      "is the input file");
+      test::run_tool(
+          "simplify -q --grid 8 " + quoted_arg(in_) + " " + quoted_arg(dir_ + "/link.ply"), &log),
+      log, "is the input file");
   // --overwrite-input replaces it.
-  ASSERT_EQ(test::run_tool("simplify -q --grid 8 --overwrite-input " + q(in_) + " " + q(in_), &log),
+  ASSERT_EQ(test::run_tool(
+                "simplify -q --grid 8 --overwrite-input " + quoted_arg(in_) + " " + quoted_arg(in_),
+                &log),
             0)
       << log;
   EXPECT_LT(test::load(in_).triangle_count(), test::load(dir_ + "/link.ply").triangle_count());
@@ -67,37 +68,47 @@ TEST_F(OutputFiles, TheInputIsNeverReplacedUnlessAsked) {
 TEST_F(OutputFiles, AFailedStatsWriteLeavesAnEarlierOutputAsItWas) {
   const std::string out = dir_ + "/out.ply";
   std::string log;
-  ASSERT_EQ(test::run_tool("simplify -q --grid 16 " + q(in_) + " " + q(out), &log), 0) << log;
-  const auto before = snapshot(dir_);
-  const int rc = test::run_tool(
-      "simplify -q --grid 8 --stats " + q(dir_ + "/no/such/s.json") + " " + q(in_) + " " + q(out),
-      &log);
+  ASSERT_EQ(
+      test::run_tool("simplify -q --grid 16 " + quoted_arg(in_) + " " + quoted_arg(out), &log), 0)
+      << log;
+  const auto before = folder_snapshot(dir_);
+  const int rc =
+      test::run_tool("simplify -q --grid 8 --stats " + quoted_arg(dir_ + "/no/such/s.json") + " " +
+                         quoted_arg(in_) + " " + quoted_arg(out),
+                     &log);
   expect_one_line_error(rc, log, "s.json");
-  EXPECT_EQ(snapshot(dir_), before);
+  EXPECT_EQ(folder_snapshot(dir_), before);
 }
 
 TEST_F(OutputFiles, UnwritableOutputsAreFoundBeforeTheWork) {
   fs::create_directory(dir_ + "/sub");
-  const auto before = snapshot(dir_);
+  const auto before = folder_snapshot(dir_);
   struct Case {
     std::string args, expect;
   } cases[] = {
-      {"simplify -q --grid 8 " + q(in_) + " " + q(dir_ + "/sub"), "is a directory"},
-      {"simplify -q --grid 8 " + q(in_) + " " + q(dir_ + "/x.unknown"),
+      {"simplify -q --grid 8 " + quoted_arg(in_) + " " + quoted_arg(dir_ + "/sub"),
+       "is a directory"},
+      {"simplify -q --grid 8 " + quoted_arg(in_) + " " + quoted_arg(dir_ + "/x.unknown"),
        "cannot write this extension"},
-      {"simplify -q --grid 8 " + q(in_) + " " + q(dir_ + "/none/x.ply"), "does not exist"},
-      {"simplify -q --lods 2 " + q(in_) + " " + q(dir_ + "/none/x.ply"), "does not exist"},
-      {"simplify -q --lods 2 " + q(in_) + " " + q(dir_ + "/x.unknown"),
-       "cannot write this extension"},
-      {"compare " + q(in_) + " " + q(in_) + " -o " + q(dir_ + "/none/c.png"), "does not exist"},
-      {"measure " + q(in_) + " " + q(in_) + " --json " + q(dir_ + "/none/m.json"),
+      {"simplify -q --grid 8 " + quoted_arg(in_) + " " + quoted_arg(dir_ + "/none/x.ply"),
        "does not exist"},
-      {"measure " + q(in_) + " " + q(in_) + " --error-colors " + q(in_), "is an input file"},
+      {"simplify -q --lods 2 " + quoted_arg(in_) + " " + quoted_arg(dir_ + "/none/x.ply"),
+       "does not exist"},
+      {"simplify -q --lods 2 " + quoted_arg(in_) + " " + quoted_arg(dir_ + "/x.unknown"),
+       "cannot write this extension"},
+      {"compare " + quoted_arg(in_) + " " + quoted_arg(in_) + " -o " +
+           quoted_arg(dir_ + "/none/c.png"),
+       "does not exist"},
+      {"measure " + quoted_arg(in_) + " " + quoted_arg(in_) + " --json " +
+           quoted_arg(dir_ + "/none/m.json"),
+       "does not exist"},
+      {"measure " + quoted_arg(in_) + " " + quoted_arg(in_) + " --error-colors " + quoted_arg(in_),
+       "is an input file"},
   };
   for (const auto& c : cases) {
     std::string log;
     expect_one_line_error(test::run_tool(c.args, &log), log, c.expect);
-    EXPECT_EQ(snapshot(dir_), before) << c.args;
+    EXPECT_EQ(folder_snapshot(dir_), before) << c.args;
   }
 }
 
@@ -105,9 +116,10 @@ TEST_F(OutputFiles, ADeviceOrFifoIsWrittenIntoNotReplaced) {
   std::string log;
   // /dev/null stays the character device it is (as root, a rename would
   // have replaced it with a regular file).
-  ASSERT_EQ(test::run_tool(
-                "simplify -q --grid 8 --ascii " + q(in_) + " /dev/null --stats /dev/null", &log),
-            0)
+  ASSERT_EQ(
+      test::run_tool(
+          "simplify -q --grid 8 --ascii " + quoted_arg(in_) + " /dev/null --stats /dev/null", &log),
+      0)
       << log;
   struct stat st;
   ASSERT_EQ(::stat("/dev/null", &st), 0);
@@ -116,9 +128,11 @@ TEST_F(OutputFiles, ADeviceOrFifoIsWrittenIntoNotReplaced) {
   const std::string fifo = dir_ + "/pipe.ply";
   ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
   const std::string copy = dir_ + "/from_pipe.ply";
-  FILE* reader = ::popen(("cat " + q(fifo) + " > " + q(copy)).c_str(), "r");
+  FILE* reader = ::popen(("cat " + quoted_arg(fifo) + " > " + quoted_arg(copy)).c_str(), "r");
   ASSERT_NE(reader, nullptr);
-  ASSERT_EQ(test::run_tool("simplify -q --grid 8 " + q(in_) + " " + q(fifo), &log), 0) << log;
+  ASSERT_EQ(
+      test::run_tool("simplify -q --grid 8 " + quoted_arg(in_) + " " + quoted_arg(fifo), &log), 0)
+      << log;
   ::pclose(reader);
   ASSERT_EQ(::stat(fifo.c_str(), &st), 0);
   EXPECT_TRUE(S_ISFIFO(st.st_mode));
@@ -134,9 +148,9 @@ TEST_F(OutputFiles, APlantedSymlinkAtTheOldTemporaryNameIsNotFollowed) {
   for (int pid = 1; pid < 64; ++pid)
     fs::create_symlink(victim, out + ".tmp-" + std::to_string(pid));
   std::string log;
-  ASSERT_EQ(test::run_tool(
-                "simplify -q --grid 8 " + q(in_) + " " + q(out) + " --stats " + q(dir_ + "/s.json"),
-                &log),
+  ASSERT_EQ(test::run_tool("simplify -q --grid 8 " + quoted_arg(in_) + " " + quoted_arg(out) +
+                               " --stats " + quoted_arg(dir_ + "/s.json"),
+                           &log),
             0)
       << log;
   EXPECT_EQ(test::slurp(victim), "keep me\n");
@@ -152,7 +166,9 @@ TEST_F(OutputFiles, ModeFollowsTheUmaskOrTheReplacedFile) {
   ASSERT_EQ(::stat(out.c_str(), &st), 0);
   EXPECT_EQ(st.st_mode & 0777, 0640u);
   ASSERT_EQ(::chmod(out.c_str(), 0604), 0);
-  ASSERT_EQ(test::run_tool("simplify -q --grid 12 " + q(in_) + " " + q(out), &log), 0) << log;
+  ASSERT_EQ(
+      test::run_tool("simplify -q --grid 12 " + quoted_arg(in_) + " " + quoted_arg(out), &log), 0)
+      << log;
   ASSERT_EQ(::stat(out.c_str(), &st), 0);
   EXPECT_EQ(st.st_mode & 0777, 0604u);
 }
@@ -162,8 +178,8 @@ TEST_F(OutputFiles, ASignalDuringTheWriteLeavesNoTemporary) {
   // begun): afterwards the folder holds what it held before, and nothing else.
   const std::string big = dir_ + "/big.ply";
   std::string log;
-  ASSERT_EQ(test::run_tool("generate " + q(big) + " -n 2000000", &log), 0) << log;
-  const auto before = snapshot(dir_);
+  ASSERT_EQ(test::run_tool("generate " + quoted_arg(big) + " -n 2000000", &log), 0) << log;
+  const auto before = folder_snapshot(dir_);
   const std::string tmp_glob = dir_ + "/out.ply.tmp-*";
   for (const char* sig : {"INT", "TERM"}) {
     run_sh("\"$0\" simplify -q --grid 2000 --ascii " + big + " " + dir_ + "/out.ply & p=$!; " +
@@ -176,7 +192,7 @@ TEST_F(OutputFiles, ASignalDuringTheWriteLeavesNoTemporary) {
         << log;
     EXPECT_NE(log.find(std::string("status=") + (sig[0] == 'I' ? "130" : "143")), std::string::npos)
         << log;
-    EXPECT_EQ(snapshot(dir_), before) << sig;
+    EXPECT_EQ(folder_snapshot(dir_), before) << sig;
   }
 }
 

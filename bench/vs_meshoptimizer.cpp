@@ -4,7 +4,7 @@
 //
 //   build/bench/quadcell_vs_meshopt [--quick] [--warm N] [--cold N] [--mesh NAME]...
 //
-// warm: the median of N calls in this process (after one untimed call);
+// warm: the median of N calls in this process (after 30 ms of untimed ones);
 // cold: the first call in a fresh process (this binary run again with
 // --first-call), the median of N processes. Loading or generating the mesh
 // is outside every timing. quadcell runs its default path (every core) and
@@ -158,8 +158,10 @@ int main(int argc, char** argv) {
 
   const std::string self = std::filesystem::read_symlink("/proc/self/exe").string();
   std::printf("peer: %s\n", QC_PEER_MESHOPTIMIZER);
-  std::printf("warm: median of %d calls in one process; cold: first call, median of %d processes\n",
-              warm_runs, cold_runs);
+  std::printf(
+      "warm: median of %d calls in one process, after 30 ms of untimed calls; cold: first call, "
+      "median of %d processes\n",
+      warm_runs, cold_runs);
   std::printf("ratio: quadcell time / sloppy time (below 1: quadcell faster)\n\n");
   std::printf(
       "| mesh | triangles | target | sloppy warm / cold ms | quadcell warm / cold ms | ratio warm "
@@ -183,7 +185,14 @@ int main(int argc, char** argv) {
       double warm[3], cold[3];
       uint64_t out[3] = {0, 0, 0};
       for (int w = 0; w < 3; ++w) {
-        (void)time_call(Who(w), mesh, target, &out[w]);  // untimed: caches, threads, pages
+        // Untimed calls first, for 30 ms at least: caches, pages, and the
+        // pool's second thread, whose core may have idled through sloppy's
+        // runs and the cold processes (a VM's idle vCPU runs slowly for
+        // tens of milliseconds after it wakes).
+        const auto warm_up = std::chrono::steady_clock::now();
+        do {
+          (void)time_call(Who(w), mesh, target, &out[w]);
+        } while (std::chrono::steady_clock::now() - warm_up < std::chrono::milliseconds(30));
         std::vector<double> t;
         for (int r = 0; r < warm_runs; ++r) t.push_back(time_call(Who(w), mesh, target, &out[w]));
         warm[w] = median(t);

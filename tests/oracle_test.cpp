@@ -1082,6 +1082,40 @@ TEST(OracleSurvival, RemapFilterOnRealMeshes) {
   }
 }
 
+// The grid search's count (cpu::count_output_triangles) is what the
+// oracle's survival then dedupe leave, on every key width (grids of more
+// than 2^32 cells take 64-bit indices), both dedupe rules, fractional
+// resolutions and several thread counts; and what the stages leave too.
+TEST(OracleSurvival, CountOutputTrianglesIsTheOraclesCount) {
+  cpu::CountScratch scratch;
+  for (const RealMesh& rm : real_meshes()) {
+    const Mesh& m = cached_mesh(rm.file);
+    std::vector<float> grids = rm.grids;
+    grids.insert(grids.end(), {1.0f, 2.5f, 7.3f, 41.7f, 5000.0f, float(QC_MAX_GRID)});
+    const MeshBounds bounds = compute_bounds(m, Weight::kArea);
+    for (float res : grids) {
+      const GridSpec grid = make_grid(bounds, res, m.vertex_count(), Weight::kArea);
+      const Binning bin = oracle_bin(m, grid.params);
+      uint64_t degenerate = 0;
+      const std::vector<uint32_t> survivors = oracle_survivors(m, bin, &degenerate);
+      const Reference r = run_reference(m, res, Weight::kArea, Representative::kMean);
+      TriangleCells cells;
+      cpu::remap_filter_triangles(m, 0, m.triangle_count(), r.cells, &cells);
+      for (bool opp : {false, true}) {
+        const uint64_t want = oracle_dedupe(survivors, bin.keys.size(), opp).indices.size() / 3;
+        CompactMesh staged;
+        cpu::dedupe_compact(cells, r.cells.cell_count(), opp, &staged);
+        const std::string what =
+            std::string(rm.file) + " grid " + std::to_string(res) + (opp ? " drop_opposite" : "");
+        EXPECT_EQ(staged.indices.size() / 3, want) << what;
+        for (unsigned threads : {1u, 2u, 3u})
+          EXPECT_EQ(cpu::count_output_triangles(m, grid, opp, &scratch, threads), want)
+              << what << ", " << threads << " threads";
+      }
+    }
+  }
+}
+
 TEST(OracleSurvival, SimplifyEndToEnd) {
   for (const RealMesh& rm : real_meshes()) {
     const Mesh& m = cached_mesh(rm.file);

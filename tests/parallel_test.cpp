@@ -46,6 +46,34 @@ TEST(ParallelFor, EveryTaskOnceWithWorkersInRange) {
   }
 }
 
+// Loops of a few tasks back to back, as a simplification runs them, with
+// pauses past the workers' spin so some loops find them asleep (a loop
+// must neither wait for a sleeping worker nor lose a task to one that
+// wakes late), while a second thread runs loops of its own (inline, the
+// pool being busy). Each loop's tasks must each run once, on workers in
+// range.
+TEST(ParallelFor, ShortLoopsWithPausesRunEveryTaskOnce) {
+  std::atomic<bool> failed{false};
+  auto loops = [&failed](int seed) {
+    for (int i = 0; i < 3000 && !failed; ++i) {
+      const unsigned threads = 1 + unsigned(i + seed) % 4;
+      const size_t tasks = 1 + size_t(i * 7 + seed) % 37;
+      std::vector<std::atomic<int>> runs(tasks);
+      parallel_for(threads, tasks, [&](size_t task, unsigned worker) {
+        runs[task].fetch_add(1);
+        if (worker >= threads) failed = true;
+      });
+      for (const auto& r : runs)
+        if (r.load() != 1) failed = true;
+      if (i % 300 == 0) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+  };
+  std::thread other(loops, 1);
+  loops(0);
+  other.join();
+  EXPECT_FALSE(failed);
+}
+
 // A task that throws (an allocation failing in a worker) ends the loop in
 // the caller, not the process: the exception arrives in the caller, tasks
 // not yet begun are skipped, and the pool works for the next loop.

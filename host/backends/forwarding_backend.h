@@ -40,6 +40,11 @@ class ForwardingBackend : public Base {
                         CompactMesh* out) override {
     return b_->dedupe_compact(triangles, cell_count, drop_opposite, out);
   }
+  bool counts_output_triangles() const override { return b_->counts_output_triangles(); }
+  Status count_output_triangles(const MeshView& mesh, const GridSpec& grid, bool drop_opposite,
+                                uint64_t* count) override {
+    return b_->count_output_triangles(mesh, grid, drop_opposite, count);
+  }
   void cells_changed(const CellTable& cells) override { b_->cells_changed(cells); }
   uint64_t max_triangles_per_call() const override { return b_->max_triangles_per_call(); }
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <exception>
 #include <mutex>
@@ -14,17 +15,31 @@ namespace {
 
 // Workers sleep on a condition variable between loops; a loop hands them
 // one job (the function, the task count, how many may join) and the caller
-// works on it too. Tasks are claimed from an atomic counter. A task that
-// throws (an allocation that fails) ends the loop: the first exception is
-// kept, the tasks not yet claimed are skipped, and the caller rethrows it
-// once every worker is out, so no worker thread ever terminates the process.
+// works on it too. Tasks are claimed from an atomic counter.
+//
+// A simplification runs a dozen loops back to back, some of a few tens of
+// microseconds, and waking a sleeping thread costs that much or more (on
+// a VM whose idle vCPU has halted, sometimes milliseconds). So a worker
+// that finishes a loop spins a while (kSpin) before it sleeps, and a loop
+// never waits for a worker to wake: a worker joins a loop only while it is
+// open, the caller closes it once it has run out of tasks itself, and then
+// waits only for the workers that joined. One word holds the loop's
+// generation, whether it is closed, and how many workers are in it, so
+// joining and closing cannot cross.
+//
+// A task that throws (an allocation that fails) ends the loop: the first
+// exception is kept, the tasks not yet claimed are skipped, and the caller
+// rethrows it once every worker is out, so no worker thread ever terminates
+// the process.
 class Pool {
  public:
+  static constexpr std::chrono::microseconds kSpin{300};
+
   ~Pool() {
     {
       std::lock_guard<std::mutex> lock(mutex_);
-      quit_ = true;
-      ++generation_;
+      quit_.store(true, std::memory_order_relaxed);
+      state_.store(next_generation() | kClosed, std::memory_order_release);
     }
     wake_.notify_all();
     for (std::thread& t : workers_) t.join();
@@ -56,8 +71,7 @@ class Pool {
         tasks_ = tasks;
         next_.store(0, std::memory_order_relaxed);
         helpers_ = helpers;
-        pending_ = helpers;
-        ++generation_;
+        state_.store(next_generation(), std::memory_order_release);  // open, nobody in
       }
     }
     if (helpers == 0) {
@@ -66,13 +80,25 @@ class Pool {
     }
     wake_.notify_all();
     drain(0);
-    std::unique_lock<std::mutex> lock(mutex_);
-    done_.wait(lock, [&] { return pending_ == 0; });
-    fn_ = nullptr;
+    // Closed: no worker joins from here, so only those already in count.
+    if (state_.fetch_or(kClosed, std::memory_order_acq_rel) & kInside) {
+      if (!spin_until([&] { return (state_.load(std::memory_order_acquire) & kInside) == 0; })) {
+        std::unique_lock<std::mutex> lock(mutex_);
+        done_.wait(lock, [&] { return (state_.load(std::memory_order_acquire) & kInside) == 0; });
+      }
+    }
     if (failure_) std::rethrow_exception(std::exchange(failure_, nullptr));
   }
 
  private:
+  static constexpr uint64_t kClosed = uint64_t(1) << 31;
+  static constexpr uint64_t kInside = kClosed - 1;  // the workers in the loop
+  static constexpr int kGenerationShift = 32;
+
+  uint64_t next_generation() const {
+    return ((state_.load(std::memory_order_relaxed) >> kGenerationShift) + 1) << kGenerationShift;
+  }
+
   void drain(unsigned worker) {
     try {
       for (size_t t; (t = next_.fetch_add(1, std::memory_order_relaxed)) < tasks_;)
@@ -83,23 +109,59 @@ class Pool {
       if (!failure_) failure_ = std::current_exception();
     }
   }
-  void work(unsigned id) {
-    uint64_t seen = 0;
-    std::unique_lock<std::mutex> lock(mutex_);
+  // Spins until done() or kSpin has passed; whether done() came true.
+  template <class Done>
+  static bool spin_until(Done&& done) {
+    const auto until = std::chrono::steady_clock::now() + kSpin;
     while (true) {
-      wake_.wait(lock, [&] { return generation_ != seen; });
-      seen = generation_;
-      if (quit_) return;
-      if (id > helpers_) continue;  // this loop asked for fewer threads
-      lock.unlock();
-      drain(id);
-      lock.lock();
-      if (--pending_ == 0) done_.notify_one();
+      for (int i = 0; i < 64; ++i) {
+        if (done()) return true;
+        spin_pause();
+      }
+      if (std::chrono::steady_clock::now() >= until) return false;
+    }
+  }
+  static void spin_pause() {
+#if defined(__x86_64__) || defined(__i386__)
+    __builtin_ia32_pause();
+#endif
+  }
+
+  void work(unsigned id) {
+    uint64_t seen = 0;  // the generation last seen
+    auto changed = [&] {
+      return (state_.load(std::memory_order_acquire) >> kGenerationShift) != seen;
+    };
+    while (true) {
+      if (!spin_until(changed)) {
+        std::unique_lock<std::mutex> lock(mutex_);
+        wake_.wait(lock, changed);
+      }
+      if (quit_.load(std::memory_order_relaxed)) return;
+      // Join the loop of the generation seen, if it is still open.
+      uint64_t s = state_.load(std::memory_order_acquire);
+      seen = s >> kGenerationShift;
+      bool joined = false;
+      while ((s >> kGenerationShift) == seen && !(s & kClosed))
+        if (state_.compare_exchange_weak(s, s + 1, std::memory_order_acq_rel)) {
+          joined = true;
+          break;
+        }
+      if (!joined) continue;
+      // In: the job's fields are this generation's until the count drops.
+      if (id <= helpers_) drain(id);  // else this loop asked for fewer threads
+      s = state_.fetch_sub(1, std::memory_order_acq_rel);
+      if ((s & kClosed) && (s & kInside) == 1) {
+        // The caller may be asleep on done_: taking the mutex between the
+        // count reaching zero and the notification means it cannot miss it.
+        { std::lock_guard<std::mutex> lock(mutex_); }
+        done_.notify_one();
+      }
     }
   }
 
   std::mutex busy_;           // one loop at a time; others run inline
-  std::mutex mutex_;          // guards the job fields and the worker list
+  std::mutex mutex_;          // guards publishing a job and the worker list
   std::mutex failure_mutex_;  // guards failure_ while the loop runs
   std::exception_ptr failure_;
   std::condition_variable wake_, done_;
@@ -107,9 +169,10 @@ class Pool {
   const TaskFn* fn_ = nullptr;
   size_t tasks_ = 0;
   std::atomic<size_t> next_{0};
-  unsigned helpers_ = 0, pending_ = 0;
-  uint64_t generation_ = 0;
-  bool quit_ = false;
+  unsigned helpers_ = 0;
+  // generation << 32 | closed << 31 | workers inside the loop
+  std::atomic<uint64_t> state_{0};
+  std::atomic<bool> quit_{false};
 };
 
 Pool& pool() {

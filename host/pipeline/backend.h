@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "core/grid.h"
@@ -128,6 +129,16 @@ class ComputeBackend {
   virtual Status dedupe_compact(const TriangleCells& triangles, size_t cell_count,
                                 bool drop_opposite, CompactMesh* out) = 0;
 
+  // The grid search's evaluation, where a backend has a shortcut for it:
+  // how many triangles remap_filter_triangles then dedupe_compact would
+  // leave of the in-memory `mesh` (every triangle in one view) at `grid`.
+  // Elsewhere the search runs those stages.
+  virtual bool counts_output_triangles() const { return false; }
+  virtual Status count_output_triangles(const MeshView& mesh, const GridSpec& grid,
+                                        bool drop_opposite, uint64_t* count) {
+    (void)mesh, (void)grid, (void)drop_opposite, (void)count;
+    return Status::error(StatusCode::kUnsupported, std::string(name()) + " has no triangle count");
+  }
   // Whether accumulate_quadrics with survivors costs about what it costs
   // without (one pass reads the indices and vertex cells for both): then the
   // pipeline lets the grid search's likely last evaluation accumulate as it

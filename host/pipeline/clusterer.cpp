@@ -148,6 +148,17 @@ Status Clusterer::run(float resolution, Need need, ClusterRun* run) {
   return Status::success();
 }
 
+Status Clusterer::count(float resolution, Need need, ClusterRun* run, uint64_t* triangles) {
+  if (mesh_.indices && !chunks_ && backend_.counts_output_triangles()) {
+    StageLabel stage("counting triangles");
+    const GridSpec grid = make_grid(bounds_, resolution, mesh_.vertex_count, options_.weight);
+    return backend_.count_output_triangles(mesh_, grid, options_.drop_opposite, triangles);
+  }
+  if (Status s = this->run(resolution, need, run); !s.ok()) return s;
+  *triangles = run->output_triangles();
+  return Status::success();
+}
+
 // Buffers keep their capacity: the search re-runs at several resolutions,
 // and re-touching fresh memory costs more here than the stages' arithmetic.
 void ClusterRun::reset() {

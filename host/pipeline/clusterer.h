@@ -46,6 +46,12 @@ class Clusterer {
 
   Status run(float resolution, Need need, ClusterRun* run);
 
+  // The count of output triangles at `resolution` (the count search's
+  // evaluation): the backend's shortcut where it has one and the mesh is in
+  // memory, else the stages, as far as `need` (kTopology or
+  // kTopologyWithSums) says, into `run`.
+  Status count(float resolution, Need need, ClusterRun* run, uint64_t* triangles);
+
   // The last two stages alone, on whatever cells `run` holds (an octree cut).
   Status filter(ClusterRun* run);
   // accumulate_quadrics alone over every triangle chunk, into whatever cells

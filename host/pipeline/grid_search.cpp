@@ -189,10 +189,7 @@ Status search_triangles(Clusterer& clusterer, const SimplifyOptions& o, uint64_t
                               [&](double n, uint64_t* f) {
                                 const Need need = first ? Need::kTopologyWithSums : Need::kTopology;
                                 first = false;
-                                if (Status st = clusterer.run(float(n), need, run); !st.ok())
-                                  return st;
-                                *f = run->output_triangles();
-                                return Status::success();
+                                return clusterer.count(float(n), need, run, f);
                               });
       !s.ok())
     return s;

@@ -1,10 +1,13 @@
-// Stage 1: every referenced vertex gets its cell. Occupied keys are found
-// with a growable open-addressing hash (memory follows occupied cells, never
-// the N^3 grid), then sorted so cell indices follow Morton order on every
-// backend.
+// Stage 1: every referenced vertex gets its cell, and cell indices follow
+// the occupied cells' Morton order, as on every backend. Occupied cells are
+// found through a table of the whole grid where it has no more cells than
+// the mesh has vertices, else with a growable open-addressing hash (memory
+// follows occupied cells, never the N^3 grid); either way Morton keys are
+// made only for the occupied cells, then sorted.
 #include <sys/mman.h>
 
 #include <algorithm>
+#include <atomic>
 
 #include "core/radix_sort.h"
 #include "cpu/stages.h"
@@ -70,6 +73,49 @@ void reserve_huge(std::vector<uint32_t>* v, size_t n) {
     ::madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);  // a hint: failure is harmless
 }
 
+// A grid with no more cells than the mesh has vertices (the coarse grids of
+// renderer-sized targets) bins through a table of all its cells, indexed by
+// the cell's linear index: one store per vertex, no probing, and Morton
+// keys only for the occupied cells.
+void bin_dense(const MeshView& mesh, const uint64_t* referenced, const QcGridParams& g,
+               size_t grid_cells, CellTable* cells, unsigned threads, size_t blocks) {
+  const size_t nv = mesh.vertex_count;
+  uint32_t* vertex_cell = cells->vertex_cell.data();
+  std::vector<uint32_t> table(grid_cells, QC_NO_CELL);  // per cell: its rank once occupied
+  uint32_t* rank = table.data();
+  const LinearCells<uint32_t> cell_of(g);
+  // Pass 1: each vertex's linear index, and its cell marked occupied (every
+  // thread stores the same 0, through atomic_ref so that is not a race).
+  parallel_for(threads, blocks, [&](size_t b, unsigned) {
+    for (size_t v = b * kVertexBlock, end = std::min(nv, v + kVertexBlock); v < end; ++v) {
+      if (!is_referenced(referenced, v)) {
+        vertex_cell[v] = QC_NO_CELL;
+        continue;
+      }
+      const uint32_t i = cell_of(mesh.positions + 3 * v);
+      vertex_cell[v] = i;
+      std::atomic_ref<uint32_t>(rank[i]).store(0, std::memory_order_relaxed);
+    }
+  });
+  // Pass 2: the occupied cells in Morton order; each one's rank is its cell.
+  std::vector<uint64_t> keys;
+  std::vector<uint32_t> linear;
+  for (size_t i = 0; i < grid_cells; ++i)
+    if (rank[i] == 0) {
+      keys.push_back(cell_of.morton(uint32_t(i)));
+      linear.push_back(uint32_t(i));
+    }
+  std::vector<uint64_t> scratch_keys;
+  std::vector<uint32_t> scratch_ids;
+  radix_sort_pairs(keys, linear, scratch_keys, scratch_ids);
+  for (size_t c = 0; c < linear.size(); ++c) rank[linear[c]] = uint32_t(c);
+  cells->keys.swap(keys);
+  // Pass 3: final cell per vertex.
+  parallel_for(threads, blocks, [&](size_t b, unsigned) {
+    for (size_t v = b * kVertexBlock, end = std::min(nv, v + kVertexBlock); v < end; ++v)
+      if (vertex_cell[v] != QC_NO_CELL) vertex_cell[v] = rank[vertex_cell[v]];
+  });
+}
 }  // namespace
 
 void bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSpec& grid,
@@ -82,18 +128,23 @@ void bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSp
   const size_t blocks = (nv + kVertexBlock - 1) / kVertexBlock;
   const unsigned threads =
       unsigned(std::clamp<size_t>(workers ? workers->threads : 1, 1, std::max<size_t>(blocks, 1)));
+  const uint64_t grid_cells = grid.cell_count_bound();
+  if (grid_cells <= std::max<uint64_t>(nv, uint64_t(1) << 16))
+    return bin_dense(mesh, referenced, g, size_t(grid_cells), cells, threads, blocks);
 
   // Pass 1: provisional ids, per worker in first-seen order. Scan-ordered
   // meshes put consecutive vertices in the same cell, so the last key
   // short-cuts most probes.
   // Sized for the cells there can be (no more than the grid has), so a
   // coarse grid's table stays in cache; it grows if a guess is short.
-  const double grid_cells = double(g.dims[0]) * double(g.dims[1]) * double(g.dims[2]);
-  const size_t expected = size_t(std::min({double(nv), grid_cells, double(1 << 16)}));
+  const size_t expected = size_t(std::min<uint64_t>({nv, grid_cells, uint64_t(1) << 16}));
   std::vector<KeySet> sets;
   sets.reserve(threads);
   for (unsigned w = 0; w < threads; ++w) sets.emplace_back(expected / threads);
   std::vector<uint32_t> block_worker(blocks);
+  // Linear indices while probing (no Morton per vertex), Morton keys for
+  // the distinct cells once they are known.
+  const LinearCells<uint64_t> cell_of(g);
   parallel_for(threads, blocks, [&](size_t b, unsigned w) {
     KeySet& set = sets[w];
     block_worker[b] = w;
@@ -104,7 +155,7 @@ void bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSp
         vertex_cell[v] = QC_NO_CELL;
         continue;
       }
-      const uint64_t key = vertex_key(g, mesh.positions + 3 * v);
+      const uint64_t key = cell_of(mesh.positions + 3 * v);
       if (key != last_key) {
         last_key = key;
         last_id = set.insert(key);
@@ -128,6 +179,7 @@ void bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSp
   }
   sets.clear();
   const size_t n = keys.size();
+  for (uint64_t& k : keys) k = cell_of.morton(k);
   std::vector<uint32_t> ids(n);
   for (size_t i = 0; i < n; ++i) ids[i] = uint32_t(i);
   std::vector<uint64_t> scratch_keys;

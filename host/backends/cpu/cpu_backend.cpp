@@ -41,9 +41,17 @@ class CpuBackend final : public ComputeBackend {
     cpu::dedupe_compact(triangles, cell_count, drop_opposite, out);
     return Status::success();
   }
+  bool counts_output_triangles() const override { return true; }
+  Status count_output_triangles(const MeshView& mesh, const GridSpec& grid, bool drop_opposite,
+                                uint64_t* count) override {
+    *count =
+        cpu::count_output_triangles(mesh, grid, drop_opposite, &count_scratch_, workers_.threads);
+    return Status::success();
+  }
 
  private:
   cpu::Workers workers_;
+  cpu::CountScratch count_scratch_;
 };
 
 }  // namespace

@@ -10,7 +10,7 @@
 namespace qc::cpu {
 namespace {
 
-constexpr size_t kCellBlock = 4096;  // cells per task of the solve
+constexpr size_t kCellBlock = 256;  // cells per task of the solve
 
 // The cell's box in normalised coordinates, cut to the mesh's box: the last
 // cell on an axis reaches past the bounding box, and a representative must

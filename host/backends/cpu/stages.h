@@ -13,9 +13,9 @@ namespace qc::cpu {
 
 // Triangles per task of the triangle stages: small enough that two threads
 // balance within a 1M-triangle chunk, large enough that claiming is free.
-constexpr size_t kTriangleBlock = size_t(1) << 14;
+constexpr size_t kTriangleBlock = size_t(1) << 13;
 // Vertices per task of the vertex stages.
-constexpr size_t kVertexBlock = size_t(1) << 16;
+constexpr size_t kVertexBlock = size_t(1) << 13;
 
 // The thread count and each worker's scratch, kept between calls (a stream
 // calls the triangle stages once per chunk) so nothing is allocated per chunk.
@@ -43,6 +43,63 @@ struct Workers {
   }
 };
 
+// cell_coordinate() without branches, so vertex loops vectorise: on
+// [0, last] truncation is floor, and the clamps come first so no value can
+// overflow the conversion. A NaN (an unreferenced vertex's: only referenced
+// ones are checked) becomes 0, not undefined behaviour.
+inline uint32_t clamped_cell(float x, float last) {
+  x = x > 0.0f ? x : 0.0f;
+  x = x < last ? x : last;
+  return uint32_t(int32_t(x));
+}
+
+// A vertex's cell as its index in the grid, x fastest: two vertices share a
+// cell exactly when they share this index, as when they share a Morton key.
+// Key must hold the grid's cell count.
+template <class Key>
+struct LinearCells {
+  explicit LinearCells(const QcGridParams& g)
+      : g_(g),
+        last_{float(g.dims[0] - 1), float(g.dims[1] - 1), float(g.dims[2] - 1)},
+        dx_(Key(g.dims[0])),
+        dxy_(Key(g.dims[0]) * Key(g.dims[1])) {}
+  Key operator()(const float* p) const {
+    float u[3];
+    normalize_position(g_, p, u);
+    const float r = g_.resolution;
+    return Key(clamped_cell(u[0] * r, last_[0])) + dx_ * Key(clamped_cell(u[1] * r, last_[1])) +
+           dxy_ * Key(clamped_cell(u[2] * r, last_[2]));
+  }
+  // The Morton key of the cell at linear index `i`.
+  uint64_t morton(Key i) const {
+    const uint32_t x = uint32_t(i % dx_), y = uint32_t(i / dx_ % Key(g_.dims[1])),
+                   z = uint32_t(i / dxy_);
+    return morton_key(x, y, z);
+  }
+
+ private:
+  QcGridParams g_;
+  float last_[3];
+  Key dx_, dxy_;
+};
+
+// count_output_triangles' buffers, kept between the search's evaluations.
+template <class Key>
+struct CellTriple {
+  Key a, b, c;
+};
+template <class Key>
+struct CountBuffers {
+  std::vector<Key> keys;                    // per vertex: linear cell index
+  std::vector<std::vector<Key>> survivors;  // per triangle block: surviving triples
+  std::vector<std::vector<Key>> rows;       // per worker: a block's triples, being filtered
+  std::vector<CellTriple<Key>> slots;       // the survivors' set
+};
+struct CountScratch {
+  CountBuffers<uint32_t> narrow;  // grids of fewer than 2^32 cells
+  CountBuffers<uint64_t> wide;
+};
+
 void bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSpec& grid,
                   CellTable* cells, Workers* workers = nullptr);
 uint64_t accumulate_quadrics(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
@@ -53,5 +110,10 @@ void remap_filter_triangles(const MeshView& mesh, size_t first, size_t count,
                             const CellTable& cells, TriangleCells* out, Workers* workers = nullptr);
 void dedupe_compact(const TriangleCells& triangles, size_t cell_count, bool drop_opposite,
                     CompactMesh* out);
+// What remap_filter_triangles then dedupe_compact would leave of an
+// in-memory mesh at `grid`, counted without binning (the grid search's
+// evaluation).
+uint64_t count_output_triangles(const MeshView& mesh, const GridSpec& grid, bool drop_opposite,
+                                CountScratch* scratch, unsigned threads);
 
 }  // namespace qc::cpu

@@ -16,6 +16,7 @@
 #include "backends/registry.h"
 #include "core/grid.h"
 #include "pipeline/grid_search.h"
+#include "test_meshes.h"
 #include "test_support.h"
 
 namespace qc {
@@ -203,6 +204,35 @@ TEST_F(Generated, GridPassCountAndFileReads) {
   ASSERT_TRUE(simplify_stream(path("g_ascii.ply"), o, so, &out, &st).ok());
   EXPECT_EQ(st.stream.input_passes, 2u);
   EXPECT_EQ(st.stream.input_file_reads, 1u);  // text is parsed once, then spooled
+}
+
+// Attribute means are double sums, whose bits depend on their order; the
+// threads split them by ownership, so any thread count gives the
+// one-thread normals, uvs and colours.
+TEST(AttributeMeans, ThreadCountDoesNotChangeTheBits) {
+  Mesh in = test::uv_sphere(120, 240, {0.2, 5, 7});
+  for (size_t v = 0; v < in.vertex_count(); ++v) {
+    const float* p = &in.positions[3 * v];
+    in.normals.insert(in.normals.end(), {p[0] + 0.1f * p[1], p[1], p[2] - 0.3f * p[0]});
+    in.uvs.insert(in.uvs.end(), {p[0] * p[1], 0.5f * p[2] + 0.25f});
+    in.colors.insert(in.colors.end(), {p[0], 1.0f - p[1], p[2] * p[2], 0.5f});
+  }
+  SimplifyOptions o;
+  o.ratio = 0.05;
+  o.threads = 1;
+  Mesh ref;
+  ASSERT_TRUE(simplify(in, o, &ref, nullptr).ok());
+  ASSERT_EQ(ref.normals.size(), ref.positions.size());
+  for (unsigned threads : {2u, 3u, 5u}) {
+    SCOPED_TRACE("threads " + std::to_string(threads));
+    o.threads = threads;
+    Mesh a;
+    ASSERT_TRUE(simplify(in, o, &a, nullptr).ok());
+    EXPECT_EQ(ref.indices, a.indices);
+    EXPECT_TRUE(same_bits(ref.normals, a.normals));
+    EXPECT_TRUE(same_bits(ref.uvs, a.uvs));
+    EXPECT_TRUE(same_bits(ref.colors, a.colors));
+  }
 }
 
 // The CPU stages and the bounds pass run in blocks on several threads; the

@@ -136,7 +136,7 @@ bool BoundsPass::add(const MeshView& mesh, size_t first, size_t count, size_t gl
 void BoundsPass::finish(const float* pos) {
   const size_t nv = vertex_count_;
   uint64_t* used = bounds.referenced.data();
-  constexpr size_t kWords = 4096;  // 256K vertices a task
+  constexpr size_t kWords = 128;  // 8192 vertices a task
   const size_t words = bounds.referenced.size();
   const size_t tasks = (words + kWords - 1) / kWords;
   struct Box {

@@ -57,7 +57,7 @@ MeshBounds compute_bounds(const MeshView& mesh, Weight weight, unsigned threads 
 // can run on several threads.
 class BoundsPass {
  public:
-  static constexpr size_t kBlock = size_t(1) << 16;
+  static constexpr size_t kBlock = size_t(1) << 13;
   void begin(size_t vertex_count, unsigned threads = 1);
   bool add(const MeshView& mesh, size_t first, size_t count, size_t global_first, Weight weight);
   void finish(const float* positions);

@@ -9,9 +9,10 @@ namespace qc {
 
 // `vertex_weights`: per input vertex, the summed area of its triangles
 // (add_vertex_weights over every triangle in order); null computes them from
-// input's indices.
+// input's indices. The result does not depend on `threads` (as
+// SimplifyOptions::threads).
 void average_attributes(const MeshView& input, const CellTable& cells, const CompactMesh& compact,
-                        Mesh* output, const double* vertex_weights = nullptr);
+                        Mesh* output, const double* vertex_weights = nullptr, unsigned threads = 1);
 
 // Adds each triangle's area to its three corners' weights, triangles
 // [first, first + count) in order (so chunked calls sum as one call does).

@@ -164,7 +164,7 @@ void assemble(const MeshView& input, const SimplifyOptions& options, const Clust
     max_error = std::max(max_error, run.cells.errors[c]);
   }
   if (options.keep_attributes)
-    average_attributes(input, run.cells, compact, output, vertex_weights);
+    average_attributes(input, run.cells, compact, output, vertex_weights, options.threads);
   stats->stage_times.push_back({"output", seconds_since(t0)});
 
   for (int a = 0; a < 3; ++a) stats->grid[a] = run.grid.params.dims[a];

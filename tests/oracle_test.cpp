@@ -15,11 +15,13 @@
 #include <cstdint>
 #include <limits>
 #include <map>
+#include <memory>
 #include <random>
 #include <set>
 #include <string>
 #include <vector>
 
+#include "backends/registry.h"
 #include "core/grid.h"
 #include "core/layout.h"
 #include "cpu/stages.h"
@@ -1113,6 +1115,46 @@ TEST(OracleSurvival, CountOutputTrianglesIsTheOraclesCount) {
               << what << ", " << threads << " threads";
       }
     }
+  }
+}
+
+// The CPU backend hands a counted grid's cell indices to bin_vertices and
+// its survivors to remap_filter_triangles (chunked or not): the stages'
+// results must be those of a backend that counted nothing, or counted
+// another grid.
+TEST(OracleSurvival, StagesAfterACountAreTheStagesResult) {
+  for (const RealMesh& rm : real_meshes()) {
+    const Mesh& m = cached_mesh(rm.file);
+    const MeshBounds bounds = compute_bounds(m, Weight::kArea);
+    for (float res : {3.0f, 17.4f, 64.0f, 400.0f})
+      for (unsigned threads : {1u, 2u})
+        for (size_t chunk : {size_t(1000), m.triangle_count()}) {
+          const std::string what = std::string(rm.file) + " grid " + std::to_string(res) + ", " +
+                                   std::to_string(threads) + " threads, chunks of " +
+                                   std::to_string(chunk);
+          const GridSpec grid = make_grid(bounds, res, m.vertex_count(), Weight::kArea);
+          const GridSpec other = make_grid(bounds, res * 1.5f, m.vertex_count(), Weight::kArea);
+          auto stages = [&](const GridSpec* counted, CellTable* cells, TriangleCells* tris) {
+            std::unique_ptr<ComputeBackend> b = make_cpu_backend(threads);
+            uint64_t n = 0;
+            if (counted) ASSERT_TRUE(b->count_output_triangles(m, *counted, false, &n).ok());
+            ASSERT_TRUE(b->bin_vertices(m, bounds.referenced.data(), grid, cells).ok());
+            TriangleRanges ranges(m, 0, m.triangle_count(), chunk);
+            ASSERT_TRUE(b->remap_filter_triangles(ranges, *cells, tris).ok());
+          };
+          CellTable want, got, got_other;
+          TriangleCells want_t, got_t, got_other_t;
+          stages(nullptr, &want, &want_t);
+          stages(&grid, &got, &got_t);
+          stages(&other, &got_other, &got_other_t);
+          for (const auto& [cells, tris] :
+               {std::pair{&got, &got_t}, std::pair{&got_other, &got_other_t}}) {
+            EXPECT_EQ(cells->vertex_cell, want.vertex_cell) << what;
+            EXPECT_EQ(cells->keys, want.keys) << what;
+            EXPECT_EQ(tris->cells, want_t.cells) << what;
+            EXPECT_EQ(tris->dropped_degenerate, want_t.dropped_degenerate) << what;
+          }
+        }
   }
 }
 

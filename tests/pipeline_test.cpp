@@ -254,16 +254,27 @@ TEST(PipelineRequest, VulkanIsServedOrUnsupported) {
 // A closed bumpy sphere: the workhorse for invariants.
 Mesh sphere(int n_lat, int n_lon) { return test::uv_sphere(n_lat, n_lon); }
 
+// A given grid, and a target count (on the CPU backend the search's
+// counts hand their cell indices and survivors to the final pass, which
+// must cut them at the same chunk boundaries), on one and several threads.
 TEST_P(Pipeline, ChunkSizeDoesNotChangeTheResult) {
   const Mesh in = sphere(40, 80);
-  SimplifyOptions o = grid_options(12);
-  const Mesh ref = run(in, o);
-  for (size_t chunk : {size_t(1), size_t(7), size_t(1000), size_t(1) << 30}) {
-    o.chunk_triangles = chunk;
-    const Mesh out = run(in, o);
-    EXPECT_EQ(out.indices, ref.indices) << "chunk " << chunk;
-    EXPECT_EQ(out.positions, ref.positions) << "chunk " << chunk;
-  }
+  SimplifyOptions target;
+  target.target_triangles = 500;
+  for (SimplifyOptions o : {grid_options(12), target})
+    for (unsigned threads : {1u, 2u}) {
+      if (threads > 1 && GetParam() != Backend::kCpu) continue;  // a device has no threads option
+      o.threads = threads;
+      o.chunk_triangles = SimplifyOptions{}.chunk_triangles;
+      const Mesh ref = run(in, o);
+      for (size_t chunk : {size_t(1), size_t(7), size_t(1000), size_t(1) << 30}) {
+        if (chunk < 1000 && o.grid == 0) continue;  // a search of tiny chunks is slow
+        o.chunk_triangles = chunk;
+        const Mesh out = run(in, o);
+        EXPECT_EQ(out.indices, ref.indices) << "chunk " << chunk;
+        EXPECT_EQ(out.positions, ref.positions) << "chunk " << chunk;
+      }
+    }
 }
 
 TEST_P(Pipeline, QuadricSumsDoNotDependOnTriangleOrder) {

@@ -148,8 +148,9 @@ Status Clusterer::run(float resolution, Need need, ClusterRun* run) {
   return Status::success();
 }
 
-Status Clusterer::count(float resolution, Need need, ClusterRun* run, uint64_t* triangles) {
-  if (mesh_.indices && !chunks_ && backend_.counts_output_triangles()) {
+Status Clusterer::count(float resolution, Need need, bool likely_kept, ClusterRun* run,
+                        uint64_t* triangles) {
+  if (!likely_kept && mesh_.indices && !chunks_ && backend_.counts_output_triangles()) {
     StageLabel stage("counting triangles");
     const GridSpec grid = make_grid(bounds_, resolution, mesh_.vertex_count, options_.weight);
     return backend_.count_output_triangles(mesh_, grid, options_.drop_opposite, triangles);

@@ -47,10 +47,11 @@ class Clusterer {
   Status run(float resolution, Need need, ClusterRun* run);
 
   // The count of output triangles at `resolution` (the count search's
-  // evaluation): the backend's shortcut where it has one and the mesh is in
-  // memory, else the stages, as far as `need` (kTopology or
-  // kTopologyWithSums) says, into `run`.
-  Status count(float resolution, Need need, ClusterRun* run, uint64_t* triangles);
+  // evaluation): the backend's shortcut where it has one, the mesh is in
+  // memory and the grid is not `likely_kept`; else the stages, as far as
+  // `need` (kTopology or kTopologyWithSums) says, into `run`, where a kept
+  // grid's final pass finds them done.
+  Status count(float resolution, Need need, bool likely_kept, ClusterRun* run, uint64_t* triangles);
 
   // The last two stages alone, on whatever cells `run` holds (an octree cut).
   Status filter(ClusterRun* run);

@@ -183,13 +183,18 @@ Status search_triangles(Clusterer& clusterer, const SimplifyOptions& o, uint64_t
   CountSearch cs;
   cs.target = target;
   cs.tolerance = o.target_tolerance;
-  // From a sampled estimate the first exact grid is nearly always kept.
-  bool first = final_pass_follows && estimated;
+  // From a sampled estimate the first exact grid is nearly always kept:
+  // it runs the stages, which are then the final pass's. Other grids are
+  // only counted.
+  bool first = estimated;
   if (Status s = search_count(start, &cs,
                               [&](double n, uint64_t* f) {
-                                const Need need = first ? Need::kTopologyWithSums : Need::kTopology;
+                                const bool likely_kept = first;
                                 first = false;
-                                return clusterer.count(float(n), need, run, f);
+                                const Need need = likely_kept && final_pass_follows
+                                                      ? Need::kTopologyWithSums
+                                                      : Need::kTopology;
+                                return clusterer.count(float(n), need, likely_kept, run, f);
                               });
       !s.ok())
     return s;

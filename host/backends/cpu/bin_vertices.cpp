@@ -78,7 +78,8 @@ void reserve_huge(std::vector<uint32_t>* v, size_t n) {
 // the cell's linear index: one store per vertex, no probing, and Morton
 // keys only for the occupied cells.
 void bin_dense(const MeshView& mesh, const uint64_t* referenced, const QcGridParams& g,
-               size_t grid_cells, CellTable* cells, unsigned threads, size_t blocks) {
+               size_t grid_cells, bool linear_in_place, CellTable* cells, unsigned threads,
+               size_t blocks) {
   const size_t nv = mesh.vertex_count;
   uint32_t* vertex_cell = cells->vertex_cell.data();
   std::vector<uint32_t> table(grid_cells, QC_NO_CELL);  // per cell: its rank once occupied
@@ -92,7 +93,7 @@ void bin_dense(const MeshView& mesh, const uint64_t* referenced, const QcGridPar
         vertex_cell[v] = QC_NO_CELL;
         continue;
       }
-      const uint32_t i = cell_of(mesh.positions + 3 * v);
+      const uint32_t i = linear_in_place ? vertex_cell[v] : cell_of(mesh.positions + 3 * v);
       vertex_cell[v] = i;
       std::atomic_ref<uint32_t>(rank[i]).store(0, std::memory_order_relaxed);
     }
@@ -119,7 +120,7 @@ void bin_dense(const MeshView& mesh, const uint64_t* referenced, const QcGridPar
 }  // namespace
 
 void bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSpec& grid,
-                  CellTable* cells, Workers* workers) {
+                  CellTable* cells, Workers* workers, bool linear_in_place) {
   const QcGridParams& g = grid.params;
   const size_t nv = mesh.vertex_count;
   reserve_huge(&cells->vertex_cell, nv);
@@ -130,7 +131,8 @@ void bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSp
       unsigned(std::clamp<size_t>(workers ? workers->threads : 1, 1, std::max<size_t>(blocks, 1)));
   const uint64_t grid_cells = grid.cell_count_bound();
   if (grid_cells <= std::max<uint64_t>(nv, uint64_t(1) << 16))
-    return bin_dense(mesh, referenced, g, size_t(grid_cells), cells, threads, blocks);
+    return bin_dense(mesh, referenced, g, size_t(grid_cells), linear_in_place, cells, threads,
+                     blocks);
 
   // Pass 1: provisional ids, per worker in first-seen order. Scan-ordered
   // meshes put consecutive vertices in the same cell, so the last key
@@ -155,7 +157,8 @@ void bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSp
         vertex_cell[v] = QC_NO_CELL;
         continue;
       }
-      const uint64_t key = cell_of(mesh.positions + 3 * v);
+      const uint64_t key =
+          linear_in_place ? uint64_t(vertex_cell[v]) : cell_of(mesh.positions + 3 * v);
       if (key != last_key) {
         last_key = key;
         last_id = set.insert(key);

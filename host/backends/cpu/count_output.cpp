@@ -77,9 +77,9 @@ class TripleSet {
 
 template <class Key>
 uint64_t count_with(const MeshView& mesh, const QcGridParams& g, bool drop_opposite,
-                    CountBuffers<Key>* buffers, unsigned threads) {
+                    CountBuffers<Key>* buffers, CountScratch* scratch, unsigned threads) {
   std::vector<Key>& keys = buffers->keys;
-  std::vector<std::vector<Key>>& survivors = buffers->survivors;
+  std::vector<std::vector<uint32_t>>& survivors = scratch->survivors;
   const size_t nv = mesh.vertex_count, nt = mesh.triangle_count;
   keys.resize(nv);
   Key* key = keys.data();
@@ -95,35 +95,35 @@ uint64_t count_with(const MeshView& mesh, const QcGridParams& g, bool drop_oppos
   const size_t blocks = (nt + kTriangleBlock - 1) / kTriangleBlock;
   if (survivors.size() < blocks) survivors.resize(blocks);
   const unsigned workers = unsigned(std::min<size_t>(threads, blocks));
-  if (buffers->rows.size() < workers) buffers->rows.resize(workers);
-  for (std::vector<Key>& row : buffers->rows) row.resize(3 * kTriangleBlock);
+  if (scratch->rows.size() < workers) scratch->rows.resize(workers);
+  for (std::vector<uint32_t>& row : scratch->rows) row.resize(kTriangleBlock);
+  const uint32_t* idx = mesh.indices;
   parallel_for(workers, blocks, [&](size_t b, unsigned w) {
     const size_t t0 = b * kTriangleBlock, t1 = std::min(nt, t0 + kTriangleBlock);
-    // The worker's row has room for a whole block, so the loop stores
-    // without checks and a survivor costs no branch: every triangle is
-    // written, and the end moves past it only if it survives.
-    Key* o = buffers->rows[w].data();
+    // A survivor is kept as its place in the block. The worker's row has
+    // room for a whole block, so the loop stores without checks and a
+    // survivor costs no branch: every triangle is written, and the end
+    // moves past it only if it survives.
+    uint32_t* o = scratch->rows[w].data();
     size_t n = 0;
-    const uint32_t* idx = mesh.indices;
     for (size_t t = t0; t < t1; ++t) {
       const Key k0 = key[idx[3 * t]], k1 = key[idx[3 * t + 1]], k2 = key[idx[3 * t + 2]];
-      o[n] = k0;
-      o[n + 1] = k1;
-      o[n + 2] = k2;
-      n += 3 * size_t((k0 != k1) & (k1 != k2) & (k0 != k2));
+      o[n] = uint32_t(t - t0);
+      n += size_t((k0 != k1) & (k1 != k2) & (k0 != k2));
     }
     survivors[b].assign(o, o + n);
   });
 
   size_t total = 0;
-  for (size_t b = 0; b < blocks; ++b) total += survivors[b].size() / 3;
+  for (size_t b = 0; b < blocks; ++b) total += survivors[b].size();
   TripleSet<Key> set;
   set.reset(total, &buffers->slots);
   uint64_t kept = 0;
   for (size_t b = 0; b < blocks; ++b) {
-    const std::vector<Key>& s = survivors[b];
-    for (size_t i = 0; i < s.size(); i += 3) {
-      const CellTriple<Key> t = canonical(s[i], s[i + 1], s[i + 2]);
+    const uint32_t* tri0 = idx + 3 * (b * kTriangleBlock);
+    for (const uint32_t i : survivors[b]) {
+      const uint32_t* tri = tri0 + 3 * size_t(i);
+      const CellTriple<Key> t = canonical(key[tri[0]], key[tri[1]], key[tri[2]]);
       if (drop_opposite && set.contains(CellTriple<Key>{t.a, t.c, t.b})) continue;
       kept += set.insert(t);
     }
@@ -139,9 +139,15 @@ uint64_t count_output_triangles(const MeshView& mesh, const GridSpec& grid, bool
   threads = std::max(threads, 1u);
   // 32-bit indices while the grid has fewer than 2^32 cells (half the
   // memory traffic of the vertex and survivor arrays).
-  if (grid.cell_count_bound() < (uint64_t(1) << 32))
-    return count_with(mesh, g, drop_opposite, &scratch->narrow, threads);
-  return count_with(mesh, g, drop_opposite, &scratch->wide, threads);
+  scratch->counted = CountScratch::Counted{};
+  scratch->binned = nullptr;
+  scratch->counted_indices = mesh.indices;
+  if (grid.cell_count_bound() < (uint64_t(1) << 32)) {
+    const uint64_t kept = count_with(mesh, g, drop_opposite, &scratch->narrow, scratch, threads);
+    scratch->counted = {mesh.positions, mesh.vertex_count, g};
+    return kept;
+  }
+  return count_with(mesh, g, drop_opposite, &scratch->wide, scratch, threads);
 }
 
 }  // namespace qc::cpu

@@ -13,7 +13,21 @@ class CpuBackend final : public ComputeBackend {
 
   Status bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSpec& grid,
                       CellTable* cells) override {
-    cpu::bin_vertices(mesh, referenced, grid, cells, &workers_);
+    // A grid the search has just counted: its cell indices are at hand
+    // (and their memory already touched), so they become vertex_cell. A
+    // CPU backend serves one simplification (make_backend), so the mesh
+    // cannot have changed under them.
+    const bool counted = count_scratch_.holds_cells_of(mesh, grid.params);
+    count_scratch_.binned = nullptr;
+    if (counted) {
+      cells->vertex_cell.swap(count_scratch_.narrow.keys);
+      count_scratch_.counted = cpu::CountScratch::Counted{};
+    }
+    cpu::bin_vertices(mesh, referenced, grid, cells, &workers_, counted);
+    if (counted) {
+      count_scratch_.binned = cells;
+      count_scratch_.binned_cells = cells->vertex_cell.data();
+    }
     return Status::success();
   }
   Status accumulate_quadrics(TriangleChunks& triangles, const GridSpec& grid, CellTable* cells,
@@ -31,11 +45,19 @@ class CpuBackend final : public ComputeBackend {
   }
   Status remap_filter_triangles(TriangleChunks& triangles, const CellTable& cells,
                                 TriangleCells* out) override {
+    // Cells binned from the last count's indices, untouched since: its
+    // survivors are the triangles to keep.
+    const bool counted =
+        count_scratch_.binned == &cells && count_scratch_.binned_cells == cells.vertex_cell.data();
     return triangles.for_each([&](const MeshView& mesh, size_t first, size_t count) {
-      cpu::remap_filter_triangles(mesh, first, count, cells, out, &workers_);
+      if (counted && mesh.indices == count_scratch_.counted_indices)
+        cpu::remap_counted_survivors(mesh, first, count, cells, count_scratch_.survivors, out);
+      else
+        cpu::remap_filter_triangles(mesh, first, count, cells, out, &workers_);
       return Status::success();
     });
   }
+  void cells_changed(const CellTable&) override { count_scratch_.binned = nullptr; }
   Status dedupe_compact(const TriangleCells& triangles, size_t cell_count, bool drop_opposite,
                         CompactMesh* out) override {
     cpu::dedupe_compact(triangles, cell_count, drop_opposite, out);

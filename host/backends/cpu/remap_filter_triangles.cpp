@@ -58,4 +58,23 @@ void remap_filter_triangles(const MeshView& mesh, size_t first, size_t count,
   }
 }
 
+void remap_counted_survivors(const MeshView& mesh, size_t first, size_t count,
+                             const CellTable& cells,
+                             const std::vector<std::vector<uint32_t>>& survivors,
+                             TriangleCells* out) {
+  const uint32_t* vertex_cell = cells.vertex_cell.data();
+  uint64_t kept = 0;
+  for (size_t b = first / kTriangleBlock;
+       b < survivors.size() && b * kTriangleBlock < first + count; ++b)
+    for (const uint32_t place : survivors[b]) {
+      const size_t t = b * kTriangleBlock + place;
+      if (t < first || t >= first + count) continue;
+      const uint32_t* tri = mesh.indices + 3 * t;
+      out->cells.insert(out->cells.end(),
+                        {vertex_cell[tri[0]], vertex_cell[tri[1]], vertex_cell[tri[2]]});
+      ++kept;
+    }
+  out->dropped_degenerate += count - kept;
+}
+
 }  // namespace qc::cpu

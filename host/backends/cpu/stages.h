@@ -90,18 +90,43 @@ struct CellTriple {
 };
 template <class Key>
 struct CountBuffers {
-  std::vector<Key> keys;                    // per vertex: linear cell index
-  std::vector<std::vector<Key>> survivors;  // per triangle block: surviving triples
-  std::vector<std::vector<Key>> rows;       // per worker: a block's triples, being filtered
-  std::vector<CellTriple<Key>> slots;       // the survivors' set
+  std::vector<Key> keys;               // per vertex: linear cell index
+  std::vector<CellTriple<Key>> slots;  // the survivors' set
 };
 struct CountScratch {
   CountBuffers<uint32_t> narrow;  // grids of fewer than 2^32 cells
   CountBuffers<uint64_t> wide;
+  std::vector<std::vector<uint32_t>> survivors;  // per triangle block: survivors' places in it
+  std::vector<std::vector<uint32_t>> rows;       // per worker: a block's places, being filtered
+  // Whose linear cell indices narrow.keys holds (the last count's, on a
+  // grid of fewer than 2^32 cells), so bin_vertices on the same grid can
+  // take them instead of computing them again.
+  struct Counted {
+    const float* positions = nullptr;
+    size_t vertex_count = 0;
+    QcGridParams grid{};
+  } counted;
+  // The cell table binned from those indices, while its vertex_cell stays
+  // as bin_vertices left it: survivors then say which triangles
+  // remap_filter_triangles keeps.
+  const CellTable* binned = nullptr;
+  const uint32_t* binned_cells = nullptr;
+  const uint32_t* counted_indices = nullptr;
+  bool holds_cells_of(const MeshView& mesh, const QcGridParams& g) const {
+    const QcGridParams& c = counted.grid;
+    return counted.positions && counted.positions == mesh.positions &&
+           counted.vertex_count == mesh.vertex_count && c.resolution == g.resolution &&
+           c.scale == g.scale && c.origin[0] == g.origin[0] && c.origin[1] == g.origin[1] &&
+           c.origin[2] == g.origin[2] && c.dims[0] == g.dims[0] && c.dims[1] == g.dims[1] &&
+           c.dims[2] == g.dims[2];
+  }
 };
 
+// linear_in_place: cells->vertex_cell already holds every vertex's
+// LinearCells<uint32_t> index on this grid (count_output_triangles' keys,
+// handed over): they are binned where they lie.
 void bin_vertices(const MeshView& mesh, const uint64_t* referenced, const GridSpec& grid,
-                  CellTable* cells, Workers* workers = nullptr);
+                  CellTable* cells, Workers* workers = nullptr, bool linear_in_place = false);
 uint64_t accumulate_quadrics(const MeshView& mesh, size_t first, size_t count, const GridSpec& grid,
                              CellTable* cells, Workers* workers = nullptr);
 void solve_representatives(const MeshView& mesh, const GridSpec& grid, Representative mode,
@@ -110,6 +135,14 @@ void remap_filter_triangles(const MeshView& mesh, size_t first, size_t count,
                             const CellTable& cells, TriangleCells* out, Workers* workers = nullptr);
 void dedupe_compact(const TriangleCells& triangles, size_t cell_count, bool drop_opposite,
                     CompactMesh* out);
+// remap_filter_triangles' result from count_output_triangles' survivors,
+// when `cells` were binned on the grid counted: the triangles whose
+// corners had three distinct cell indices are those in three distinct
+// cells, so only they are read.
+void remap_counted_survivors(const MeshView& mesh, size_t first, size_t count,
+                             const CellTable& cells,
+                             const std::vector<std::vector<uint32_t>>& survivors,
+                             TriangleCells* out);
 // What remap_filter_triangles then dedupe_compact would leave of an
 // in-memory mesh at `grid`, counted without binning (the grid search's
 // evaluation).

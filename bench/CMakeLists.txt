@@ -40,3 +40,8 @@ add_executable(quadcell_vs_meshopt vs_meshoptimizer.cpp)
 target_link_libraries(quadcell_vs_meshopt PRIVATE quadcell_lib qc_peer_meshoptimizer)
 target_compile_definitions(quadcell_vs_meshopt
                            PRIVATE QUADCELL_SHARED_DATA_DEFAULT="${PROJECT_SOURCE_DIR}/../shared/data")
+# Per-stage Mtri/s on one core against a streaming read and a corner gather.
+add_executable(quadcell_stage_rates stage_rates.cpp)
+target_link_libraries(quadcell_stage_rates PRIVATE quadcell_lib)
+target_compile_definitions(quadcell_stage_rates
+                           PRIVATE QUADCELL_SHARED_DATA_DEFAULT="${PROJECT_SOURCE_DIR}/../shared/data")

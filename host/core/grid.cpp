@@ -59,7 +59,8 @@ namespace {
 // Returns the first triangle with an out-of-range index, else SIZE_MAX.
 template <Weight kWeight>
 size_t add_triangles(const uint32_t* __restrict idx, const float* __restrict pos, size_t nv,
-                     size_t t0, size_t t1, uint64_t* __restrict used, BoundsPass::Piece* piece) {
+                     size_t t0, size_t t1, uint64_t* __restrict used, double* __restrict areas,
+                     BoundsPass::Piece* piece) {
   double wsum = piece->weight, area_sum = piece->area;
   size_t bad = SIZE_MAX;
   for (size_t t = t0; t < t1; ++t) {
@@ -80,6 +81,7 @@ size_t add_triangles(const uint32_t* __restrict idx, const float* __restrict pos
                          e1[0] * e2[1] - e1[1] * e2[0]};
     // A squared length is never negative: no errno path is needed.
     const double area = 0.5 * __builtin_sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    if (areas) areas[t] = area;
     area_sum += area;
     wsum += kWeight == Weight::kArea ? area : __builtin_sqrt(area);
   }
@@ -108,9 +110,10 @@ bool BoundsPass::add(const MeshView& mesh, size_t first, size_t count, size_t gl
     piece.weight = i == 0 ? open_weight_ : 0.0;
     piece.area = i == 0 ? open_area_ : 0.0;
     const size_t t0 = first + (g0 - global_first), t1 = first + (g1 - global_first);
-    const size_t bad = weight == Weight::kArea
-                           ? add_triangles<Weight::kArea>(idx, pos, nv, t0, t1, used, &piece)
-                           : add_triangles<Weight::kSqrtArea>(idx, pos, nv, t0, t1, used, &piece);
+    const size_t bad =
+        weight == Weight::kArea
+            ? add_triangles<Weight::kArea>(idx, pos, nv, t0, t1, used, areas, &piece)
+            : add_triangles<Weight::kSqrtArea>(idx, pos, nv, t0, t1, used, areas, &piece);
     if (bad != SIZE_MAX) piece.bad = global_first + (bad - first);
   });
   for (size_t i = 0; i < pieces; ++i) {
@@ -198,9 +201,13 @@ void BoundsPass::finish(const float* pos) {
   bounds.referenced_vertices = all.referenced;
 }
 
-MeshBounds compute_bounds(const MeshView& mesh, Weight weight, unsigned threads) {
+MeshBounds compute_bounds(const MeshView& mesh, Weight weight, unsigned threads, bool keep_areas) {
   BoundsPass pass;
   pass.begin(mesh.vertex_count, threads);
+  if (keep_areas) {
+    pass.bounds.triangle_area.resize(mesh.triangle_count);
+    pass.areas = pass.bounds.triangle_area.data();
+  }
   if (!pass.add(mesh, 0, mesh.triangle_count, 0, weight)) return std::move(pass.bounds);
   pass.finish(mesh.positions);
   return std::move(pass.bounds);

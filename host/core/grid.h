@@ -40,10 +40,15 @@ struct MeshBounds {
   // first-touching fresh memory costs more than the pass that fills it
   // (docs/design.md#idle-backends).
   std::vector<uint64_t> referenced;
+  // Per triangle, its area in model units, when compute_bounds is asked to
+  // keep it (keep_areas): the vertex weights of the attribute means, which
+  // need the same number.
+  std::vector<double> triangle_area;
 };
 // threads: as SimplifyOptions::threads (1 = this thread alone); the result
 // does not depend on it.
-MeshBounds compute_bounds(const MeshView& mesh, Weight weight, unsigned threads = 1);
+MeshBounds compute_bounds(const MeshView& mesh, Weight weight, unsigned threads = 1,
+                          bool keep_areas = false);
 
 // compute_bounds a chunk at a time (the streaming path): begin, add every
 // triangle in input order, then finish with all positions. add() returns
@@ -62,6 +67,9 @@ class BoundsPass {
   bool add(const MeshView& mesh, size_t first, size_t count, size_t global_first, Weight weight);
   void finish(const float* positions);
   MeshBounds bounds;
+  // Where add() writes each triangle's area (indexed as the chunk's
+  // triangles), or null.
+  double* areas = nullptr;
   // Sums of one block of triangles (or where a bad index was found).
   struct Piece {
     double weight = 0.0, area = 0.0;

@@ -23,13 +23,14 @@ double triangle_area(const MeshView& input, const uint32_t* tri) {
 // The weights of vertices [v0, v1) only: every triangle read, in order, so
 // each vertex sums its triangles' areas in the order add_vertex_weights
 // does (the same bits), whichever thread owns the range.
-void add_owned_weights(const MeshView& input, uint32_t v0, uint32_t v1, double* weight) {
+void add_owned_weights(const MeshView& input, const double* areas, uint32_t v0, uint32_t v1,
+                       double* weight) {
   for (size_t t = 0; t < input.triangle_count; ++t) {
     const uint32_t* tri = input.indices + 3 * t;
     const bool in0 = tri[0] - v0 < v1 - v0, in1 = tri[1] - v0 < v1 - v0,
                in2 = tri[2] - v0 < v1 - v0;
     if (!(in0 | in1 | in2)) continue;
-    const double area = triangle_area(input, tri);
+    const double area = areas ? areas[t] : triangle_area(input, tri);
     if (in0) weight[tri[0]] += area;
     if (in1) weight[tri[1]] += area;
     if (in2) weight[tri[2]] += area;
@@ -54,7 +55,8 @@ void add_vertex_weights(const MeshView& input, size_t first, size_t count, doubl
 // neighbours near each other give each thread about its share of the
 // arithmetic; the reading is repeated, and is the cheap part.
 void average_attributes(const MeshView& input, const CellTable& cells, const CompactMesh& compact,
-                        Mesh* output, const double* vertex_weights, unsigned threads) {
+                        Mesh* output, const double* vertex_weights, unsigned threads,
+                        const double* triangle_areas) {
   const bool any = input.normals || input.uvs || input.colors;
   if (!any) return;
   const size_t nv = input.vertex_count;
@@ -68,11 +70,12 @@ void average_attributes(const MeshView& input, const CellTable& cells, const Com
   if (!weight) {
     own_weight.assign(nv, 0.0);
     double* w = own_weight.data();
-    if (parts == 1)
+    if (parts == 1 && !triangle_areas)
       add_vertex_weights(input, 0, input.triangle_count, w);
     else
       parallel_for(parts, parts, [&](size_t part, unsigned) {
-        add_owned_weights(input, uint32_t(nv * part / parts), uint32_t(nv * (part + 1) / parts), w);
+        add_owned_weights(input, triangle_areas, uint32_t(nv * part / parts),
+                          uint32_t(nv * (part + 1) / parts), w);
       });
     weight = own_weight.data();
   }

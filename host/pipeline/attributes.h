@@ -9,10 +9,12 @@ namespace qc {
 
 // `vertex_weights`: per input vertex, the summed area of its triangles
 // (add_vertex_weights over every triangle in order); null computes them from
-// input's indices. The result does not depend on `threads` (as
-// SimplifyOptions::threads).
+// input's indices, with each triangle's area from `triangle_areas` where
+// given (MeshBounds::triangle_area). The result does not depend on
+// `threads` (as SimplifyOptions::threads).
 void average_attributes(const MeshView& input, const CellTable& cells, const CompactMesh& compact,
-                        Mesh* output, const double* vertex_weights = nullptr, unsigned threads = 1);
+                        Mesh* output, const double* vertex_weights = nullptr, unsigned threads = 1,
+                        const double* triangle_areas = nullptr);
 
 // Adds each triangle's area to its three corners' weights, triangles
 // [first, first + count) in order (so chunked calls sum as one call does).

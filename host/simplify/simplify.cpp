@@ -110,7 +110,10 @@ Status prepare(const MeshView& input, const SimplifyOptions& options, Prepared* 
   const auto t0 = Clock::now();
   {
     StageLabel stage("computing the bounds");
-    p->bounds = compute_bounds(input, options.weight, options.threads);
+    // The attribute means weigh each vertex by its triangles' areas, which
+    // this pass computes anyway: kept for them.
+    const bool areas = options.keep_attributes && (input.normals || input.uvs || input.colors);
+    p->bounds = compute_bounds(input, options.weight, options.threads, areas);
   }
   const MeshBounds& bounds = p->bounds;
   if (bounds.bad_triangle != SIZE_MAX) {
@@ -150,7 +153,8 @@ void push_stage_times(const StageTimes& st, SimplifyStats* stats) {
 // Output: one vertex per surviving cell, at its representative, with the
 // cell means of the attributes.
 void assemble(const MeshView& input, const SimplifyOptions& options, const ClusterRun& run,
-              Mesh* output, SimplifyStats* stats, const double* vertex_weights = nullptr) {
+              Mesh* output, SimplifyStats* stats, const double* vertex_weights = nullptr,
+              const MeshBounds* bounds = nullptr) {
   StageLabel stage("assembling the output");
   const auto t0 = Clock::now();
   *output = Mesh{};
@@ -164,7 +168,10 @@ void assemble(const MeshView& input, const SimplifyOptions& options, const Clust
     max_error = std::max(max_error, run.cells.errors[c]);
   }
   if (options.keep_attributes)
-    average_attributes(input, run.cells, compact, output, vertex_weights, options.threads);
+    average_attributes(input, run.cells, compact, output, vertex_weights, options.threads,
+                       bounds && bounds->triangle_area.size() == input.triangle_count
+                           ? bounds->triangle_area.data()
+                           : nullptr);
   stats->stage_times.push_back({"output", seconds_since(t0)});
 
   for (int a = 0; a < 3; ++a) stats->grid[a] = run.grid.params.dims[a];
@@ -452,7 +459,7 @@ Status simplify_prepared(const MeshView& input, const SimplifyOptions& options,
       final_pass.accumulate_quadrics += kept_accumulation;
       push_stage_times(final_pass, &stats);
     }
-    assemble(input, options, run, output, &stats, vertex_weights);
+    assemble(input, options, run, output, &stats, vertex_weights, &bounds);
   }
   return Status::success();
 }

@@ -3,13 +3,17 @@
 // and first-call, from one run of one binary:
 //
 //   build/bench/quadcell_vs_meshopt [--quick] [--warm N] [--cold N] [--mesh NAME]...
+//                                   [--backend cpu|opencl|vulkan]
 //
 // warm: the median of N calls in this process (after 30 ms of untimed ones);
 // cold: the first call in a fresh process (this binary run again with
 // --first-call), the median of N processes. Loading or generating the mesh
 // is outside every timing. quadcell runs its default path (every core) and
 // --threads 1; sloppy runs on one thread, as it always does. The table gives
-// quadcell's time over sloppy's (below 1: quadcell is faster).
+// quadcell's time over sloppy's (below 1: quadcell is faster). --backend
+// runs quadcell on OpenCL or Vulkan instead, warm and first-call alike (the
+// first call then includes the device's start-up and its buffers' first
+// use; the --threads 1 column is the same path there).
 //
 // Not Google Benchmark: a first call needs a process of its own, and the
 // ratio is the point, so both sides are timed the same way here.
@@ -40,6 +44,19 @@ using Clock = std::chrono::steady_clock;
 enum class Who { kQuadcell, kQuadcell1, kSloppy };
 const char* const kWhoNames[] = {"quadcell", "quadcell-t1", "sloppy"};
 
+// quadcell's backend (--backend; a device backend ignores the thread count).
+const char* const kBackendNames[] = {"cpu", "opencl", "vulkan"};
+qc::Backend g_backend = qc::Backend::kCpu;
+
+bool parse_backend(const std::string& name) {
+  for (int b = 0; b < 3; ++b)
+    if (name == kBackendNames[b]) {
+      g_backend = qc::Backend(b);
+      return true;
+    }
+  return false;
+}
+
 // One call; returns milliseconds, the output triangle count in *out.
 double time_call(Who who, const qc::Mesh& mesh, uint64_t target, uint64_t* out) {
   if (who == Who::kSloppy) {
@@ -55,6 +72,7 @@ double time_call(Who who, const qc::Mesh& mesh, uint64_t target, uint64_t* out) 
   qc::SimplifyOptions o;
   o.target_triangles = target;
   o.threads = who == Who::kQuadcell1 ? 1 : 0;
+  o.backend = g_backend;
   qc::Mesh result;
   const auto t0 = Clock::now();
   const qc::Status s = qc::simplify(mesh, o, &result, nullptr);
@@ -70,7 +88,7 @@ double time_call(Who who, const qc::Mesh& mesh, uint64_t target, uint64_t* out) 
 // The first call of a fresh process: this binary with --first-call.
 double first_call(const std::string& self, Who who, const std::string& source, uint64_t target) {
   const std::string cmd = "\"" + self + "\" --first-call " + kWhoNames[int(who)] + " \"" + source +
-                          "\" " + std::to_string(target);
+                          "\" " + std::to_string(target) + " " + kBackendNames[int(g_backend)];
   FILE* p = ::popen(cmd.c_str(), "r");
   double ms = -1.0;
   if (!p || std::fscanf(p, "%lf", &ms) != 1) ms = -1.0;
@@ -88,7 +106,8 @@ std::string fmt(double ms) {
 
 int main(int argc, char** argv) {
   std::vector<std::string> args(argv + 1, argv + argc);
-  if (args.size() == 4 && args[0] == "--first-call") {
+  if (args.size() == 5 && args[0] == "--first-call") {
+    if (!parse_backend(args[4])) return 2;
     Who who = Who::kQuadcell;
     for (int w = 0; w < 3; ++w)
       if (args[1] == kWhoNames[w]) who = Who(w);
@@ -114,9 +133,12 @@ int main(int argc, char** argv) {
       cold_runs = std::max(0, std::atoi(args[++i].c_str()));
     } else if (args[i] == "--mesh" && i + 1 < args.size()) {
       only.push_back(args[++i]);
+    } else if (args[i] == "--backend" && i + 1 < args.size() && parse_backend(args[i + 1])) {
+      ++i;
     } else {
       std::fprintf(stderr,
-                   "usage: quadcell_vs_meshopt [--quick] [--warm N] [--cold N] [--mesh NAME]...\n");
+                   "usage: quadcell_vs_meshopt [--quick] [--warm N] [--cold N] [--mesh NAME]... "
+                   "[--backend cpu|opencl|vulkan]\n");
       return 2;
     }
   }
@@ -127,6 +149,7 @@ int main(int argc, char** argv) {
 
   const std::string self = std::filesystem::read_symlink("/proc/self/exe").string();
   std::printf("peer: %s\n", QC_PEER_MESHOPTIMIZER);
+  std::printf("quadcell backend: %s\n", kBackendNames[int(g_backend)]);
   std::printf(
       "warm: median of %d calls in one process, after 30 ms of untimed calls; cold: first call, "
       "median of %d processes\n",

@@ -92,7 +92,8 @@ int main(int argc, char** argv) {
   }
   std::printf("one thread; Mtri/s = input triangles per second of each stage, median of %d calls\n",
               calls);
-  std::printf("read: positions and indices streamed once; gather: corners read through indices\n\n");
+  std::printf(
+      "read: positions and indices streamed once; gather: corners read through indices\n\n");
   std::printf("| mesh | target | read | gather |");
   for (const char* st : kStages) std::printf(" %s |", st);
   std::printf(" whole call (ms) |\n|---|---:|---:|---:|");

@@ -7,6 +7,7 @@
 #   pipeline          the backend interface, the clusterer, the grid search, attributes
 #   backends          cpu/ (the reference), opencl/, vulkan/, and the registry above them
 #   octree            octree build, cuts, the count search over cuts, measured refinement
+#   collapse          quadric edge collapse to an exact count (multiphase's second phase)
 #   simplify          simplify() and simplify_lods(): the drivers, stage order written once
 #   stream            the chunked reader and the out-of-core driver
 #   tools             generate and info
@@ -68,6 +69,9 @@ endif()
 file(GLOB QC_OCTREE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/octree/*.cpp)
 qc_layer(qc_octree ROOT octree DIR octree SOURCES ${QC_OCTREE_SOURCES} PUBLIC qc_pipeline)
 
+# Quadric edge collapse: the second phase of multiphase simplification.
+qc_layer(qc_collapse ROOT collapse DIR collapse SOURCES collapse/edge_collapse.cpp PUBLIC qc_core)
+
 file(GLOB QC_SIMPLIFY_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/simplify/*.cpp)
 qc_layer(qc_simplify ROOT simplify DIR simplify SOURCES ${QC_SIMPLIFY_SOURCES}
          PUBLIC qc_pipeline PRIVATE qc_octree qc_backends)
@@ -82,7 +86,7 @@ qc_layer(qc_tools ROOT tools DIR tools SOURCES ${QC_TOOLS_SOURCES} PUBLIC qc_pub
 
 # The clustering library: the public API's implementation, no Embree. Its
 # layers link as libraries only: a program sees the public headers alone.
-set(qc_clustering qc_simplify qc_stream qc_tools qc_io qc_octree qc_backends qc_backend_cpu
+set(qc_clustering qc_simplify qc_stream qc_tools qc_io qc_octree qc_collapse qc_backends qc_backend_cpu
     ${qc_device_backends} qc_pipeline qc_core)
 add_library(quadcell_lib INTERFACE)
 target_link_libraries(quadcell_lib INTERFACE qc_public)

@@ -74,7 +74,7 @@ qc_layer(qc_collapse ROOT collapse DIR collapse SOURCES collapse/edge_collapse.c
 
 file(GLOB QC_SIMPLIFY_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/simplify/*.cpp)
 qc_layer(qc_simplify ROOT simplify DIR simplify SOURCES ${QC_SIMPLIFY_SOURCES}
-         PUBLIC qc_pipeline PRIVATE qc_octree qc_backends)
+         PUBLIC qc_pipeline PRIVATE qc_octree qc_collapse qc_backends)
 target_compile_definitions(qc_simplify PRIVATE QUADCELL_VERSION="${PROJECT_VERSION}")
 
 file(GLOB QC_STREAM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/stream/*.cpp)

@@ -312,12 +312,9 @@ std::vector<QuadricD> only_edge_01(const Mesh& m) {
   return q;
 }
 
-TEST(EdgeCollapse, CommonNeighbourThatIsNoThirdCornerIsRefused) {
-  // Three triangles around a triangular hole (0, 1, 2): 0 and 1 share the
-  // triangle (0, 1, 3) and also the neighbour 2 across the hole.
-  const Mesh m =
-      test::make_mesh({0, 0, 0, 2, 0, 0, 1, 2, 0, 1, -1, 0, 2.5f, 1.5f, 0, -0.5f, 1.5f, 0},
-                      {0, 3, 1, 1, 4, 2, 2, 5, 0});
+// The edge 0-1, the only one free to collapse (and no border planes), is
+// refused by the link rule: the mesh comes back unchanged.
+void expect_edge_01_refused_by_the_link_rule(const Mesh& m) {
   CollapseOptions o = target(0);
   o.max_error = 1e-9;
   o.boundary_weight = 0;
@@ -325,6 +322,15 @@ TEST(EdgeCollapse, CommonNeighbourThatIsNoThirdCornerIsRefused) {
   EXPECT_EQ(c.mesh.indices, m.indices);
   EXPECT_EQ(c.stats.collapses, 0u);
   EXPECT_EQ(c.stats.refused_link, 1u);
+}
+
+TEST(EdgeCollapse, CommonNeighbourThatIsNoThirdCornerIsRefused) {
+  // Three triangles around a triangular hole (0, 1, 2): 0 and 1 share the
+  // triangle (0, 1, 3) and also the neighbour 2 across the hole.
+  const Mesh m =
+      test::make_mesh({0, 0, 0, 2, 0, 0, 1, 2, 0, 1, -1, 0, 2.5f, 1.5f, 0, -0.5f, 1.5f, 0},
+                      {0, 3, 1, 1, 4, 2, 2, 5, 0});
+  expect_edge_01_refused_by_the_link_rule(m);
 }
 
 // A strip one quad tall, n long: bottom row b_x = x, top row t_x = n + 1 + x.
@@ -353,13 +359,7 @@ TEST(EdgeCollapse, TwoBorderVerticesDoNotJoinAcrossTheInside) {
   for (uint32_t& i : m.indices) i = perm[i];
   ASSERT_EQ(at(m.positions, 0), (Vec3{1, 0, 0}));
   ASSERT_EQ(at(m.positions, 1), (Vec3{1, 1, 0}));
-  CollapseOptions o = target(0);
-  o.max_error = 1e-9;
-  o.boundary_weight = 0;
-  const Collapsed c = collapse(m, o, only_edge_01(m));
-  EXPECT_EQ(c.mesh.indices, m.indices);
-  EXPECT_EQ(c.stats.collapses, 0u);
-  EXPECT_EQ(c.stats.refused_link, 1u);
+  expect_edge_01_refused_by_the_link_rule(m);
 }
 
 TEST(EdgeCollapse, ClosedSphereReachesTheExactCountAndStaysClosed) {

@@ -277,6 +277,26 @@ TEST_P(Pipeline, ChunkSizeDoesNotChangeTheResult) {
     }
 }
 
+// Multiphase on every backend: the clustering is the reference's bit for
+// bit, so the collapses that follow give the CPU result, at the exact count.
+TEST_P(Pipeline, MultiphaseIsTheReferenceResultAtTheExactCount) {
+  const Mesh in = sphere(60, 120);
+  SimplifyOptions o;
+  o.target_triangles = 700;
+  o.multiphase = true;
+  SimplifyOptions cpu = o;
+  cpu.backend = Backend::kCpu;
+  Mesh ref;
+  ASSERT_TRUE(simplify(in, cpu, &ref, nullptr).ok());
+  SimplifyStats s;
+  const Mesh out = run(in, o, &s);
+  EXPECT_GE(out.triangle_count(), 700u);
+  EXPECT_LE(out.triangle_count(), 701u);
+  EXPECT_GT(s.multiphase.clustered_triangles, out.triangle_count());
+  EXPECT_EQ(out.indices, ref.indices);
+  EXPECT_EQ(out.positions, ref.positions);
+}
+
 TEST_P(Pipeline, QuadricSumsDoNotDependOnTriangleOrder) {
   // Fixed-point sums are associative: shuffled triangles give the same bits.
   const Mesh in = sphere(30, 60);

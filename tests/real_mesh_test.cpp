@@ -1,10 +1,13 @@
 // The pipeline on real meshes: the bundled ones always, the shared set when
 // it is present. Invariants at several grids, and the target search.
 #include <gtest/gtest.h>
+#include <quadcell/measure.h>
 
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <map>
+#include <utility>
 
 #include "test_support.h"
 
@@ -97,6 +100,74 @@ TEST(RealMeshes, TargetErrorBoundHolds) {
     EXPECT_LE(s.max_cell_error, e);
     EXPECT_GT(out.triangle_count(), 0u);
   }
+}
+
+// Multiphase at 5% on the bundled armadillo: the exact count (a closed
+// mesh may end one above), no new non-manifold edge over what the
+// clustering gave, and closer to the input than the uniform grid at the
+// same count, on the measured two-sided distance (max and mean).
+TEST(RealMeshes, MultiphaseIsExactAndCloserThanTheGrid) {
+  Mesh in = test::load(test::repo_data("cgal_armadillo.off"));
+  SimplifyOptions o;
+  o.ratio = 0.05;
+  o.multiphase = true;
+  Mesh out;
+  SimplifyStats s;
+  ASSERT_TRUE(simplify(in, o, &out, &s).ok());
+  const uint64_t target = 2600;
+  EXPECT_GE(out.triangle_count(), target);
+  EXPECT_LE(out.triangle_count(), target + 1);
+  EXPECT_TRUE(s.target_met);
+  EXPECT_GT(s.multiphase.collapses, 0u);
+  check_output(out, s, "multiphase");
+  auto nonmanifold_edges = [](const Mesh& m) {
+    std::map<std::pair<uint32_t, uint32_t>, int> uses;
+    for (size_t t = 0; t < m.triangle_count(); ++t)
+      for (int k = 0; k < 3; ++k) {
+        uint32_t a = m.indices[3 * t + k], b = m.indices[3 * t + (k + 1) % 3];
+        if (a > b) std::swap(a, b);
+        ++uses[{a, b}];
+      }
+    return std::count_if(uses.begin(), uses.end(), [](const auto& u) { return u.second > 2; });
+  };
+  SimplifyOptions first = o;
+  first.multiphase = false;
+  first.ratio = 0;
+  first.target_triangles = s.multiphase.clustered_triangles;
+  first.target_tolerance = 0;
+  Mesh clustered;
+  ASSERT_TRUE(simplify(in, first, &clustered, nullptr).ok());
+  ASSERT_EQ(clustered.triangle_count(), s.multiphase.clustered_triangles);
+  EXPECT_LE(nonmanifold_edges(out), nonmanifold_edges(clustered));
+
+  SimplifyOptions grid;
+  grid.target_triangles = out.triangle_count();
+  Mesh uniform;
+  ASSERT_TRUE(simplify(in, grid, &uniform, nullptr).ok());
+  MeasureReport a, b;
+  ASSERT_TRUE(measure_distance(in, out, {}, &a).ok());
+  ASSERT_TRUE(measure_distance(in, uniform, {}, &b).ok());
+  EXPECT_LT(a.combined.max, b.combined.max);
+  EXPECT_LT(a.combined.mean, b.combined.mean);
+}
+
+TEST(RealMeshes, MultiphaseOptionsAreChecked) {
+  Mesh in = test::load(test::repo_data("cgal_armadillo.off"));
+  Mesh out;
+  SimplifyOptions o;
+  o.multiphase = true;
+  o.grid = 20;
+  EXPECT_EQ(simplify(in, o, &out, nullptr).code, StatusCode::kInvalidArgument);
+  o.grid = 0;
+  o.target_error = 0.01;
+  EXPECT_EQ(simplify(in, o, &out, nullptr).code, StatusCode::kInvalidArgument);
+  o.target_error = 0;
+  o.ratio = 0.1;
+  o.multiphase_factor = 1.0;
+  EXPECT_EQ(simplify(in, o, &out, nullptr).code, StatusCode::kInvalidArgument);
+  o.multiphase_factor = 3.0;
+  o.octree = true;
+  EXPECT_EQ(simplify(in, o, &out, nullptr).code, StatusCode::kUnsupported);
 }
 
 }  // namespace

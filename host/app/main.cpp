@@ -100,6 +100,11 @@ json stats_json(const qc::SimplifyStats& s, const qc::SimplifyOptions& o, const 
   else if (!s.stream.input_mode.empty())
     j["input"]["mode"] =
         s.stream.input_mode;  // in memory, but in chunks (the device's largest buffer)
+  if (s.multiphase.clustered_triangles > 0)
+    j["multiphase"] = {{"clustered_triangles", s.multiphase.clustered_triangles},
+                       {"collapses", s.multiphase.collapses},
+                       {"refused_flip", s.multiphase.refused_flip},
+                       {"refused_link", s.multiphase.refused_link}};
   if (s.octree.depth > 0)
     j["octree"] = {{"depth", s.octree.depth},
                    {"levels_used", {s.octree.level_min, s.octree.level_max}},
@@ -345,6 +350,9 @@ int main(int argc, char** argv) {
       "reference; the result is the same)");
   simp->add_flag("--ascii", ascii, "write ascii PLY");
   simp->add_flag("-q,--quiet", quiet, "no summary on stderr");
+  simp->add_flag("--multiphase", o.multiphase,
+                 "with a count: cluster to 3x it, then quadric edge collapses seeded with the "
+                 "cells' quadrics finish at the exact count (Garland & Shaffer)");
   std::string lods_spec;
   std::vector<float> focus;
   std::string octree_build;

@@ -14,8 +14,10 @@
 #include <string>
 
 #include "backends/registry.h"
+#include "collapse/edge_collapse.h"
 #include "core/grid.h"
 #include "core/out_of_memory.h"
+#include "core/quadric.h"
 #include "core/timing.h"
 #include "octree/octree.h"
 #include "octree/octree_refine.h"
@@ -57,6 +59,18 @@ Status check_options(const SimplifyOptions& o) {
                          "(its finest level is 2^max_depth cells per axis)");
   if (o.chunk_triangles == 0)
     return Status::error(StatusCode::kInvalidArgument, "chunk size must be at least 1 triangle");
+  if (o.multiphase) {
+    if (o.grid > 0 || (o.target_triangles == 0 && o.ratio == 0.0))
+      return Status::error(StatusCode::kInvalidArgument,
+                           "multiphase takes a triangle count or ratio (the collapses finish at "
+                           "an exact count)");
+    if (o.octree)
+      return Status::error(StatusCode::kUnsupported,
+                           "multiphase clusters on the uniform grid: not with the octree or LOD "
+                           "chains yet");
+    if (!(o.multiphase_factor > 1.0) || !std::isfinite(o.multiphase_factor))
+      return Status::error(StatusCode::kInvalidArgument, "multiphase factor must be above 1");
+  }
   if (o.octree) return check_octree_options(o);
   return Status::success();
 }
@@ -424,13 +438,75 @@ Status octree_simplify(Clusterer& clusterer, ComputeBackend& backend,
 
 }  // namespace
 
+namespace {
+
+// Multiphase's second phase: quadric edge collapses of the clustered
+// output to `target` triangles, each output vertex starting from its cell's
+// quadric (the first phase's memory of the input surface). The collapses
+// run in the cells' normalised frame, where the quadrics are.
+Status finish_by_collapses(const ClusterRun& run, uint64_t target, const SimplifyOptions& options,
+                           Mesh* output, SimplifyStats* stats) {
+  StageLabel stage("collapsing edges");
+  const auto t0 = Clock::now();
+  const QcGridParams& g = run.grid.params;
+  const CompactMesh& compact = run.compact;
+  std::vector<QuadricD> quadrics(compact.vertex_cells.size());
+  for (size_t o = 0; o < quadrics.size(); ++o)
+    quadrics[o] =
+        quadric_from_fixed(run.cells.quadrics[compact.vertex_cells[o]], run.grid.quadric_shift);
+  std::vector<float>& p = output->positions;
+  for (size_t i = 0; i < p.size(); ++i) p[i] = (p[i] - g.origin[i % 3]) * g.scale;
+  CollapseOptions co;
+  co.target_triangles = target;
+  CollapseStats cs;
+  stats->multiphase.clustered_triangles = output->triangle_count();
+  Status s = collapse_edges(&output->positions, &output->indices, std::move(quadrics), co,
+                            &output->normals, &output->uvs, &output->colors, &cs);
+  if (!s.ok()) return s;
+  const double inv_scale = 1.0 / double(g.scale);
+  for (size_t i = 0; i < p.size(); ++i) {
+    const int a = int(i % 3);
+    p[i] = std::clamp(float(double(g.origin[a]) + double(p[i]) * inv_scale), run.grid.box.min[a],
+                      run.grid.box.max[a]);
+  }
+  stats->multiphase.collapses = cs.collapses;
+  stats->multiphase.refused_flip = cs.refused_flip;
+  stats->multiphase.refused_link = cs.refused_link;
+  stats->output_vertices = output->vertex_count();
+  stats->output_triangles = output->triangle_count();
+  const uint64_t f = stats->output_triangles;
+  const uint64_t d = f > target ? f - target : target - f;
+  stats->target_met = double(d) <= options.target_tolerance * double(target) || d <= 1;
+  stats->target_note = stats->target_met
+                           ? std::string()
+                           : "target of " + std::to_string(target) +
+                                 " triangles not reached: the "
+                                 "clustering gave " +
+                                 std::to_string(stats->multiphase.clustered_triangles) +
+                                 " and the collapses stopped at " + std::to_string(f);
+  stats->stage_times.push_back({"collapse_edges", seconds_since(t0)});
+  return Status::success();
+}
+
+}  // namespace
+
 Status simplify_prepared(const MeshView& input, const SimplifyOptions& options,
                          ComputeBackend& backend, const MeshBounds& bounds, TriangleChunks* chunks,
                          const double* vertex_weights, Mesh* output, SimplifyStats* stats_io) {
   SimplifyStats& stats = *stats_io;
   *output = Mesh{};
+  // Multiphase: the clustering aims at multiphase_factor x the target, and
+  // the collapses below finish at the target.
+  const uint64_t final_target = target_count(options, input.triangle_count);
+  SimplifyOptions clustering = options;
+  if (options.multiphase) {
+    clustering.ratio = 0.0;
+    clustering.target_triangles =
+        std::min<uint64_t>(input.triangle_count,
+                           uint64_t(std::ceil(options.multiphase_factor * double(final_target))));
+  }
   if (input.triangle_count > 0) {
-    Clusterer clusterer(input, options, backend, bounds, chunks);
+    Clusterer clusterer(input, clustering, backend, bounds, chunks);
     ClusterRun run;
     if (options.octree) {
       Octree tree;
@@ -439,8 +515,8 @@ Status simplify_prepared(const MeshView& input, const SimplifyOptions& options,
     } else {
       auto t0 = Clock::now();
       SearchResult chosen;
-      if (Status s =
-              choose_resolution(clusterer, options, &run, &chosen, /*final_pass_follows=*/true);
+      if (Status s = choose_resolution(clusterer, clustering, &run, &chosen,
+                                       /*final_pass_follows=*/true);
           !s.ok())
         return s;
       stats.grid_searches = chosen.evaluations;
@@ -460,6 +536,7 @@ Status simplify_prepared(const MeshView& input, const SimplifyOptions& options,
       push_stage_times(final_pass, &stats);
     }
     assemble(input, options, run, output, &stats, vertex_weights, &bounds);
+    if (options.multiphase) return finish_by_collapses(run, final_target, options, output, &stats);
   }
   return Status::success();
 }
@@ -559,6 +636,10 @@ Status run_simplify_lods(const MeshView& input, const SimplifyOptions& options_i
   if (targets.empty()) return Status::error(StatusCode::kInvalidArgument, "no LOD targets given");
   for (uint64_t t : targets)
     if (t == 0) return Status::error(StatusCode::kInvalidArgument, "LOD targets must be positive");
+  if (options_in.multiphase)
+    return Status::error(StatusCode::kUnsupported,
+                         "multiphase LOD chains are not supported yet: simplify to each count "
+                         "on its own");
   SimplifyOptions options = options_in;
   options.octree = true;
   options.grid = 0;

@@ -142,6 +142,14 @@ struct SimplifyOptions {
   bool drop_opposite = false;
   // Carry normals (re-normalised), uvs and colours: area-weighted cell means.
   bool keep_attributes = true;
+  // Multiphase simplification (Garland & Shaffer 2002), with a count target
+  // (target_triangles or ratio) on the uniform grid: cluster to
+  // multiphase_factor times the target, then quadric edge collapses seeded
+  // with the cells' quadrics (host/collapse) finish at the exact count
+  // (one above where only two-triangle collapses remain). Manifold stays
+  // manifold; borders are kept. Not with the octree or LOD chains yet.
+  bool multiphase = false;
+  double multiphase_factor = 3.0;  // > 1
   // Octree clustering (DeCoro & Tatarchuk 2007): quadrics for every level
   // 1..max_depth from one accumulation; target_error makes each region stop
   // at the coarsest cell within it (adaptive), target_triangles / ratio
@@ -252,6 +260,12 @@ struct SimplifyStats {
   std::vector<StageTime> stage_times;  // in pipeline order
   double total_seconds = 0.0;
   OctreeStats octree;  // octree runs only
+  // Multiphase runs only: the clustering's triangles, and the collapses
+  // made (refused ones: a normal would flip, or the link condition).
+  struct Multiphase {
+    uint64_t clustered_triangles = 0;
+    uint64_t collapses = 0, refused_flip = 0, refused_link = 0;
+  } multiphase;
   StreamStats stream;  // simplify_stream only
 };
 

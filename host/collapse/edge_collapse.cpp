@@ -74,6 +74,40 @@ void triangle_normal(const double* p0, const double* p1, const double* p2, doubl
   cross(e1, e2, n);
 }
 
+// The robust solve's minimiser, directly, for a sum of full rank: where the
+// least eigenvalue is at least QC_EIGEN_CUTOFF of the largest (which
+// det / trace^3 >= QC_EIGEN_CUTOFF guarantees for a positive semi-definite
+// matrix, as lambda_min >= det / lambda_max^2 and lambda_max <= trace), the
+// pseudo-inverse drops nothing and is the inverse, so a cofactor inverse
+// gives the same point up to rounding, without the eigen-decomposition
+// (most candidates of a clustered mesh's collapse). The clamp walks from
+// the mean toward it as solve_quadric's does. False: take solve_quadric.
+bool solve_full_rank(const QuadricD& q, const double mean[3], const double lo[3],
+                     const double hi[3], double out[3]) {
+  if (!(q.w > 0.0)) return false;
+  const double c00 = q.a11 * q.a22 - q.a12 * q.a12, c01 = q.a02 * q.a12 - q.a01 * q.a22,
+               c02 = q.a01 * q.a12 - q.a02 * q.a11, c11 = q.a00 * q.a22 - q.a02 * q.a02,
+               c12 = q.a01 * q.a02 - q.a00 * q.a12, c22 = q.a00 * q.a11 - q.a01 * q.a01;
+  const double det = q.a00 * c00 + q.a01 * c01 + q.a02 * c02;
+  const double trace = q.a00 + q.a11 + q.a22;
+  if (!(trace > 0.0) || !(det >= QC_EIGEN_CUTOFF * trace * trace * trace)) return false;
+  const double r[3] = {-(q.b0 + q.a00 * mean[0] + q.a01 * mean[1] + q.a02 * mean[2]),
+                       -(q.b1 + q.a01 * mean[0] + q.a11 * mean[1] + q.a12 * mean[2]),
+                       -(q.b2 + q.a02 * mean[0] + q.a12 * mean[1] + q.a22 * mean[2])};
+  const double y[3] = {(c00 * r[0] + c01 * r[1] + c02 * r[2]) / det,
+                       (c01 * r[0] + c11 * r[1] + c12 * r[2]) / det,
+                       (c02 * r[0] + c12 * r[1] + c22 * r[2]) / det};
+  double t = 1.0;
+  for (int k = 0; k < 3; ++k) {
+    const double target = mean[k] + y[k];
+    if (target > hi[k] && y[k] > 0) t = std::min(t, (hi[k] - mean[k]) / y[k]);
+    if (target < lo[k] && y[k] < 0) t = std::min(t, (lo[k] - mean[k]) / y[k]);
+  }
+  t = std::max(t, 0.0);
+  for (int k = 0; k < 3; ++k) out[k] = std::clamp(mean[k] + t * y[k], lo[k], hi[k]);
+  return true;
+}
+
 Status invalid(std::string message) {
   return Status::error(StatusCode::kInvalidArgument, "collapse_edges: " + std::move(message));
 }
@@ -353,7 +387,7 @@ class Collapser {
       hi[k] = std::max(pa[k], pb[k]) + margin;
     }
     double solved[3];
-    solve_quadric(q, mid, lo, hi, solved);
+    if (!solve_full_rank(q, mid, lo, hi, solved)) solve_quadric(q, mid, lo, hi, solved);
     const double* candidates[4] = {solved, pa, pb, mid};
     Entry best{};
     best.a = a;

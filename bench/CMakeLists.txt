@@ -45,3 +45,10 @@ add_executable(quadcell_stage_rates stage_rates.cpp)
 target_link_libraries(quadcell_stage_rates PRIVATE quadcell_lib)
 target_compile_definitions(quadcell_stage_rates
                            PRIVATE QUADCELL_SHARED_DATA_DEFAULT="${PROJECT_SOURCE_DIR}/../shared/data")
+# Quality: quadcell's uniform grid and --multiphase against meshoptimizer's
+# edge collapse and sloppy, time and measured error (links the measurement).
+add_executable(quadcell_vs_collapse vs_edge_collapse.cpp)
+target_link_libraries(quadcell_vs_collapse PRIVATE quadcell_lib quadcell_measure
+                      qc_peer_meshoptimizer)
+target_compile_definitions(quadcell_vs_collapse
+                           PRIVATE QUADCELL_SHARED_DATA_DEFAULT="${PROJECT_SOURCE_DIR}/../shared/data")

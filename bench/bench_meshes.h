@@ -6,6 +6,7 @@
 #include <quadcell/quadcell.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
@@ -59,6 +60,34 @@ inline bool load(const std::string& source, Mesh* mesh, std::string* error) {
 // The file name without its folder, or the generated source as written.
 inline std::string display_name(const std::string& source) {
   return std::filesystem::path(source).filename().string();
+}
+
+// The options the renderer-size benchmarks share: --quick (no 10M), one
+// count option (`count_flag` N: calls per measurement) and --mesh NAME...
+struct MeshArgs {
+  bool quick = false;
+  int count = 0;
+  std::vector<std::string> only;
+};
+
+// Parses argv into *a (a->count holds the default on entry); false, after
+// the usage line on stderr, on anything else.
+inline bool parse_mesh_args(int argc, char** argv, const char* tool, const char* count_flag,
+                            MeshArgs* a) {
+  const std::vector<std::string> args(argv + 1, argv + argc);
+  for (size_t i = 0; i < args.size(); ++i) {
+    if (args[i] == "--quick") {
+      a->quick = true;
+    } else if (args[i] == count_flag && i + 1 < args.size()) {
+      a->count = std::max(1, std::atoi(args[++i].c_str()));
+    } else if (args[i] == "--mesh" && i + 1 < args.size()) {
+      a->only.push_back(args[++i]);
+    } else {
+      std::fprintf(stderr, "usage: %s [--quick] [%s N] [--mesh NAME]...\n", tool, count_flag);
+      return false;
+    }
+  }
+  return true;
 }
 
 inline double median(std::vector<double> v) {

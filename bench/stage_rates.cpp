@@ -75,21 +75,12 @@ double median_of(int n, F&& f) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::vector<std::string> args(argv + 1, argv + argc), only;
-  int calls = 15;
-  bool quick = false;
-  for (size_t i = 0; i < args.size(); ++i) {
-    if (args[i] == "--quick") {
-      quick = true;
-    } else if (args[i] == "--calls" && i + 1 < args.size()) {
-      calls = std::max(1, std::atoi(args[++i].c_str()));
-    } else if (args[i] == "--mesh" && i + 1 < args.size()) {
-      only.push_back(args[++i]);
-    } else {
-      std::fprintf(stderr, "usage: quadcell_stage_rates [--quick] [--calls N] [--mesh NAME]...\n");
-      return 2;
-    }
-  }
+  MeshArgs args;
+  args.count = 15;
+  if (!parse_mesh_args(argc, argv, "quadcell_stage_rates", "--calls", &args)) return 2;
+  const int calls = args.count;
+  const bool quick = args.quick;
+  const std::vector<std::string>& only = args.only;
   std::printf("one thread; Mtri/s = input triangles per second of each stage, median of %d calls\n",
               calls);
   std::printf(

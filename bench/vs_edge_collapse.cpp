@@ -71,21 +71,12 @@ double run(Method m, const qc::Mesh& mesh, uint64_t target, qc::Mesh* result) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::vector<std::string> args(argv + 1, argv + argc), only;
-  int warm_runs = 5;
-  bool quick = false;
-  for (size_t i = 0; i < args.size(); ++i) {
-    if (args[i] == "--quick") {
-      quick = true;
-    } else if (args[i] == "--warm" && i + 1 < args.size()) {
-      warm_runs = std::max(1, std::atoi(args[++i].c_str()));
-    } else if (args[i] == "--mesh" && i + 1 < args.size()) {
-      only.push_back(args[++i]);
-    } else {
-      std::fprintf(stderr, "usage: quadcell_vs_collapse [--quick] [--warm N] [--mesh NAME]...\n");
-      return 2;
-    }
-  }
+  MeshArgs args;
+  args.count = 5;
+  if (!parse_mesh_args(argc, argv, "quadcell_vs_collapse", "--warm", &args)) return 2;
+  const int warm_runs = args.count;
+  const bool quick = args.quick;
+  const std::vector<std::string>& only = args.only;
   std::printf("peer: %s\n", QC_PEER_MESHOPTIMIZER);
   std::printf(
       "time: median of %d warm calls; error: two-sided distance to the input, %% of the "
